@@ -1,0 +1,69 @@
+cmake_minimum_required(VERSION 3.25)
+project(insat_planning_server VERSION 0.1.0 LANGUAGES C CXX)
+
+# INSAT planning server: torque-limited manipulation planning through contact
+# (Natarajan et al., INSAT for torque-limited manipulation; see docs/ARCHITECTURE.md).
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+add_compile_options(-Wall -Wextra)
+
+option(INSAT_BUILD_TESTS "Build the Catch2 test suite" ON)
+
+# ---- Dependencies: Debian packages, installed by scripts/setup -------------------------------
+# Each is found explicitly and a missing one fails with the Debian package that provides it.
+function(insat_require found_var package_name)
+  if(NOT ${found_var})
+    message(FATAL_ERROR "Missing dependency: install the Debian package '${package_name}' "
+                        "(scripts/setup installs everything).")
+  endif()
+endfunction()
+
+find_package(PkgConfig QUIET)
+insat_require(PkgConfig_FOUND pkg-config)
+
+find_package(mujoco QUIET)
+insat_require(mujoco_FOUND libmujoco-dev)
+# Debian's mujocoConfig.cmake lists /usr/include/libqhull_r/ among its include directories.
+get_target_property(_mujoco_includes mujoco::mujoco INTERFACE_INCLUDE_DIRECTORIES)
+foreach(_dir IN LISTS _mujoco_includes)
+  if(NOT EXISTS "${_dir}")
+    message(FATAL_ERROR "mujoco::mujoco needs '${_dir}': install the Debian package 'libqhull-dev'.")
+  endif()
+endforeach()
+
+find_package(Eigen3 3.3 QUIET NO_MODULE)
+insat_require(Eigen3_FOUND libeigen3-dev)
+
+find_package(fmt QUIET)
+insat_require(fmt_FOUND libfmt-dev)
+
+find_package(CLI11 QUIET)
+insat_require(CLI11_FOUND libcli11-dev)
+
+find_package(nlohmann_json QUIET)
+insat_require(nlohmann_json_FOUND nlohmann-json3-dev)
+
+pkg_check_modules(IPOPT QUIET IMPORTED_TARGET ipopt)
+insat_require(IPOPT_FOUND coinor-libipopt-dev)
+
+find_package(Threads REQUIRED)
+
+if(INSAT_BUILD_TESTS)
+  find_package(Catch2 2 QUIET)
+  insat_require(Catch2_FOUND catch2)
+endif()
+
+add_subdirectory(core)
+add_subdirectory(workers)
+add_subdirectory(client)
+
+if(INSAT_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

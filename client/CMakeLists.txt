@@ -1,0 +1,3 @@
+# Command-line programs.
+add_executable(insat-inspect insat_inspect.cc)
+target_link_libraries(insat-inspect PRIVATE insat_core insat_workers fmt::fmt CLI11::CLI11)

@@ -1,0 +1,149 @@
+// insat-inspect: load a scenario, check it, and roll out its dynamics with and without the virtual
+// contact model. The foundation's demo: it shows what the planner will face (which limits bind,
+// which surfaces are near) before any planning.
+
+#include <chrono>
+#include <cstdio>
+#include <iostream>
+
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+#include <fmt/ranges.h>
+
+#include "core/contact_dynamics.h"
+#include "core/scenario.h"
+#include "core/static_torque.h"
+
+using namespace insat;
+
+namespace {
+
+std::string Vec(const Eigen::VectorXd& v, int precision = 3) {
+  std::string s = "[";
+  for (int i = 0; i < v.size(); ++i) s += fmt::format("{}{:.{}f}", i ? " " : "", v[i], precision);
+  return s + "]";
+}
+
+void PrintStatic(const char* label, const Scenario& scenario, mjData& data, const State& x) {
+  const StaticTorqueCheck c = CheckStaticTorque(scenario, data, x.q);
+  fmt::print("  {:<6} q = {}\n         G(q) = {} N·m  ->  {} (worst joint {} '{}' at {:.0f}% of its limit)\n", label,
+             Vec(x.q), Vec(c.gravity, 2), c.feasible ? "holdable in free space" : "NOT holdable in free space",
+             c.worst_joint + 1, scenario.joint_names()[c.worst_joint], 100.0 * c.worst_ratio);
+}
+
+struct RolloutSummary {
+  RolloutResult result;
+  double seconds = 0;
+};
+
+RolloutSummary RunHold(ContactDynamics& dynamics, const Eigen::VectorXd& u_hold, int intervals,
+                       const std::vector<VirtualContactParameters>& theta) {
+  std::vector<Eigen::VectorXd> u(intervals, u_hold);
+  std::vector<std::vector<VirtualContactParameters>> th;
+  if (!theta.empty()) th.assign(intervals, theta);
+  const auto t0 = std::chrono::steady_clock::now();
+  RolloutSummary s{Rollout(dynamics, StackState(dynamics.scenario().start()), u, th), 0.0};
+  s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return s;
+}
+
+void PrintRollout(const char* label, const Scenario& scenario, const RolloutSummary& s, int substeps) {
+  const auto& r = s.result;
+  std::uint64_t touched = 0;
+  double penetration = 0, max_virtual = 0, max_normal = 0;
+  int collision_at = -1;
+  for (size_t i = 0; i < r.reports.size(); ++i) {
+    touched |= r.reports[i].surfaces_touched;
+    penetration = std::max(penetration, r.reports[i].max_surface_penetration);
+    max_virtual = std::max(max_virtual, r.reports[i].max_virtual_force);
+    max_normal = std::max(max_normal, r.reports[i].max_contact_normal_force);
+    if (collision_at < 0 && r.reports[i].collision) collision_at = static_cast<int>(i);
+  }
+  const int n = scenario.dof();
+  const Eigen::VectorXd drift = r.x.back().head(n) - scenario.start().q;
+  std::vector<std::string> names;
+  for (size_t k = 0; k < scenario.contact_surface_geoms().size(); ++k) {
+    if (touched & (std::uint64_t{1} << k)) names.push_back(ObjectName(scenario.model(), mjOBJ_GEOM, scenario.contact_surface_geoms()[k]));
+  }
+  const double steps = static_cast<double>(r.reports.size()) * substeps;
+  fmt::print("  {}:\n    drift from start after {:.2f} s: {} rad (|max| {:.3f})\n", label,
+             r.reports.size() * substeps * scenario.model().opt.timestep, Vec(drift), drift.cwiseAbs().maxCoeff());
+  fmt::print("    surfaces touched: {}; deepest surface penetration {:.4f} m; largest contact force {:.1f} N; "
+             "largest virtual force {:.1f} N\n",
+             names.empty() ? std::string("none") : fmt::format("{}", fmt::join(names, ", ")), penetration, max_normal,
+             max_virtual);
+  if (collision_at >= 0) {
+    const auto& rep = r.reports[collision_at];
+    fmt::print("    COLLISION at interval {}: {} penetrated {}\n", collision_at,
+               ObjectName(scenario.model(), mjOBJ_GEOM, rep.collision_robot_geom),
+               ObjectName(scenario.model(), mjOBJ_GEOM, rep.collision_other_geom));
+  }
+  if (r.numerical_error_interval >= 0) {
+    fmt::print("    NUMERICAL ERROR at interval {}: {}\n", r.numerical_error_interval,
+               r.reports[r.numerical_error_interval].warning);
+  }
+  fmt::print("    {:.0f} MuJoCo steps in {:.3f} s ({:.0f} steps/s)\n", steps, s.seconds, steps / s.seconds);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"Load an INSAT scenario file, check its limits, and roll out its contact dynamics.\n"
+               "The rollout holds the start with gravity-compensation torques clamped to the torque limits,\n"
+               "once in plain MuJoCo and once with the virtual contact model switched on."};
+  std::string file;
+  double duration = 1.0, payload = -1.0, k = 20.0;
+  int substeps = 10;
+  app.add_option("scenario", file, "scenario MJCF file (configs/scenarios/*.xml)")->required()->check(CLI::ExistingFile);
+  app.add_option("--duration", duration, "rollout duration [s]")->check(CLI::PositiveNumber)->capture_default_str();
+  app.add_option("--payload", payload, "override the payload mass [kg]")->check(CLI::NonNegativeNumber);
+  app.add_option("--substeps", substeps, "MuJoCo steps per control interval")->check(CLI::PositiveNumber)->capture_default_str();
+  app.add_option("--virtual-k", k, "virtual stiffness k [N] of every candidate pair for the second rollout")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  CLI11_PARSE(app, argc, argv);
+
+  try {
+    Scenario loaded = Scenario::Load(file);
+    if (payload >= 0.0) loaded = loaded.WithPayloadMass(payload);
+    auto scenario = std::make_shared<const Scenario>(std::move(loaded));
+    const mjModel& m = scenario->model();
+    fmt::print("scenario {} ({})\n", scenario->name(), scenario->source());
+    fmt::print("  {} joints, timestep {} s, payload {:.2f} kg, {} contact surfaces, {} candidate pairs\n",
+               scenario->dof(), m.opt.timestep, scenario->payload_mass(), scenario->contact_surface_geoms().size(),
+               scenario->contact_pairs().size());
+    const JointLimits& lim = scenario->limits();
+    for (int j = 0; j < scenario->dof(); ++j) {
+      fmt::print("  joint {} {:<24} range [{:+.3f}, {:+.3f}] rad  |qd| <= {:.3f} rad/s  |qdd| <= {:.1f} rad/s^2  |u| <= {:.1f} N·m\n",
+                 j + 1, scenario->joint_names()[j], lim.q_min[j], lim.q_max[j], lim.velocity[j], lim.acceleration[j],
+                 lim.torque[j]);
+    }
+    std::vector<std::string> surfaces;
+    for (int g : scenario->contact_surface_geoms()) surfaces.push_back(ObjectName(m, mjOBJ_GEOM, g));
+    fmt::print("  contact surfaces: {}\n", surfaces.empty() ? std::string("(none: free space)") : fmt::format("{}", fmt::join(surfaces, " ")));
+
+    MjDataPtr scratch = MakeData(m);
+    fmt::print("static torque (gravity compensation with the payload):\n");
+    PrintStatic("start", *scenario, *scratch, scenario->start());
+    PrintStatic("goal", *scenario, *scratch, scenario->goal());
+
+    ContactDynamicsOptions options;
+    options.substeps = substeps;
+    ContactDynamics dynamics(scenario, options);
+    const Eigen::VectorXd g = GravityTorque(m, *scratch, scenario->start().q);
+    const Eigen::VectorXd u_hold = g.cwiseMax(-lim.torque).cwiseMin(lim.torque);
+    const int intervals = std::max(1, static_cast<int>(duration / dynamics.control_interval() + 0.5));
+    fmt::print("rollout: {} control intervals of {} s, u = clamp(G(q_start)) = {} N·m\n", intervals,
+               dynamics.control_interval(), Vec(u_hold, 2));
+    PrintRollout("plain MuJoCo (virtual forces off)", *scenario, RunHold(dynamics, u_hold, intervals, {}), substeps);
+    if (dynamics.num_pairs() > 0) {
+      const std::vector<VirtualContactParameters> theta(dynamics.num_pairs(), VirtualContactParameters{k, 0.1 * k, 0.5});
+      PrintRollout(fmt::format("virtual contact model on (k = {} N, b = {} N·s/m, mu = 0.5)", k, 0.1 * k).c_str(),
+                   *scenario, RunHold(dynamics, u_hold, intervals, theta), substeps);
+    }
+    return 0;
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "insat-inspect: {}\n", e.what());
+    return 1;
+  }
+}

@@ -1,0 +1,13 @@
+# insat_core: the planning library, free of LCM.
+add_library(insat_core
+  mujoco_support.cc
+  scenario.cc
+  virtual_contact_model.cc
+  contact_dynamics.cc
+  static_torque.cc
+  linearization.cc
+)
+target_include_directories(insat_core PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(insat_core
+  PUBLIC mujoco::mujoco Eigen3::Eigen
+  PRIVATE fmt::fmt)

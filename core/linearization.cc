@@ -1,0 +1,86 @@
+#include "core/linearization.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <vector>
+
+namespace insat {
+
+void LinearizeInterval(ContactDynamics& dynamics, const Eigen::VectorXd& x, const Eigen::VectorXd& u,
+                       std::span<const VirtualContactParameters> theta, const DynamicsMemory& memory,
+                       const LinearizationOptions& options, IntervalJacobians& out, IntervalReport* nominal_report) {
+  if (!(options.epsilon > 0)) throw std::invalid_argument("LinearizeInterval: epsilon must be > 0");
+  const int nx = dynamics.state_size(), nu = dynamics.dof(), np = dynamics.num_pairs();
+  out.A.resize(nx, nx);
+  out.B.resize(nx, nu);
+  out.C.setZero(nx, kVirtualParametersPerPair * np);
+  out.rollouts = 0;
+
+  IntervalReport report;
+  DynamicsMemory scratch = memory;
+  dynamics.Step(x, u, theta, scratch, out.x_next, &report);
+  ++out.rollouts;
+
+  Eigen::VectorXd f_plus(nx), f_minus(nx);
+  auto difference = [&](auto&& evaluate, double h) -> Eigen::VectorXd {
+    evaluate(+h, f_plus);
+    if (options.centered) {
+      evaluate(-h, f_minus);
+      return (f_plus - f_minus) / (2.0 * h);
+    }
+    return (f_plus - out.x_next) / h;
+  };
+  const double eps = options.epsilon;
+
+  Eigen::VectorXd xp = x;
+  for (int j = 0; j < nx; ++j) {
+    out.A.col(j) = difference(
+        [&](double h, Eigen::VectorXd& f) {
+          xp[j] = x[j] + h;
+          scratch = memory;
+          dynamics.Step(xp, u, theta, scratch, f);
+          ++out.rollouts;
+        },
+        eps);
+    xp[j] = x[j];
+  }
+  Eigen::VectorXd up = u;
+  for (int j = 0; j < nu; ++j) {
+    out.B.col(j) = difference(
+        [&](double h, Eigen::VectorXd& f) {
+          up[j] = u[j] + h;
+          scratch = memory;
+          dynamics.Step(x, up, theta, scratch, f);
+          ++out.rollouts;
+        },
+        eps);
+    up[j] = u[j];
+  }
+  if (np > 0) {
+    std::vector<VirtualContactParameters> tp(theta.begin(), theta.end());
+    if (tp.empty()) tp.assign(np, VirtualContactParameters{});
+    for (int p = 0; p < np; ++p) {
+      if (!report.pair_in_range[p]) continue;
+      for (int k = 0; k < kVirtualParametersPerPair; ++k) {
+        double VirtualContactParameters::*field = k == 0 ? &VirtualContactParameters::k
+                                                  : k == 1 ? &VirtualContactParameters::b
+                                                           : &VirtualContactParameters::mu;
+        const double nominal = tp[p].*field;
+        const double h = eps * std::max(1.0, std::abs(nominal));
+        out.C.col(kVirtualParametersPerPair * p + k) = difference(
+            [&](double hh, Eigen::VectorXd& f) {
+              tp[p].*field = nominal + hh;
+              scratch = memory;
+              dynamics.Step(x, u, tp, scratch, f);
+              ++out.rollouts;
+            },
+            h);
+        tp[p].*field = nominal;
+      }
+    }
+  }
+  if (nominal_report) *nominal_report = std::move(report);
+}
+
+}  // namespace insat

@@ -1,0 +1,40 @@
+#pragma once
+// Linearization of one control interval x' = f(x, u, θ) (ContactDynamics::Step) by finite
+// differences of the full interval rollout (n substeps with the virtual contact forces), the
+// multi-step analogue of mjd_transitionFD. Every perturbed rollout restarts from the nominal
+// DynamicsMemory, so the differences see only the perturbation.
+//
+//   δx' ≈ A δx + B δu + C δθ       (SCvx's convexification, paper Sec. V-B)
+//
+// Columns of C for pairs that MuJoCo did not report within the detection range during the
+// nominal interval are exactly zero (their virtual force is cut off) and are not computed.
+
+#include <span>
+
+#include <Eigen/Core>
+
+#include "core/contact_dynamics.h"
+
+namespace insat {
+
+struct LinearizationOptions {
+  double epsilon = 1e-6;   ///< perturbation (relative to max(1, |value|) for θ)
+  bool centered = false;   ///< central differences (2× the rollouts, O(ε²) error)
+};
+
+struct IntervalJacobians {
+  Eigen::MatrixXd A;       ///< ∂x'/∂x: 2N × 2N
+  Eigen::MatrixXd B;       ///< ∂x'/∂u: 2N × N
+  Eigen::MatrixXd C;       ///< ∂x'/∂θ: 2N × 3P, columns (k_p, b_p, μ_p) for p = 0..P−1
+  Eigen::VectorXd x_next;  ///< f(x, u, θ) at the nominal point
+  int rollouts = 0;        ///< interval rollouts spent (cost measure)
+};
+
+/// Linearizes one interval at (x, u, θ, memory). `memory` is not modified. `nominal_report`
+/// (optional) receives the nominal interval's report.
+void LinearizeInterval(ContactDynamics& dynamics, const Eigen::VectorXd& x, const Eigen::VectorXd& u,
+                       std::span<const VirtualContactParameters> theta, const DynamicsMemory& memory,
+                       const LinearizationOptions& options, IntervalJacobians& out,
+                       IntervalReport* nominal_report = nullptr);
+
+}  // namespace insat
