@@ -182,7 +182,7 @@ void ContactDynamics::RecordContacts(DynamicsMemory& memory, IntervalReport* rep
 }
 
 RolloutResult Rollout(ContactDynamics& dynamics, const Eigen::VectorXd& x0, const std::vector<Eigen::VectorXd>& u,
-                      const std::vector<std::vector<VirtualContactParameters>>& theta) {
+                      const std::vector<std::vector<VirtualContactParameters>>& theta, bool record_memory) {
   if (!theta.empty() && theta.size() != u.size()) {
     throw std::invalid_argument(fmt::format("Rollout: {} controls but {} virtual parameter sets", u.size(), theta.size()));
   }
@@ -195,6 +195,7 @@ RolloutResult Rollout(ContactDynamics& dynamics, const Eigen::VectorXd& x0, cons
   for (size_t i = 0; i < u.size(); ++i) {
     std::span<const VirtualContactParameters> th;
     if (!theta.empty()) th = theta[i];
+    if (record_memory) result.memory.push_back(memory);
     dynamics.Step(result.x.back(), u[i], th, memory, next, &result.reports[i]);
     result.x.push_back(next);
     if (result.reports[i].numerical_error) {

@@ -115,13 +115,14 @@ class ContactDynamics {
 struct RolloutResult {
   std::vector<Eigen::VectorXd> x;          ///< T+1 states [q; q̇]
   std::vector<IntervalReport> reports;     ///< T interval reports
+  std::vector<DynamicsMemory> memory;      ///< T memories at the start of each interval (if recorded)
   int numerical_error_interval = -1;       ///< first interval with a numerical error, or -1
 };
 
 /// Rolls out T = u.size() intervals from x0 with zero initial memory. `theta` is empty (no
 /// virtual forces) or has T entries of num_pairs() parameters each.
 RolloutResult Rollout(ContactDynamics& dynamics, const Eigen::VectorXd& x0, const std::vector<Eigen::VectorXd>& u,
-                      const std::vector<std::vector<VirtualContactParameters>>& theta = {});
+                      const std::vector<std::vector<VirtualContactParameters>>& theta = {}, bool record_memory = false);
 
 /// [q; q̇] of a State.
 Eigen::VectorXd StackState(const State& x);

@@ -45,8 +45,24 @@ void LinearizeInterval(ContactDynamics& dynamics, const Eigen::VectorXd& x, cons
         eps);
     xp[j] = x[j];
   }
+  // MuJoCo clamps ctrl to ctrlrange, so a perturbation past the limit sees no effect: at a
+  // saturated torque, difference inwards (one-sided) instead.
+  const mjModel& m = dynamics.model();
   Eigen::VectorXd up = u;
   for (int j = 0; j < nu; ++j) {
+    const bool limited = m.actuator_ctrllimited[j];
+    const double lo = m.actuator_ctrlrange[2 * j], hi = m.actuator_ctrlrange[2 * j + 1];
+    const bool room_up = !limited || u[j] + eps <= hi, room_down = !limited || u[j] - eps >= lo;
+    if (!(options.centered ? (room_up && room_down) : room_up)) {
+      const double h = room_up ? eps : -eps;
+      up[j] = u[j] + h;
+      scratch = memory;
+      dynamics.Step(x, up, theta, scratch, f_plus);
+      ++out.rollouts;
+      out.B.col(j) = (f_plus - out.x_next) / h;
+      up[j] = u[j];
+      continue;
+    }
     out.B.col(j) = difference(
         [&](double h, Eigen::VectorXd& f) {
           up[j] = u[j] + h;

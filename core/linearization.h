@@ -6,6 +6,9 @@
 //
 //   δx' ≈ A δx + B δu + C δθ       (SCvx's convexification, paper Sec. V-B)
 //
+// At a saturated torque (u at its ctrlrange bound, where MuJoCo clamps) the control column is a
+// one-sided difference pointing into the range.
+//
 // Columns of C for pairs that MuJoCo did not report within the detection range during the
 // nominal interval are exactly zero (their virtual force is cut off) and are not computed.
 

@@ -147,6 +147,7 @@ TEST_CASE("every product scenario loads and its keyframes are collision-free", "
   for (const char* name : {"planar_ledge", "hyper9_tube_step", "gen3_shelf_to_table", "gen3_cabinets",
                            "gen3_cabinets_freespace"}) {
     INFO(name);
+    ClearLastMujocoWarning();
     const Scenario dut = Scenario::Load(test::ScenarioPath(name));
     CHECK(dut.dof() == (std::string(name) == "planar_ledge" ? 5 : std::string(name) == "hyper9_tube_step" ? 9 : 7));
     MjDataPtr data = MakeData(dut.model());
@@ -164,6 +165,7 @@ TEST_CASE("every product scenario loads and its keyframes are collision-free", "
         }
       }
     }
+    INFO("MuJoCo warning: " << LastMujocoWarning());
     CHECK(LastMujocoWarning().empty());
   }
 }

@@ -16,8 +16,8 @@
        wrist3 d6 = 0.0823 (joint9) 0.1879 kg. Base 3.7 kg (static).
      Link inertias: those of the capsule (uniform density) with the stated mass.
      Torque limits (N·m), well below UR5's 150/150/150/28/28/28:
-       joint1 40, joint2 35, joint3 30, joint4 25, joint5 15, joint6 10, joint7..9 6.
-     Joint damping 0.1 N·m·s/rad, armature 0.05 kg·m².
+       joint1 40, joint2 35, joint3 30, joint4 25, joint5 18, joint6 10, joint7..9 6.
+     Joint ranges: joint1 +-pi, joint2..9 +-2.8. Joint damping 0.1 N·m·s/rad, armature 0.05 kg·m².
      Collision filter: robot geoms contype=1 conaffinity=0; environment contype=0 conaffinity=1.
      Friction 0.6. -->
 <mujoco>
@@ -84,7 +84,7 @@
     <motor name="joint2_motor" class="hyper9" joint="joint2" ctrlrange="-35 35"/>
     <motor name="joint3_motor" class="hyper9" joint="joint3" ctrlrange="-30 30"/>
     <motor name="joint4_motor" class="hyper9" joint="joint4" ctrlrange="-25 25"/>
-    <motor name="joint5_motor" class="hyper9" joint="joint5" ctrlrange="-15 15"/>
+    <motor name="joint5_motor" class="hyper9" joint="joint5" ctrlrange="-18 18"/>
     <motor name="joint6_motor" class="hyper9" joint="joint6" ctrlrange="-10 10"/>
     <motor name="joint7_motor" class="hyper9" joint="joint7" ctrlrange="-6 6"/>
     <motor name="joint8_motor" class="hyper9" joint="joint8" ctrlrange="-6 6"/>

@@ -29,15 +29,16 @@
   <worldbody>
     <light name="key_light" pos="0.5 -2 3" dir="-0.2 0.6 -0.8" diffuse="0.8 0.8 0.8" directional="true"/>
     <geom name="ground" class="env" type="plane" size="3 3 0.05" pos="0 0 0" rgba="0.8 0.8 0.8 1"/>
-    <!-- Tube, x in [0.20, 1.40]. -->
-    <geom name="tube_floor" class="env" type="box" size="0.6 0.18 0.0222295" pos="0.8 0 0.0222295"/>
-    <geom name="tube_wall_left" class="env" type="box" size="0.6 0.015 0.165" pos="0.8 0.165 0.209459"
+    <!-- Tube: floor slab x in [0.15, 1.40] (it sticks out 0.25 m in front of the entrance as an
+         apron), side walls and ceiling x in [0.40, 1.40] (entrance at x = 0.40). -->
+    <geom name="tube_floor" class="env" type="box" size="0.625 0.2 0.0222295" pos="0.775 0 0.0222295"/>
+    <geom name="tube_wall_left" class="env" type="box" size="0.5 0.015 0.19" pos="0.9 0.165 0.234459"
           rgba="0.62 0.47 0.30 0.35"/>
-    <geom name="tube_wall_right" class="env" type="box" size="0.6 0.015 0.165" pos="0.8 -0.165 0.209459"
+    <geom name="tube_wall_right" class="env" type="box" size="0.5 0.015 0.19" pos="0.9 -0.165 0.234459"
           rgba="0.62 0.47 0.30 0.35"/>
-    <geom name="tube_ceiling" class="env" type="box" size="0.6 0.18 0.015" pos="0.8 0 0.359459"
+    <geom name="tube_ceiling" class="env" type="box" size="0.5 0.18 0.015" pos="0.9 0 0.409459"
           rgba="0.55 0.42 0.28 0.35"/>
-    <!-- Step: raised floor inside the tube. -->
+    <!-- Step: raised floor inside the tube, x in [0.62, 0.775], 0.08 m high. -->
     <geom name="tube_step" class="env" type="box" size="0.0775 0.15 0.04" pos="0.6975 0 0.084459"
           rgba="0.5 0.36 0.22 1"/>
   </worldbody>

@@ -9,7 +9,6 @@
 <mujoco model="planar_ledge">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.002" integrator="Euler" gravity="0 0 -9.81"/>
-  <size nkey="2"/>
 
   <visual>
     <headlight ambient="0.3 0.3 0.3" diffuse="0.5 0.5 0.5"/>
