@@ -6,8 +6,13 @@ add_library(insat_core
   contact_dynamics.cc
   static_torque.cc
   linearization.cc
+  trajectory.cc
+  trajectory_validator.cc
+  trajectory_optimizer.cc
+  ipopt_qp_solver.cc
+  scvx_optimizer.cc
 )
 target_include_directories(insat_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(insat_core
   PUBLIC mujoco::mujoco Eigen3::Eigen
-  PRIVATE fmt::fmt)
+  PRIVATE fmt::fmt PkgConfig::IPOPT)

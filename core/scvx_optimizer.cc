@@ -1,0 +1,509 @@
+#include "core/scvx_optimizer.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <limits>
+#include <stdexcept>
+
+#include <fmt/format.h>
+
+#include "core/ipopt_qp_solver.h"
+
+namespace insat {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double Since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+constexpr double kVirtualZero = 1e-9;  // θ below this after a step is exactly zero
+
+double Weighted(const VirtualContactParameters& w, const VirtualContactParameters& p) {
+  return w.k * p.k + w.b * p.b + w.mu * p.mu;
+}
+
+double& Field(VirtualContactParameters& p, int k) { return k == 0 ? p.k : k == 1 ? p.b : p.mu; }
+double Field(const VirtualContactParameters& p, int k) { return k == 0 ? p.k : k == 1 ? p.b : p.mu; }
+
+// One SCvx iterate: controls, virtual parameters, and their nonlinear rollout.
+struct Iterate {
+  std::vector<Eigen::VectorXd> u;
+  std::vector<std::vector<VirtualContactParameters>> theta;
+  RolloutResult rollout;
+  double merit = std::numeric_limits<double>::infinity();
+  CostBreakdown cost;
+};
+
+}  // namespace
+
+void ScvxOptions::Validate() const {
+  auto require = [](bool ok, const char* what) {
+    if (!ok) throw std::invalid_argument(std::string("ScvxOptions: ") + what);
+  };
+  require(intervals >= 0, "intervals must be >= 0");
+  require(speed_fraction > 0 && speed_fraction <= 1, "speed_fraction must be in (0, 1]");
+  require(min_duration > 0 && max_duration >= min_duration, "need 0 < min_duration <= max_duration");
+  require(max_iterations >= 1, "max_iterations must be >= 1");
+  require(trust_region_initial > trust_region_min && trust_region_min > 0, "need trust_region_initial > trust_region_min > 0");
+  require(rho0 <= rho1 && rho1 <= rho2 && rho2 < 1, "need rho0 <= rho1 <= rho2 < 1");
+  require(trust_expand > 1 && trust_shrink > 1, "trust_expand and trust_shrink must be > 1");
+  require(virtual_weight_initial > 0 && virtual_weight_growth >= 1 && virtual_weight_max >= virtual_weight_initial,
+          "virtual weight schedule must be positive and non-decreasing");
+  require(initial_virtual.k >= 0 && initial_virtual.b >= 0 && initial_virtual.mu >= 0, "initial_virtual must be >= 0");
+  require(goal_penalty > 0 && limit_penalty > 0, "penalties must be > 0");
+}
+
+struct ScvxOptimizer::Problem {
+  int n = 0, T = 0, P = 0;
+  double dt = 0;
+  State from;
+  SegmentTarget target;
+  int first_goal_state = 0;  // goal penalty on states first_goal_state..T
+  const JointLimits* lim = nullptr;
+};
+
+ScvxOptimizer::ScvxOptimizer(std::shared_ptr<const Scenario> scenario, const ScvxOptions& options,
+                             const ContactDynamicsOptions& dynamics_options)
+    : ScvxOptimizer(scenario, scenario->shared_model(), options, dynamics_options) {}
+
+ScvxOptimizer::ScvxOptimizer(std::shared_ptr<const Scenario> scenario, std::shared_ptr<const mjModel> model,
+                             const ScvxOptions& options, const ContactDynamicsOptions& dynamics_options)
+    : dynamics_(std::move(scenario), std::move(model), dynamics_options),
+      options_(options),
+      qp_solver_(std::make_unique<IpoptQpSolver>()),
+      scratch_(MakeData(dynamics_.model())) {
+  options_.Validate();
+}
+
+ScvxOptimizer::~ScvxOptimizer() = default;
+
+void ScvxOptimizer::set_options(const ScvxOptions& options) {
+  options.Validate();
+  options_ = options;
+}
+
+int ScvxOptimizer::HorizonIntervals(const Eigen::VectorXd& q_from, const Eigen::VectorXd& q_to) const {
+  if (options_.intervals > 0) return options_.intervals;
+  const Eigen::VectorXd& vlim = scenario().limits().velocity;
+  const double duration = std::clamp(
+      ((q_to - q_from).cwiseAbs().cwiseQuotient(options_.speed_fraction * vlim)).maxCoeff(), options_.min_duration,
+      options_.max_duration);
+  return std::max(1, static_cast<int>(std::ceil(duration / dynamics_.control_interval() - 1e-9)));
+}
+
+std::vector<Eigen::VectorXd> ScvxOptimizer::ColdSeed(const State& from, const SegmentTarget& to, int intervals) {
+  // Quintic (minimum-jerk) interpolation from (q0, v0, a=0) to (q1, v1, a=0), then the hold.
+  const int n = scenario().dof();
+  const mjModel& m = dynamics_.model();
+  mjData& d = *scratch_;
+  const double dt = dynamics_.control_interval();
+  const int move = std::max(1, intervals - to.hold_intervals);
+  const double D = move * dt;
+  const Eigen::VectorXd v1 = to.qd.value_or(Eigen::VectorXd::Zero(n));
+  const Eigen::VectorXd dp = to.q - from.q;
+  const Eigen::VectorXd c3 = (20 * dp - (8 * v1 + 12 * from.qd) * D) / (2 * std::pow(D, 3));
+  const Eigen::VectorXd c4 = (-30 * dp + (14 * v1 + 16 * from.qd) * D) / (2 * std::pow(D, 4));
+  const Eigen::VectorXd c5 = (12 * dp - 6 * (v1 + from.qd) * D) / (2 * std::pow(D, 5));
+  const Eigen::VectorXd& ulim = scenario().limits().torque;
+  std::vector<Eigen::VectorXd> u(intervals);
+  for (int i = 0; i < intervals; ++i) {
+    const double t = std::min(i * dt, D);
+    Eigen::VectorXd q = from.q + from.qd * t + c3 * std::pow(t, 3) + c4 * std::pow(t, 4) + c5 * std::pow(t, 5);
+    Eigen::VectorXd qd = from.qd + 3 * c3 * t * t + 4 * c4 * std::pow(t, 3) + 5 * c5 * std::pow(t, 4);
+    Eigen::VectorXd qdd = 6 * c3 * t + 12 * c4 * t * t + 20 * c5 * std::pow(t, 3);
+    if (i * dt >= D) {
+      q = to.q;
+      qd = to.qd.value_or(Eigen::VectorXd::Zero(n));
+      qdd.setZero();
+    }
+    std::copy_n(q.data(), n, d.qpos);
+    std::copy_n(qd.data(), n, d.qvel);
+    std::copy_n(qdd.data(), n, d.qacc);
+    mj_kinematics(&m, &d);
+    mj_comPos(&m, &d);
+    mj_comVel(&m, &d);
+    u[i].resize(n);
+    mj_rne(&m, &d, 1, u[i].data());  // M(q) q̈ + C(q, q̇) q̇ + G(q), no contact (Eq. 2 with Ω = 0)
+    u[i] = u[i].cwiseMax(-ulim).cwiseMin(ulim);
+  }
+  return u;
+}
+
+OptimizationResult ScvxOptimizer::DoOptimize(const State& from, const WarmStart* seed, const SegmentTarget& to,
+                                             const StopCondition& stop) {
+  const auto t_start = Clock::now();
+  OptimizationResult result;
+  OptimizerStats& stats = result.stats;
+  const ScvxOptions& opt = options_;
+
+  Problem pb;
+  pb.n = scenario().dof();
+  pb.P = dynamics_.num_pairs();
+  pb.dt = dynamics_.control_interval();
+  pb.from = from;
+  pb.target = to;
+  pb.lim = &scenario().limits();
+  const int n = pb.n, P = pb.P, nx = 2 * n;
+  const JointLimits& lim = *pb.lim;
+
+  Iterate cur;
+  if (seed) {
+    cur.u = seed->u;
+    cur.theta.assign(seed->u.size(), std::vector<VirtualContactParameters>(P));
+    for (size_t i = 0; i < seed->theta.size(); ++i) {
+      if (static_cast<int>(seed->theta[i].size()) == P) cur.theta[i] = seed->theta[i];
+    }
+    for (auto& ui : cur.u) ui = ui.cwiseMax(-lim.torque).cwiseMin(lim.torque);
+  } else {
+    const int T = HorizonIntervals(from.q, to.q) + to.hold_intervals;
+    cur.u = ColdSeed(from, to, T);
+    cur.theta.assign(T, std::vector<VirtualContactParameters>(P, opt.initial_virtual));
+  }
+  pb.T = static_cast<int>(cur.u.size());
+  const int T = pb.T;
+  pb.first_goal_state = std::max(1, T - to.hold_intervals);
+  const int goal_dims = to.qd ? nx : n;
+  const int goal_states = T - pb.first_goal_state + 1;
+  Eigen::VectorXd target_x(nx);
+  target_x << to.q, to.qd.value_or(Eigen::VectorXd::Zero(n));
+
+  double weight = seed ? opt.virtual_weight_max : opt.virtual_weight_initial;
+  double radius = seed ? opt.trust_region_initial / 10.0 : opt.trust_region_initial;
+
+  // ---- merit J on a rolled-out iterate (Eq. 8 with exact penalties) ----
+  auto evaluate = [&](Iterate& it) {
+    const auto t0 = Clock::now();
+    it.rollout = Rollout(dynamics_, StackState(from), it.u, it.theta, /*record_memory=*/true);
+    stats.rollout_seconds += Since(t0);
+    ++stats.rollouts;
+    CostBreakdown c;
+    if (it.rollout.numerical_error_interval >= 0) {
+      it.merit = std::numeric_limits<double>::infinity();
+      it.cost = c;
+      return;
+    }
+    for (int i = 0; i < T; ++i) {
+      c.effort += pb.dt * it.u[i].cwiseQuotient(lim.torque).squaredNorm();
+      c.effort_raw += pb.dt * it.u[i].squaredNorm();
+      c.max_torque_ratio = std::max(c.max_torque_ratio, it.u[i].cwiseAbs().cwiseQuotient(lim.torque).maxCoeff());
+      for (const auto& p : it.theta[i]) c.virtual_penalty += pb.dt * weight * Weighted(opt.virtual_weight, p);
+      c.max_virtual_force = std::max(c.max_virtual_force, it.rollout.reports[i].max_virtual_force);
+      c.max_penetration = std::max(c.max_penetration, it.rollout.reports[i].max_surface_penetration);
+    }
+    double goal_l1 = 0.0;
+    for (int i = pb.first_goal_state; i <= T; ++i) {
+      const Eigen::VectorXd e = (it.rollout.x[i] - target_x).head(goal_dims).cwiseAbs();
+      goal_l1 += e.sum();
+      c.goal_error = std::max(c.goal_error, e.head(n).maxCoeff());
+    }
+    double violation = 0.0;
+    for (int i = 1; i <= T; ++i) {
+      const auto q = it.rollout.x[i].head(n), qd = it.rollout.x[i].tail(n);
+      const Eigen::VectorXd qdd = (qd - it.rollout.x[i - 1].tail(n)) / pb.dt;
+      violation += (qd.cwiseAbs().cwiseQuotient(lim.velocity).array() - 1.0).max(0.0).sum();
+      violation += (qdd.cwiseAbs().cwiseQuotient(lim.acceleration).array() - 1.0).max(0.0).sum();
+      violation += (q - lim.q_max).array().max(0.0).sum() + (lim.q_min - q).array().max(0.0).sum();
+    }
+    c.constraint_violation = violation;
+    c.total = c.effort + c.virtual_penalty + opt.goal_penalty * goal_l1 + opt.limit_penalty * violation;
+    it.merit = c.total;
+    it.cost = c;
+  };
+
+  // The merit at a new homotopy weight: only the virtual penalty changes, no rollout needed.
+  auto reweigh = [&](Iterate& it) {
+    if (!std::isfinite(it.merit)) return;
+    double penalty = 0.0;
+    for (int i = 0; i < T; ++i) {
+      for (const auto& p : it.theta[i]) penalty += pb.dt * weight * Weighted(opt.virtual_weight, p);
+    }
+    it.cost.total += penalty - it.cost.virtual_penalty;
+    it.cost.virtual_penalty = penalty;
+    it.merit = it.cost.total;
+  };
+
+  // ---- the validated (θ = 0) form of an iterate ----
+  bool have_feasible = false;
+  ValidationReport best_validation;
+  auto try_validate = [&](const Iterate& it) {
+    const auto t0 = Clock::now();
+    ValidationReport v = ValidateTrajectory(dynamics_, from, it.u, to, opt.validation);
+    stats.rollout_seconds += Since(t0);
+    ++stats.rollouts;
+    if (v.feasible && (!have_feasible || v.replay.cost.effort < best_validation.replay.cost.effort)) {
+      best_validation = std::move(v);
+      have_feasible = true;
+      return true;
+    }
+    if (!have_feasible) best_validation = std::move(v);  // keep the latest reason for failure
+    return false;
+  };
+
+  auto finish = [&](OptimizerStatus status, std::string message) {
+    if (have_feasible && status != OptimizerStatus::kCancelled && status != OptimizerStatus::kTimeout) {
+      status = OptimizerStatus::kConverged;
+      message = fmt::format("validated after {} SCvx iterations: {}", stats.iterations, best_validation.message);
+    }
+    result.status = status;
+    result.message = std::move(message);
+    if (have_feasible) {
+      result.trajectory = best_validation.replay;
+    } else {
+      result.trajectory.dt = pb.dt;
+      result.trajectory.u = cur.u;
+      result.trajectory.theta = cur.theta;
+      result.trajectory.x = cur.rollout.x;
+      for (const auto& r : cur.rollout.reports) result.trajectory.contact.push_back(r.surfaces_touched);
+      result.trajectory.cost = cur.cost;
+    }
+    result.validation = best_validation;
+    stats.final_trust_region = radius;
+    stats.final_virtual_weight = weight;
+    stats.wall_seconds = Since(t_start);
+    return result;
+  };
+
+  evaluate(cur);
+  if (!std::isfinite(cur.merit)) {
+    return finish(OptimizerStatus::kNumericalError, "the initial rollout failed numerically");
+  }
+  if (try_validate(cur) && opt.stop_at_first_feasible) return finish(OptimizerStatus::kConverged, "");
+
+  std::vector<IntervalJacobians> jac(T);
+  int qp_failures = 0;
+  bool need_linearization = true;
+  std::vector<int> active;  // candidate pairs reported within range somewhere in the nominal rollout
+
+  while (stats.iterations < opt.max_iterations) {
+    if (stop.cancelled()) return finish(OptimizerStatus::kCancelled, "cancelled");
+    if (stop.timed_out()) return finish(OptimizerStatus::kTimeout, "time limit reached");
+
+    // ---- 2. linearize every interval around the nominal rollout ----
+    if (need_linearization) {
+      const auto t0 = Clock::now();
+      std::vector<char> in_range(P, 0);
+      for (int i = 0; i < T; ++i) {
+        if (stop.ShouldStop()) break;
+        LinearizeInterval(dynamics_, cur.rollout.x[i], cur.u[i], cur.theta[i], cur.rollout.memory[i], opt.linearization,
+                          jac[i]);
+        stats.interval_rollouts += jac[i].rollouts;
+        ++stats.linearized_intervals;
+        for (int p = 0; p < P; ++p) in_range[p] |= cur.rollout.reports[i].pair_in_range[p];
+      }
+      stats.linearize_seconds += Since(t0);
+      if (stop.ShouldStop()) continue;  // reported at the top of the loop
+      active.clear();
+      for (int p = 0; p < P; ++p) {
+        if (in_range[p]) active.push_back(p);
+      }
+      need_linearization = false;
+    }
+    const int Pa = static_cast<int>(active.size());
+
+    // ---- 3. the convex subproblem in the deltas ----
+    const int base_th = T * n;
+    const int base_x = base_th + T * Pa * kVirtualParametersPerPair;
+    const int base_sv = base_x + T * nx;
+    const int base_sa = base_sv + T * n;
+    const int base_sq = base_sa + T * n;
+    const int base_ep = base_sq + T * n;
+    const int base_em = base_ep + goal_states * goal_dims;
+    const int nvar = base_em + goal_states * goal_dims;
+    auto iu = [&](int i, int j) { return i * n + j; };
+    auto ith = [&](int i, int a, int k) { return base_th + (i * Pa + a) * kVirtualParametersPerPair + k; };
+    auto ixs = [&](int i, int r) { return base_x + (i - 1) * nx + r; };  // state i = 1..T
+
+    ConvexQp qp;
+    qp.hessian_diagonal.setZero(nvar);
+    qp.gradient.setZero(nvar);
+    qp.lower.setConstant(nvar, -kInfinity);
+    qp.upper.setConstant(nvar, kInfinity);
+    std::vector<double> row_lo, row_hi;
+    auto add_row = [&](double lo, double hi) {
+      row_lo.push_back(lo);
+      row_hi.push_back(hi);
+      return static_cast<int>(row_lo.size()) - 1;
+    };
+    auto& A = qp.constraint_entries;
+    A.reserve(static_cast<size_t>(T) * nx * (nx + n + Pa * kVirtualParametersPerPair + 1) + 8 * T * n);
+
+    double constant = 0.0;
+    for (int i = 0; i < T; ++i) {
+      for (int j = 0; j < n; ++j) {
+        const double w = pb.dt / (lim.torque[j] * lim.torque[j]);
+        const double u = cur.u[i][j];
+        qp.hessian_diagonal[iu(i, j)] = 2.0 * w;
+        qp.gradient[iu(i, j)] = 2.0 * w * u;
+        constant += w * u * u;
+        qp.lower[iu(i, j)] = std::max(-lim.torque[j] - u, -radius);
+        qp.upper[iu(i, j)] = std::min(lim.torque[j] - u, radius);
+      }
+      for (int p = 0; p < P; ++p) constant += pb.dt * weight * Weighted(opt.virtual_weight, cur.theta[i][p]);
+      for (int a = 0; a < Pa; ++a) {
+        const VirtualContactParameters& th = cur.theta[i][active[a]];
+        for (int k = 0; k < kVirtualParametersPerPair; ++k) {
+          const int v = ith(i, a, k);
+          qp.gradient[v] = pb.dt * weight * Field(opt.virtual_weight, k);
+          const double box = radius * Field(opt.theta_trust_scale, k);
+          qp.lower[v] = std::max(-Field(th, k), -box);
+          qp.upper[v] = box;
+        }
+      }
+    }
+    for (int v = base_sv; v < base_ep; ++v) {
+      qp.lower[v] = 0.0;
+      qp.gradient[v] = opt.limit_penalty;
+    }
+    for (int v = base_ep; v < nvar; ++v) {
+      qp.lower[v] = 0.0;
+      qp.gradient[v] = opt.goal_penalty;
+    }
+    qp.constant = constant;
+
+    // Linearized dynamics: δx_{i+1} − A_i δx_i − B_i δu_i − C_i δθ_i = 0, δx_0 = 0.
+    for (int i = 0; i < T; ++i) {
+      const IntervalJacobians& J = jac[i];
+      for (int r = 0; r < nx; ++r) {
+        const int row = add_row(0.0, 0.0);
+        A.emplace_back(row, ixs(i + 1, r), 1.0);
+        if (i > 0) {
+          for (int c = 0; c < nx; ++c) {
+            if (J.A(r, c) != 0.0) A.emplace_back(row, ixs(i, c), -J.A(r, c));
+          }
+        }
+        for (int j = 0; j < n; ++j) {
+          if (J.B(r, j) != 0.0) A.emplace_back(row, iu(i, j), -J.B(r, j));
+        }
+        for (int a = 0; a < Pa; ++a) {
+          for (int k = 0; k < kVirtualParametersPerPair; ++k) {
+            const double c = J.C(r, kVirtualParametersPerPair * active[a] + k);
+            if (c != 0.0) A.emplace_back(row, ith(i, a, k), -c);
+          }
+        }
+      }
+    }
+    // Limits, softened by normalized L1 slacks.
+    for (int i = 1; i <= T; ++i) {
+      const Eigen::VectorXd& x = cur.rollout.x[i];
+      const Eigen::VectorXd& x_prev = cur.rollout.x[i - 1];
+      for (int j = 0; j < n; ++j) {
+        const double vl = lim.velocity[j], al = lim.acceleration[j];
+        const int sv = base_sv + (i - 1) * n + j, sa = base_sa + (i - 1) * n + j, sq = base_sq + (i - 1) * n + j;
+        // |q̇ + δq̇| ≤ q̇_lim (1 + s)
+        int row = add_row(-kInfinity, vl - x[n + j]);
+        A.emplace_back(row, ixs(i, n + j), 1.0);
+        A.emplace_back(row, sv, -vl);
+        row = add_row(-vl - x[n + j], kInfinity);
+        A.emplace_back(row, ixs(i, n + j), 1.0);
+        A.emplace_back(row, sv, vl);
+        // |(q̇_i + δq̇_i − q̇_{i−1} − δq̇_{i−1}) / dt| ≤ q̈_lim (1 + s)
+        const double acc = (x[n + j] - x_prev[n + j]) / pb.dt;
+        row = add_row(-kInfinity, al - acc);
+        A.emplace_back(row, ixs(i, n + j), 1.0 / pb.dt);
+        if (i > 1) A.emplace_back(row, ixs(i - 1, n + j), -1.0 / pb.dt);
+        A.emplace_back(row, sa, -al);
+        row = add_row(-al - acc, kInfinity);
+        A.emplace_back(row, ixs(i, n + j), 1.0 / pb.dt);
+        if (i > 1) A.emplace_back(row, ixs(i - 1, n + j), -1.0 / pb.dt);
+        A.emplace_back(row, sa, al);
+        // q_min − s ≤ q + δq ≤ q_max + s
+        row = add_row(-kInfinity, lim.q_max[j] - x[j]);
+        A.emplace_back(row, ixs(i, j), 1.0);
+        A.emplace_back(row, sq, -1.0);
+        row = add_row(lim.q_min[j] - x[j], kInfinity);
+        A.emplace_back(row, ixs(i, j), 1.0);
+        A.emplace_back(row, sq, 1.0);
+      }
+    }
+    // Target: x_i + δx_i − x_target = e⁺ − e⁻ on the goal states.
+    for (int g = 0; g < goal_states; ++g) {
+      const int i = pb.first_goal_state + g;
+      for (int r = 0; r < goal_dims; ++r) {
+        const double rhs = target_x[r] - cur.rollout.x[i][r];
+        const int row = add_row(rhs, rhs);
+        A.emplace_back(row, ixs(i, r), 1.0);
+        A.emplace_back(row, base_ep + g * goal_dims + r, -1.0);
+        A.emplace_back(row, base_em + g * goal_dims + r, 1.0);
+      }
+    }
+    qp.constraint_lower = Eigen::Map<Eigen::VectorXd>(row_lo.data(), static_cast<Eigen::Index>(row_lo.size()));
+    qp.constraint_upper = Eigen::Map<Eigen::VectorXd>(row_hi.data(), static_cast<Eigen::Index>(row_hi.size()));
+
+    const auto t_qp = Clock::now();
+    const QpSolution sol = qp_solver_->Solve(qp);
+    stats.qp_seconds += Since(t_qp);
+    stats.qp_iterations += sol.iterations;
+    if (auto* ipopt = dynamic_cast<IpoptQpSolver*>(qp_solver_.get())) stats.qp_lock_wait_seconds = ipopt->lock_wait_seconds();
+    ++stats.iterations;
+    if (sol.status != QpStatus::kSolved) {
+      if (++qp_failures >= 3) {
+        return finish(OptimizerStatus::kNumericalError, fmt::format("the convex subproblem failed: {}", sol.message));
+      }
+      radius /= opt.trust_shrink;
+      continue;
+    }
+    qp_failures = 0;
+    const double predicted = cur.merit - sol.objective;
+    if (predicted <= opt.convergence_tolerance * (1.0 + std::abs(cur.merit)) || radius < opt.trust_region_min) {
+      // Stationary for this homotopy weight: tighten the homotopy, or stop.
+      if (have_feasible) return finish(OptimizerStatus::kConverged, "");
+      if (weight >= opt.virtual_weight_max) {
+        return finish(OptimizerStatus::kInfeasible,
+                      fmt::format("converged without a feasible trajectory (merit {:.4g}): {}", cur.merit,
+                                  best_validation.message));
+      }
+      weight = std::min(opt.virtual_weight_max, weight * std::pow(opt.virtual_weight_growth, 4));
+      radius = std::max(radius, opt.trust_region_initial / 10.0);
+      reweigh(cur);
+      continue;
+    }
+
+    // ---- 4. candidate: apply the step, roll out, and compare actual with predicted decrease ----
+    Iterate cand;
+    cand.u = cur.u;
+    cand.theta = cur.theta;
+    for (int i = 0; i < T; ++i) {
+      for (int j = 0; j < n; ++j) {
+        cand.u[i][j] = std::clamp(cur.u[i][j] + sol.z[iu(i, j)], -lim.torque[j], lim.torque[j]);
+      }
+      for (int a = 0; a < Pa; ++a) {
+        VirtualContactParameters& th = cand.theta[i][active[a]];
+        for (int k = 0; k < kVirtualParametersPerPair; ++k) {
+          double v = Field(th, k) + sol.z[ith(i, a, k)];
+          Field(th, k) = v < kVirtualZero ? 0.0 : v;
+        }
+      }
+    }
+    evaluate(cand);
+    const double actual = cur.merit - cand.merit;
+    const double rho = std::isfinite(cand.merit) ? actual / predicted : -1.0;
+    if (std::getenv("INSAT_SCVX_TRACE")) {
+      fmt::print(stderr, "scvx it {:3d} r {:9.4g} w {:8.3g} J {:10.5g} pred {:10.4g} act {:10.4g} rho {:7.3f} qp_it {} | eff {:.4g} virt {:.4g} goal {:.4g} viol {:.4g}\n",
+                 stats.iterations, radius, weight, cur.merit, predicted, actual, rho, sol.iterations, cur.cost.effort,
+                 cur.cost.virtual_penalty, cur.cost.goal_error, cur.cost.constraint_violation);
+    }
+    if (rho < opt.rho0) {
+      radius /= opt.trust_shrink;  // reject
+      continue;
+    }
+    if (rho < opt.rho1) {
+      radius /= opt.trust_shrink;
+    } else if (rho >= opt.rho2) {
+      radius *= opt.trust_expand;
+    }
+    cur = std::move(cand);
+    ++stats.accepted;
+    need_linearization = true;
+    if (try_validate(cur) && opt.stop_at_first_feasible) return finish(OptimizerStatus::kConverged, "");
+    // Homotopy: the virtual forces become costlier with every accepted step.
+    if (weight < opt.virtual_weight_max) {
+      weight = std::min(opt.virtual_weight_max, weight * opt.virtual_weight_growth);
+      reweigh(cur);
+    }
+  }
+  return finish(OptimizerStatus::kMaxIterations,
+                fmt::format("no feasible trajectory after {} SCvx iterations: {}", stats.iterations, best_validation.message));
+}
+
+}  // namespace insat

@@ -1,0 +1,98 @@
+#pragma once
+// Contact-implicit trajectory optimization by successive convexification (SCvx), after Önol, Long
+// and Padır, ICRA 2019 (the paper's [12]), over MuJoCo rollouts with the virtual contact model.
+//
+// Decision variables: joint torques u_i (size N) and virtual parameters θ_i,p = (k, b, μ) ≥ 0 for
+// every control interval i and candidate pair p (per interval: the virtual force can act where it
+// helps and vanish elsewhere). Each iteration
+//   1. rolls out the nonlinear dynamics x_{i+1} = f(x_i, u_i, θ_i) (ContactDynamics),
+//   2. linearizes every interval (core/linearization.h),
+//   3. solves the convex subproblem in the deltas inside a box trust region with Ipopt:
+//        min  Σ dt‖(u+δu)/u_lim‖² + w Σ dt·(θ+δθ) + λ_goal Σ|goal error| + λ_lim Σ slack
+//        s.t. δx_0 = 0, δx_{i+1} = A_i δx_i + B_i δu_i + C_i δθ_i,  |u+δu| ≤ u_lim,  θ+δθ ≥ 0,
+//             velocity / acceleration / joint-range limits softened by L1 slacks,
+//             |δu| ≤ r, |δθ| ≤ r·scale (trust region),
+//   4. accepts or rejects by ρ = actual / predicted decrease of the merit (the same penalized cost
+//      evaluated on the nonlinear rollout), growing or shrinking r (published CITO settings:
+//      r0 = 100, ρ0/ρ1/ρ2 = 0/0.25/0.9, ×3.2, ÷2, 50 iterations).
+// The weight w on θ rises geometrically with every accepted step (the homotopy that starts relaxed,
+// with large virtual forces, and drives them to zero). After every accepted step the iterate's
+// torques are replayed with θ = 0 by the TrajectoryValidator; only such a validated trajectory is
+// ever called feasible.
+//
+// Threading: an ScvxOptimizer owns its ContactDynamics (hence its mjData) and QP solver; use one per
+// thread. Results are deterministic: the same problem gives bit-identical trajectories.
+
+#include <memory>
+
+#include "core/contact_dynamics.h"
+#include "core/convex_qp.h"
+#include "core/linearization.h"
+#include "core/trajectory_optimizer.h"
+
+namespace insat {
+
+struct ScvxOptions {
+  // Horizon: T = intervals, or chosen from the joint distance and the velocity limits.
+  int intervals = 0;                      ///< 0: automatic
+  double speed_fraction = 0.35;           ///< automatic: duration = max_j |Δq_j| / (fraction · q̇_lim,j)
+  double min_duration = 0.4;              ///< [s] automatic horizon bounds (before the hold)
+  double max_duration = 4.0;             ///< (SegmentTarget::hold_intervals are added to the horizon)
+
+  // SCvx (published CITO settings).
+  int max_iterations = 50;
+  double trust_region_initial = 100.0;    ///< r0 [N·m] on δu; θ uses r·theta_trust_scale
+  double trust_region_min = 1e-3;
+  double rho0 = 0.0, rho1 = 0.25, rho2 = 0.9;
+  double trust_expand = 3.2, trust_shrink = 2.0;
+  double convergence_tolerance = 1e-4;    ///< stop when the predicted decrease < tol · (1 + J)
+
+  // Virtual contact homotopy.
+  VirtualContactParameters initial_virtual{10.0, 1.0, 0.5};  ///< relaxed start (k [N], b [N·s/m], μ)
+  VirtualContactParameters virtual_weight{1.0, 1.0, 10.0};   ///< relative weights of k, b, μ in the penalty
+  double virtual_weight_initial = 1e-3;   ///< w at the first iteration
+  double virtual_weight_growth = 1.6;     ///< w ← w·growth on every accepted step
+  double virtual_weight_max = 1e2;
+  VirtualContactParameters theta_trust_scale{1.0, 0.1, 0.05};  ///< trust region of θ per unit r
+
+  // Exact penalties (per unit of violation; limits are normalized by the limit itself).
+  double goal_penalty = 300.0;            ///< per rad (and per rad/s at a goal velocity)
+  double limit_penalty = 300.0;
+
+  bool stop_at_first_feasible = false;    ///< return the first validated iterate (planner speed)
+  LinearizationOptions linearization;
+  ValidationOptions validation;
+  void Validate() const;
+};
+
+class ScvxOptimizer final : public TrajectoryOptimizer {
+ public:
+  ScvxOptimizer(std::shared_ptr<const Scenario> scenario, std::shared_ptr<const mjModel> model,
+                const ScvxOptions& options = {}, const ContactDynamicsOptions& dynamics_options = {});
+  explicit ScvxOptimizer(std::shared_ptr<const Scenario> scenario, const ScvxOptions& options = {},
+                         const ContactDynamicsOptions& dynamics_options = {});
+  ~ScvxOptimizer() override;
+
+  const Scenario& scenario() const override { return dynamics_.scenario(); }
+  ContactDynamics& dynamics() { return dynamics_; }
+  const ScvxOptions& options() const { return options_; }
+  void set_options(const ScvxOptions& options);
+
+  /// Number of intervals the automatic horizon gives for a segment (excluding the hold).
+  int HorizonIntervals(const Eigen::VectorXd& q_from, const Eigen::VectorXd& q_to) const;
+
+  /// The cold seed: torques of a minimum-jerk joint-space interpolation by inverse dynamics without
+  /// contact, clamped to the torque limits (no contact schedule, no template).
+  std::vector<Eigen::VectorXd> ColdSeed(const State& from, const SegmentTarget& to, int intervals);
+
+ private:
+  OptimizationResult DoOptimize(const State& from, const WarmStart* seed, const SegmentTarget& to,
+                                const StopCondition& stop) override;
+  struct Problem;
+  ContactDynamics dynamics_;
+  ScvxOptions options_;
+  std::unique_ptr<ConvexQpSolver> qp_solver_;
+  MjDataPtr scratch_;
+};
+
+}  // namespace insat

@@ -1,0 +1,22 @@
+#include "core/trajectory.h"
+
+#include <algorithm>
+
+namespace insat {
+
+double Trajectory::contact_fraction() const {
+  if (contact.empty()) return 0.0;
+  const auto touching = std::count_if(contact.begin(), contact.end(), [](std::uint64_t c) { return c != 0; });
+  return static_cast<double>(touching) / static_cast<double>(contact.size());
+}
+
+bool Trajectory::virtual_forces_off() const {
+  for (const auto& step : theta) {
+    for (const auto& p : step) {
+      if (!p.is_zero()) return false;
+    }
+  }
+  return true;
+}
+
+}  // namespace insat

@@ -1,0 +1,49 @@
+#pragma once
+// A full-D trajectory φ (paper Sec. V): times, states, joint torques, virtual contact parameters
+// and per-step contact flags, with its cost breakdown. A value type; copies are deep.
+
+#include <cstdint>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "core/scenario.h"
+#include "core/virtual_contact_model.h"
+
+namespace insat {
+
+struct CostBreakdown {
+  double effort = 0.0;             ///< Σ dt ‖u/u_lim‖² (the optimized effort, Eq. 8; dimensionless·s)
+  double effort_raw = 0.0;         ///< Σ dt ‖u‖² [N²·m²·s]
+  double virtual_penalty = 0.0;    ///< Σ w·θ at the current homotopy weight
+  double goal_error = 0.0;         ///< max |q_T − q_to| [rad] (and scaled velocity error at a goal)
+  double constraint_violation = 0.0; ///< Σ of limit violations (velocity, acceleration, joint range)
+  double max_virtual_force = 0.0;  ///< largest |Γ| applied [N]
+  double max_torque_ratio = 0.0;   ///< max |u|/u_lim
+  double max_penetration = 0.0;    ///< deepest contact-surface penetration [m]
+  double total = 0.0;              ///< the merit J minimized by the optimizer
+};
+
+struct Trajectory {
+  double dt = 0.0;                                          ///< control interval [s]
+  std::vector<Eigen::VectorXd> x;                           ///< T+1 states [q; q̇]
+  std::vector<Eigen::VectorXd> u;                           ///< T joint torques [N·m]
+  std::vector<std::vector<VirtualContactParameters>> theta; ///< T × pairs (empty: all zero)
+  std::vector<std::uint64_t> contact;                       ///< T per-interval surface bitmask
+  CostBreakdown cost;
+
+  int intervals() const { return static_cast<int>(u.size()); }
+  double duration() const { return dt * intervals(); }
+  int dof() const { return x.empty() ? 0 : static_cast<int>(x.front().size() / 2); }
+  State state(int i) const {
+    const int n = dof();
+    return {x[i].head(n), x[i].tail(n)};
+  }
+  State final_state() const { return state(static_cast<int>(x.size()) - 1); }
+  /// Fraction of intervals touching any contact surface.
+  double contact_fraction() const;
+  /// True if every virtual parameter is exactly zero.
+  bool virtual_forces_off() const;
+};
+
+}  // namespace insat

@@ -1,0 +1,108 @@
+#include "core/trajectory_validator.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include <fmt/format.h>
+
+namespace insat {
+
+ValidationReport ValidateTrajectory(ContactDynamics& dynamics, const State& from, const std::vector<Eigen::VectorXd>& u,
+                                    const SegmentTarget& target, const ValidationOptions& options) {
+  const Scenario& scenario = dynamics.scenario();
+  const JointLimits& lim = scenario.limits();
+  const int n = scenario.dof();
+  const double dt = dynamics.control_interval();
+  const double slack = 1.0 + options.limit_tolerance;
+  ValidationReport r;
+  std::vector<std::string> problems;
+  if (u.empty()) problems.push_back("the trajectory has no control intervals");
+
+  for (size_t i = 0; i < u.size(); ++i) {
+    if (!u[i].allFinite()) {
+      problems.push_back(fmt::format("u[{}] is not finite", i));
+      break;
+    }
+    r.max_torque_ratio = std::max(r.max_torque_ratio, u[i].cwiseAbs().cwiseQuotient(lim.torque).maxCoeff());
+  }
+  RolloutResult replay = Rollout(dynamics, StackState(from), u);
+  r.replay.dt = dt;
+  r.replay.u = u;
+  r.replay.x = replay.x;
+  for (const auto& rep : replay.reports) {
+    r.replay.contact.push_back(rep.surfaces_touched);
+    r.max_surface_penetration = std::max(r.max_surface_penetration, rep.max_surface_penetration);
+    r.collision |= rep.collision;
+  }
+  if (replay.numerical_error_interval >= 0) {
+    r.numerical_error = true;
+    problems.push_back(fmt::format("MuJoCo numerical error at interval {}: {}", replay.numerical_error_interval,
+                                   replay.reports[replay.numerical_error_interval].warning));
+  }
+  if (r.max_torque_ratio > slack) problems.push_back(fmt::format("torque {:.3f}x its limit", r.max_torque_ratio));
+
+  bool range_violated = false;
+  for (size_t i = 1; i < r.replay.x.size(); ++i) {
+    const auto q = r.replay.x[i].head(n), qd = r.replay.x[i].tail(n);
+    r.max_velocity_ratio = std::max(r.max_velocity_ratio, qd.cwiseAbs().cwiseQuotient(lim.velocity).maxCoeff());
+    const Eigen::VectorXd qdd = (qd - r.replay.x[i - 1].tail(n)) / dt;
+    r.max_acceleration_ratio = std::max(r.max_acceleration_ratio, qdd.cwiseAbs().cwiseQuotient(lim.acceleration).maxCoeff());
+    range_violated |= ((q - lim.q_max).array() > 1e-9).any() || ((lim.q_min - q).array() > 1e-9).any();
+  }
+  if (r.max_velocity_ratio > slack) problems.push_back(fmt::format("velocity {:.3f}x its limit", r.max_velocity_ratio));
+  if (r.max_acceleration_ratio > slack) {
+    problems.push_back(fmt::format("acceleration {:.3f}x its limit", r.max_acceleration_ratio));
+  }
+  if (range_violated) problems.push_back("a joint left its range");
+  if (r.collision) {
+    // Name the first collision.
+    for (const auto& rep : replay.reports) {
+      if (rep.collision) {
+        problems.push_back(fmt::format("collision: {} penetrated {} (not a contact surface)",
+                                       ObjectName(scenario.model(), mjOBJ_GEOM, rep.collision_robot_geom),
+                                       ObjectName(scenario.model(), mjOBJ_GEOM, rep.collision_other_geom)));
+        break;
+      }
+    }
+  }
+  const double beta = dynamics.options().surface_band;
+  if (r.max_surface_penetration > beta) {
+    problems.push_back(fmt::format("penetrates a contact surface by {:.4f} m (> beta = {} m)", r.max_surface_penetration, beta));
+  }
+
+  // The target on the final hold states.
+  const int last = static_cast<int>(r.replay.x.size()) - 1;
+  const int first_hold = std::max(0, last - std::max(0, target.hold_intervals));
+  for (int i = first_hold; i <= last; ++i) {
+    r.goal_error = std::max(r.goal_error, (r.replay.x[i].head(n) - target.q).cwiseAbs().maxCoeff());
+    if (target.qd) {
+      r.goal_velocity_error = std::max(r.goal_velocity_error, (r.replay.x[i].tail(n) - *target.qd).cwiseAbs().maxCoeff());
+    }
+  }
+  if (!(r.goal_error <= options.goal_tolerance)) {
+    problems.push_back(fmt::format("misses the target by {:.4f} rad (tolerance {})", r.goal_error, options.goal_tolerance));
+  }
+  if (target.qd && !(r.goal_velocity_error <= options.goal_velocity_tolerance)) {
+    problems.push_back(fmt::format("target velocity off by {:.4f} rad/s (tolerance {})", r.goal_velocity_error,
+                                   options.goal_velocity_tolerance));
+  }
+
+  r.replay.cost.max_torque_ratio = r.max_torque_ratio;
+  r.replay.cost.max_penetration = r.max_surface_penetration;
+  r.replay.cost.goal_error = r.goal_error;
+  for (const auto& ui : u) {
+    r.replay.cost.effort += dt * ui.cwiseQuotient(lim.torque).squaredNorm();
+    r.replay.cost.effort_raw += dt * ui.squaredNorm();
+  }
+  r.replay.cost.total = r.replay.cost.effort;
+  r.feasible = problems.empty();
+  if (r.feasible) {
+    r.message = "feasible";
+  } else {
+    r.message = problems.front();
+    for (size_t k = 1; k < problems.size(); ++k) r.message += "; " + problems[k];
+  }
+  return r;
+}
+
+}  // namespace insat

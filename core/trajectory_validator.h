@@ -1,0 +1,54 @@
+#pragma once
+// TrajectoryValidator: the only judge of feasibility. It replays the joint torques in plain MuJoCo
+// (every virtual force off) from the start state and checks every limit of Eq. 1:
+//   - the target is reached: |q − q_to| ≤ goal_tolerance (and |q̇ − q̇_to| ≤ goal_velocity_tolerance
+//     when the target prescribes a velocity) on the final `hold_intervals` + 1 states;
+//   - |u| ≤ u_lim at every interval, |q̇| ≤ q̇_lim and joint limits at every state, and the
+//     interval-average acceleration |Δq̇/dt| ≤ q̈_lim;
+//   - no robot geom penetrates a non-surface geom at all, and contact surfaces by no more than β.
+// The replayed states (not the optimizer's) become the trajectory that is reported.
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "core/contact_dynamics.h"
+#include "core/trajectory.h"
+
+namespace insat {
+
+/// Where a trajectory optimization must end (paper: λ^{-1}(x'_L)): a configuration, and a velocity
+/// only at the goal (x^G); velocity is free at intermediate lattice nodes.
+struct SegmentTarget {
+  Eigen::VectorXd q;                  ///< size N [rad]
+  std::optional<Eigen::VectorXd> qd;  ///< size N [rad/s], or free
+  int hold_intervals = 0;             ///< the target must hold for this many final intervals
+};
+
+struct ValidationOptions {
+  double goal_tolerance = 0.02;           ///< [rad], max-norm
+  double goal_velocity_tolerance = 0.1;   ///< [rad/s], max-norm (prescribed velocity only)
+  double limit_tolerance = 1e-9;          ///< relative slack on every limit (rounding only)
+};
+
+struct ValidationReport {
+  bool feasible = false;
+  std::string message;                   ///< "feasible" or every reason it is not, '; '-separated
+  double goal_error = 0.0;               ///< worst |q − q_to| over the hold states [rad]
+  double goal_velocity_error = 0.0;      ///< worst |q̇ − q̇_to| (prescribed velocity only)
+  double max_torque_ratio = 0.0;         ///< max |u|/u_lim
+  double max_velocity_ratio = 0.0;       ///< max |q̇|/q̇_lim
+  double max_acceleration_ratio = 0.0;   ///< max |Δq̇/dt|/q̈_lim
+  double max_surface_penetration = 0.0;  ///< [m]
+  bool collision = false;
+  bool numerical_error = false;
+  Trajectory replay;                     ///< plain-MuJoCo states, θ all zero
+};
+
+/// Replays `u` from `from` with the virtual contact model off and checks the limits.
+ValidationReport ValidateTrajectory(ContactDynamics& dynamics, const State& from, const std::vector<Eigen::VectorXd>& u,
+                                    const SegmentTarget& target, const ValidationOptions& options = {});
+
+}  // namespace insat

@@ -1,0 +1,40 @@
+<!-- Test model for bracing: a planar two-link arm with a 1 kg payload at its tip. Stretched out
+     horizontally (the goal) it needs 12.7 N·m at the shoulder, more than its 8 N·m limit; resting its
+     forearm and payload on the table top it needs far less. The start, raised above the table, is
+     holdable in free space. -->
+<mujoco model="brace_arm_free">
+  <compiler angle="radian"/>
+  <option timestep="0.002" integrator="Euler"/>
+  <default>
+    <geom contype="1" conaffinity="0" friction="0.7 0.005 0.0001"/>
+  </default>
+  <worldbody>
+    <light pos="0 -2 3" dir="0 1 -1"/>
+    
+    <body name="link1" pos="0 0 0.7">
+      <joint name="shoulder" type="hinge" axis="0 -1 0" range="-2.5 2.5" limited="true"/>
+      <geom name="link1_geom" type="capsule" fromto="0 0 0 0.35 0 0" size="0.03" mass="1"/>
+      <body name="link2" pos="0.35 0 0">
+        <joint name="elbow" type="hinge" axis="0 -1 0" range="-2.5 2.5" limited="true"/>
+        <geom name="link2_geom" type="capsule" fromto="0 0 0 0.35 0 0" size="0.03" mass="0.8"/>
+        <body name="payload" pos="0.35 0 0">
+          <geom name="payload_geom" type="box" size="0.03 0.03 0.03" mass="1"/>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+  <actuator>
+    <motor name="shoulder_motor" joint="shoulder" gear="1" ctrllimited="true" ctrlrange="-8 8"/>
+    <motor name="elbow_motor" joint="elbow" gear="1" ctrllimited="true" ctrlrange="-6 6"/>
+  </actuator>
+  <custom>
+    <numeric name="insat_velocity_limit" data="3 3"/>
+    <numeric name="insat_acceleration_limit" data="30 30"/>
+    <text name="insat_contact_surfaces" data=" "/>
+    <text name="insat_payload_body" data="payload"/>
+  </custom>
+  <keyframe>
+    <key name="start" qpos="0.8 1.0" qvel="0 0"/>
+    <key name="goal" qpos="0 0" qvel="0 0"/>
+  </keyframe>
+</mujoco>
