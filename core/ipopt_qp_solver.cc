@@ -1,6 +1,7 @@
 #include "core/ipopt_qp_solver.h"
 
 #include <chrono>
+#include <cstdlib>
 #include <mutex>
 #include <stdexcept>
 
@@ -126,7 +127,7 @@ IpoptQpSolver::IpoptQpSolver(const IpoptQpOptions& options) : impl_(std::make_un
   std::lock_guard<std::mutex> lock(IpoptMutex());
   impl_->app = IpoptApplicationFactory();
   auto& o = *impl_->app->Options();
-  o.SetIntegerValue("print_level", options.print_level);
+  o.SetIntegerValue("print_level", std::getenv("INSAT_IPOPT_PRINT") ? std::atoi(std::getenv("INSAT_IPOPT_PRINT")) : options.print_level);
   o.SetStringValue("sb", "yes");
   o.SetNumericValue("tol", options.tolerance);
   o.SetIntegerValue("max_iter", options.max_iterations);

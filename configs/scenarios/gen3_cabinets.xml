@@ -14,7 +14,7 @@
      goal:  payload centre (0.48, -0.22, 0.25) on shelf B at its front end.
      Both are statically feasible even without the boards (|G_2| = 35.2 and 28.2 of 39 N·m), so the
      free-space twin is solvable; bracing lowers the torques (joint_2 most).
-     Keyframe contacts: payload bottom 0.3 mm into the board (dist -0.00015 m for box-box).
+     Keyframe contacts: payload bottom 0.3 mm into the board (MuJoCo reports box-box dist -0.00015 m).
      Contact surfaces: both shelf boards and the four cabinet side walls. -->
 <mujoco model="gen3_cabinets">
   <compiler angle="radian" autolimits="true" eulerseq="XYZ"/>
@@ -23,6 +23,12 @@
   <visual>
     <headlight ambient="0.3 0.3 0.3" diffuse="0.5 0.5 0.5"/>
   </visual>
+
+  <asset>
+    <texture name="sky" type="skybox" builtin="gradient" rgb1="0.55 0.7 0.85" rgb2="0.15 0.2 0.3" width="256" height="256"/>
+    <texture name="grid" type="2d" builtin="checker" rgb1="0.82 0.82 0.8" rgb2="0.7 0.7 0.68" width="256" height="256"/>
+    <material name="ground_mat" texture="grid" texrepeat="8 8" reflectance="0.05"/>
+  </asset>
 
   <default>
     <!-- The payload: a 0.1 m cube, 2.5 kg, its centre 0.05 m out along the end-effector z axis. -->
@@ -38,7 +44,7 @@
 
   <worldbody>
     <light name="key_light" pos="0.5 -2 3" dir="-0.2 0.6 -0.8" diffuse="0.8 0.8 0.8" directional="true"/>
-    <geom name="ground" class="env" type="plane" size="3 3 0.05" pos="0 0 -0.6" rgba="0.8 0.8 0.8 1"/>
+    <geom name="ground" class="env" type="plane" size="3 3 0.05" material="ground_mat" rgba="0.5 0.5 0.5 1" pos="0 0 -0.6"/>
     <geom name="pedestal" class="env" type="box" size="0.12 0.12 0.3" pos="0 0 -0.3" rgba="0.3 0.3 0.32 1"/>
 
     <!-- Cabinet A (+y). -->

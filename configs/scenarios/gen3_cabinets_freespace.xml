@@ -12,6 +12,12 @@
     <headlight ambient="0.3 0.3 0.3" diffuse="0.5 0.5 0.5"/>
   </visual>
 
+  <asset>
+    <texture name="sky" type="skybox" builtin="gradient" rgb1="0.55 0.7 0.85" rgb2="0.15 0.2 0.3" width="256" height="256"/>
+    <texture name="grid" type="2d" builtin="checker" rgb1="0.82 0.82 0.8" rgb2="0.7 0.7 0.68" width="256" height="256"/>
+    <material name="ground_mat" texture="grid" texrepeat="8 8" reflectance="0.05"/>
+  </asset>
+
   <default>
     <default class="payload">
       <geom type="box" size="0.05 0.05 0.05" pos="0 0 0.05" mass="2.5"/>
@@ -25,7 +31,7 @@
 
   <worldbody>
     <light name="key_light" pos="0.5 -2 3" dir="-0.2 0.6 -0.8" diffuse="0.8 0.8 0.8" directional="true"/>
-    <geom name="ground" class="env" type="plane" size="3 3 0.05" pos="0 0 -0.6" rgba="0.8 0.8 0.8 1"/>
+    <geom name="ground" class="env" type="plane" size="3 3 0.05" material="ground_mat" rgba="0.5 0.5 0.5 1" pos="0 0 -0.6"/>
     <geom name="pedestal" class="env" type="box" size="0.12 0.12 0.3" pos="0 0 -0.3" rgba="0.3 0.3 0.32 1"/>
   </worldbody>
 

@@ -13,7 +13,7 @@
      side walls y = +-0.25, back x = 0.86, open front x = 0.40.
      Table top z = 0.1003, x in [-0.30, 0.35], y in [0.35, 0.85].
      Contact surfaces: shelf board, shelf side walls, table top. Keyframe contacts: payload bottom
-     0.3 mm into the board / table top (dist -0.0003 m). -->
+     0.3 mm into the board / table top (MuJoCo reports box-box dist -0.00015 m). -->
 <mujoco model="gen3_shelf_to_table">
   <compiler angle="radian" autolimits="true" eulerseq="XYZ"/>
   <option timestep="0.002" integrator="Euler" gravity="0 0 -9.81"/>
@@ -21,6 +21,12 @@
   <visual>
     <headlight ambient="0.3 0.3 0.3" diffuse="0.5 0.5 0.5"/>
   </visual>
+
+  <asset>
+    <texture name="sky" type="skybox" builtin="gradient" rgb1="0.55 0.7 0.85" rgb2="0.15 0.2 0.3" width="256" height="256"/>
+    <texture name="grid" type="2d" builtin="checker" rgb1="0.82 0.82 0.8" rgb2="0.7 0.7 0.68" width="256" height="256"/>
+    <material name="ground_mat" texture="grid" texrepeat="8 8" reflectance="0.05"/>
+  </asset>
 
   <default>
     <!-- The payload: a 0.1 m cube, 4.7 kg, its centre 0.05 m out along the end-effector z axis. -->
@@ -36,7 +42,7 @@
 
   <worldbody>
     <light name="key_light" pos="0.5 -2 3" dir="-0.2 0.6 -0.8" diffuse="0.8 0.8 0.8" directional="true"/>
-    <geom name="ground" class="env" type="plane" size="3 3 0.05" pos="0 0 -0.6" rgba="0.8 0.8 0.8 1"/>
+    <geom name="ground" class="env" type="plane" size="3 3 0.05" material="ground_mat" rgba="0.5 0.5 0.5 1" pos="0 0 -0.6"/>
     <geom name="pedestal" class="env" type="box" size="0.12 0.12 0.3" pos="0 0 -0.3" rgba="0.3 0.3 0.32 1"/>
 
     <!-- Shelf unit in front of the robot (+x). -->

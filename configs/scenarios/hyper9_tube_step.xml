@@ -1,13 +1,15 @@
 <!-- Scenario (b) of the INSAT paper: a contrived hyper-redundant (9-DoF) UR5-like arm enters a
      rectangular tube and crawls over a step inside it.
 
-     The arm starts upright-folded, turned 90 deg away from the tube (yaw joint1 = pi/2). The tube
-     runs along +x from x = 0.20 to 1.40 m: floor slab (top z = 0.044459), side walls (inner faces
-     y = +-0.15), ceiling (underside z = 0.344459: 0.30 m clear height), and a step (raised floor
-     x in [0.62, 0.775], 0.08 m high) inside. Goal: the arm lies inside the tube, upper arm on the
-     tube floor, forearm climbing onto the step, wrist back down on the floor beyond the step.
-     Stretched out like this the arm cannot hold itself in free space (joint2..joint5 exceed their
-     limits); it rests on the floor and the step. No payload.
+     The arm starts folded (upper arm upright, forearm tilted forward, wrist hanging), turned
+     0.5 rad away from the tube axis, outside the tube. The tube runs along +x: floor slab
+     x in [0.15, 1.40] (top z = 0.044459; it sticks out 0.25 m in front of the entrance as an
+     apron), side walls (inner faces y = +-0.15) and ceiling (underside z = 0.394459: 0.35 m clear
+     height) x in [0.40, 1.40], and a step (raised floor x in [0.62, 0.775], 0.08 m high) inside.
+     Goal: the arm lies in the tube, upper arm on the floor, forearm climbing onto the step, wrist
+     back down on the floor beyond the step (tip at x = 1.05). Stretched out like this the arm
+     cannot hold itself in free space (joint2, joint3 exceed their limits); it rests on the floor
+     and the step. No payload.
      Tube floor, step and walls are contact surfaces; the ceiling and the ground are obstacles.
      Surfaces sit 0.3 mm into the goal configuration's capsules (contact dist -0.0003 m). -->
 <mujoco model="hyper9_tube_step">
@@ -17,6 +19,12 @@
   <visual>
     <headlight ambient="0.3 0.3 0.3" diffuse="0.5 0.5 0.5"/>
   </visual>
+
+  <asset>
+    <texture name="sky" type="skybox" builtin="gradient" rgb1="0.55 0.7 0.85" rgb2="0.15 0.2 0.3" width="256" height="256"/>
+    <texture name="grid" type="2d" builtin="checker" rgb1="0.82 0.82 0.8" rgb2="0.7 0.7 0.68" width="256" height="256"/>
+    <material name="ground_mat" texture="grid" texrepeat="8 8" reflectance="0.05"/>
+  </asset>
 
   <default>
     <default class="env">
@@ -28,7 +36,7 @@
 
   <worldbody>
     <light name="key_light" pos="0.5 -2 3" dir="-0.2 0.6 -0.8" diffuse="0.8 0.8 0.8" directional="true"/>
-    <geom name="ground" class="env" type="plane" size="3 3 0.05" pos="0 0 0" rgba="0.8 0.8 0.8 1"/>
+    <geom name="ground" class="env" type="plane" size="3 3 0.05" material="ground_mat" rgba="0.5 0.5 0.5 1" pos="0 0 0"/>
     <!-- Tube: floor slab x in [0.15, 1.40] (it sticks out 0.25 m in front of the entrance as an
          apron), side walls and ceiling x in [0.40, 1.40] (entrance at x = 0.40). -->
     <geom name="tube_floor" class="env" type="box" size="0.625 0.2 0.0222295" pos="0.775 0 0.0222295"/>
@@ -44,7 +52,7 @@
   </worldbody>
 
   <keyframe>
-    <!-- start: yaw pi/2 (arm plane facing +y, away from the tube), upper arm upright, forearm
+    <!-- start: yaw 0.5 (arm plane turned away from the tube axis), upper arm upright, forearm
          tilted forward, wrist pointing down.
          goal: yaw 0; joint2 = pi/2 lays the upper arm on the floor; joint5/6 = -/+0.420156 lift
          the forearm onto the step (asin(0.08/0.196125)); joint7/8 = +/-0.822628 bring the wrist
