@@ -7,6 +7,7 @@
 #include <limits>
 #include <stdexcept>
 
+#include <Eigen/Cholesky>
 #include <fmt/format.h>
 
 #include "core/ipopt_qp_solver.h"
@@ -172,9 +173,37 @@ OptimizationResult ScvxOptimizer::DoOptimize(const State& from, const WarmStart*
   double radius = seed ? opt.trust_region_initial / 10.0 : opt.trust_region_initial;
 
   // ---- merit J on a rolled-out iterate (Eq. 8 with exact penalties) ----
-  auto evaluate = [&](Iterate& it) {
+  // Rolls out an iterate. With a reference (x_ref, gains) the torques track the QP's predicted
+  // states, u_i = clamp(u_i + K_i (x_i − x_ref,i)), and the realized torques replace it.u: the
+  // arms are open-loop unstable (a held link above the horizontal diverges), so an open-loop
+  // shooting rollout amplifies a 1e-4 N·m change ~1000× over a second and the ratio test would
+  // reject every useful step. The realized u is an ordinary open-loop torque sequence.
+  auto evaluate = [&](Iterate& it, const std::vector<Eigen::VectorXd>* x_ref = nullptr,
+                      const std::vector<Eigen::MatrixXd>* gains = nullptr) {
     const auto t0 = Clock::now();
-    it.rollout = Rollout(dynamics_, StackState(from), it.u, it.theta, /*record_memory=*/true);
+    if (x_ref == nullptr) {
+      it.rollout = Rollout(dynamics_, StackState(from), it.u, it.theta, /*record_memory=*/true);
+    } else {
+      RolloutResult& r = it.rollout;
+      r = RolloutResult{};
+      r.x.reserve(T + 1);
+      r.reports.resize(T);
+      r.x.push_back(StackState(from));
+      DynamicsMemory memory = dynamics_.InitialMemory();
+      Eigen::VectorXd next;
+      for (int i = 0; i < T; ++i) {
+        if (i > 0) {
+          it.u[i] = (it.u[i] + (*gains)[i] * (r.x[i] - (*x_ref)[i])).cwiseMax(-lim.torque).cwiseMin(lim.torque);
+        }
+        r.memory.push_back(memory);
+        dynamics_.Step(r.x[i], it.u[i], it.theta[i], memory, next, &r.reports[i]);
+        r.x.push_back(next);
+        if (r.reports[i].numerical_error) {
+          r.numerical_error_interval = i;
+          break;
+        }
+      }
+    }
     stats.rollout_seconds += Since(t0);
     ++stats.rollouts;
     CostBreakdown c;
@@ -271,6 +300,24 @@ OptimizationResult ScvxOptimizer::DoOptimize(const State& from, const WarmStart*
   if (try_validate(cur) && opt.stop_at_first_feasible) return finish(OptimizerStatus::kConverged, "");
 
   std::vector<IntervalJacobians> jac(T);
+  std::vector<Eigen::MatrixXd> gains(T);
+  // Time-varying LQR on the linearization: the tracking gains K_i of the candidate rollouts.
+  auto ComputeTrackingGains = [&](const std::vector<IntervalJacobians>& J, std::vector<Eigen::MatrixXd>& K) {
+    Eigen::VectorXd qdiag(nx);
+    qdiag << Eigen::VectorXd::Constant(n, 1.0 / (opt.tracking_position_scale * opt.tracking_position_scale)),
+        Eigen::VectorXd::Constant(n, 1.0 / (opt.tracking_velocity_scale * opt.tracking_velocity_scale));
+    const Eigen::MatrixXd Q = qdiag.asDiagonal();
+    const Eigen::MatrixXd R = lim.torque.cwiseInverse().cwiseAbs2().asDiagonal();
+    Eigen::MatrixXd Pm = Q;
+    for (int i = T - 1; i >= 0; --i) {
+      const Eigen::MatrixXd& Ai = J[i].A;
+      const Eigen::MatrixXd& Bi = J[i].B;
+      const Eigen::MatrixXd BtP = Bi.transpose() * Pm;
+      K[i] = -(R + BtP * Bi).ldlt().solve(BtP * Ai);
+      Pm = Q + Ai.transpose() * Pm * (Ai + Bi * K[i]);
+      Pm = 0.5 * (Pm + Pm.transpose());
+    }
+  };
   int qp_failures = 0;
   bool need_linearization = true;
   std::vector<int> active;  // candidate pairs reported within range somewhere in the nominal rollout
@@ -297,6 +344,7 @@ OptimizationResult ScvxOptimizer::DoOptimize(const State& from, const WarmStart*
       for (int p = 0; p < P; ++p) {
         if (in_range[p]) active.push_back(p);
       }
+      ComputeTrackingGains(jac, gains);
       need_linearization = false;
     }
     const int Pa = static_cast<int>(active.size());
@@ -475,7 +523,10 @@ OptimizationResult ScvxOptimizer::DoOptimize(const State& from, const WarmStart*
         }
       }
     }
-    evaluate(cand);
+    std::vector<Eigen::VectorXd> x_ref(T + 1);
+    x_ref[0] = cur.rollout.x[0];
+    for (int i = 1; i <= T; ++i) x_ref[i] = cur.rollout.x[i] + sol.z.segment(ixs(i, 0), nx);
+    evaluate(cand, &x_ref, &gains);
     const double actual = cur.merit - cand.merit;
     const double rho = std::isfinite(cand.merit) ? actual / predicted : -1.0;
     if (std::getenv("INSAT_SCVX_TRACE")) {

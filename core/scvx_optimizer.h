@@ -59,6 +59,11 @@ struct ScvxOptions {
   double goal_penalty = 300.0;            ///< per rad (and per rad/s at a goal velocity)
   double limit_penalty = 300.0;
 
+  // Candidate rollouts track the QP's predicted states with time-varying LQR gains (Q = diag of
+  // 1/scale², R = diag of 1/u_lim²): see scvx_optimizer.cc on open-loop instability.
+  double tracking_position_scale = 0.01;  ///< [rad]
+  double tracking_velocity_scale = 0.1;   ///< [rad/s]
+
   bool stop_at_first_feasible = false;    ///< return the first validated iterate (planner speed)
   LinearizationOptions linearization;
   ValidationOptions validation;

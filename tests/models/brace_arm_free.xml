@@ -1,7 +1,8 @@
-<!-- Test model for bracing: a planar two-link arm with a 1 kg payload at its tip. Stretched out
-     horizontally (the goal) it needs 12.7 N·m at the shoulder, more than its 8 N·m limit; resting its
-     forearm and payload on the table top it needs far less. The start, raised above the table, is
-     holdable in free space. -->
+<!-- Test model for bracing: a planar two-link arm with a 1 kg payload at its tip above an inclined
+     board. Stretched out at the goal (shoulder 0.75 rad above the horizontal) it needs 9.3 N·m at the
+     shoulder in free space, more than its 8 N·m limit; lying on the board, which is parallel to the arm
+     there, it needs much less. The start (1.1 rad) is holdable in free space (5.7 N·m); the arm can be
+     held down to ~0.89 rad, and the last 0.14 rad need the board's support. -->
 <mujoco model="brace_arm_free">
   <compiler angle="radian"/>
   <option timestep="0.002" integrator="Euler"/>
@@ -10,7 +11,6 @@
   </default>
   <worldbody>
     <light pos="0 -2 3" dir="0 1 -1"/>
-    
     <body name="link1" pos="0 0 0.7">
       <joint name="shoulder" type="hinge" axis="0 -1 0" range="-2.5 2.5" limited="true"/>
       <geom name="link1_geom" type="capsule" fromto="0 0 0 0.35 0 0" size="0.03" mass="1"/>
@@ -34,7 +34,7 @@
     <text name="insat_payload_body" data="payload"/>
   </custom>
   <keyframe>
-    <key name="start" qpos="0.8 1.0" qvel="0 0"/>
-    <key name="goal" qpos="0 0" qvel="0 0"/>
+    <key name="start" qpos="1.1 0" qvel="0 0"/>
+    <key name="goal" qpos="0.75 0" qvel="0 0"/>
   </keyframe>
 </mujoco>

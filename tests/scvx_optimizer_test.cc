@@ -1,0 +1,161 @@
+#include "core/scvx_optimizer.h"
+
+#include <cmath>
+#include <cstring>
+#include <thread>
+
+#include <catch2/catch.hpp>
+
+#include "test_paths.h"
+
+using namespace insat;
+
+namespace {
+std::shared_ptr<const Scenario> Load(const std::string& model) {
+  return std::make_shared<const Scenario>(Scenario::Load(test::TestModelPath(model)));
+}
+SegmentTarget GoalOf(const Scenario& s, int hold = 5) { return {s.goal().q, s.goal().qd, hold}; }
+ScvxOptions WithIntervals(int intervals) {
+  ScvxOptions o;
+  o.intervals = intervals;
+  return o;
+}
+}  // namespace
+
+TEST_CASE("torque-limited pendulum swing-up: pumps energy, validated upright", "[scvx]") {
+  auto scenario = Load("pendulum");  // |u| <= 1.5 N·m, m g l = 4.9 N·m
+  const double mgl = 1.0 * 9.81 * 0.5;
+  REQUIRE(scenario->limits().torque[0] < 0.35 * mgl);
+  ScvxOptimizer dut(scenario, WithIntervals(150));  // 3 s
+  const OptimizationResult r = dut.Optimize(scenario->start(), GoalOf(*scenario), StopCondition::AfterSeconds(120));
+  INFO(r.message);
+  REQUIRE(r.status == OptimizerStatus::kConverged);
+  REQUIRE(r.feasible());
+  CHECK(r.validation.feasible);
+  CHECK(r.trajectory.virtual_forces_off());
+  const State end = r.trajectory.final_state();
+  CHECK(std::abs(end.q[0] - M_PI) <= 0.02);
+  CHECK(std::abs(end.qd[0]) <= 0.1);
+  CHECK(r.validation.max_torque_ratio <= 1.0 + 1e-9);
+  // It had to swing: the angle changes direction at least twice before going over the top.
+  int reversals = 0;
+  for (size_t i = 2; i < r.trajectory.x.size(); ++i) {
+    if (r.trajectory.x[i - 1][1] * r.trajectory.x[i][1] < 0 && std::abs(r.trajectory.x[i][0]) < 3.0) ++reversals;
+  }
+  CHECK(reversals >= 2);
+  // The reported trajectory is what plain MuJoCo does with its torques.
+  const ValidationReport replay = ValidateTrajectory(dut.dynamics(), scenario->start(), r.trajectory.u, GoalOf(*scenario));
+  REQUIRE(replay.feasible);
+  CHECK(std::memcmp(replay.replay.x.back().data(), r.trajectory.x.back().data(), 2 * sizeof(double)) == 0);
+}
+
+TEST_CASE("the same problem solved twice gives bit-identical trajectories", "[scvx]") {
+  auto scenario = Load("pendulum");
+  ScvxOptimizer a(scenario, WithIntervals(150)), b(scenario, WithIntervals(150));
+  const OptimizationResult ra = a.Optimize(scenario->start(), GoalOf(*scenario));
+  const OptimizationResult rb = b.Optimize(scenario->start(), GoalOf(*scenario));
+  const OptimizationResult ra2 = a.Optimize(scenario->start(), GoalOf(*scenario));
+  REQUIRE(ra.trajectory.u.size() == rb.trajectory.u.size());
+  REQUIRE(ra.trajectory.u.size() == ra2.trajectory.u.size());
+  CHECK(ra.stats.iterations == rb.stats.iterations);
+  for (size_t i = 0; i < ra.trajectory.u.size(); ++i) {
+    REQUIRE(std::memcmp(ra.trajectory.u[i].data(), rb.trajectory.u[i].data(), sizeof(double)) == 0);
+    REQUIRE(std::memcmp(ra.trajectory.u[i].data(), ra2.trajectory.u[i].data(), sizeof(double)) == 0);
+  }
+}
+
+TEST_CASE("warm start pays: O_w from a good prefix needs fewer SCvx iterations than a cold start", "[scvx]") {
+  auto scenario = Load("pendulum");
+  ScvxOptimizer whole(scenario, WithIntervals(150));
+  const OptimizationResult cold = whole.Optimize(scenario->start(), GoalOf(*scenario));
+  INFO("cold: " << cold.message << " (" << cold.stats.iterations << " iterations)");
+  REQUIRE(cold.feasible());
+
+  // A good prefix: the first 80 intervals of a swing-up; the segment is optimized from its end state
+  // to the goal (O), and O_w re-optimizes the whole trajectory from their concatenation.
+  Trajectory prefix = cold.trajectory;
+  prefix.u.resize(80);
+  prefix.x.resize(81);
+  prefix.contact.resize(80);
+  ScvxOptimizer tail(scenario, WithIntervals(70));
+  const OptimizationResult segment = tail.Optimize(prefix.final_state(), GoalOf(*scenario));
+  INFO("segment: " << segment.message);
+  REQUIRE(segment.feasible());
+
+  const OptimizationResult warm = whole.OptimizeWarm(prefix, segment.trajectory, GoalOf(*scenario));
+  INFO("warm: " << warm.message << " (" << warm.stats.iterations << " iterations)");
+  REQUIRE(warm.feasible());
+  CHECK(warm.trajectory.intervals() == cold.trajectory.intervals());
+  CHECK(warm.stats.iterations < cold.stats.iterations);
+}
+
+TEST_CASE("a goal out of reach returns a non-feasible status within its time limit", "[scvx]") {
+  auto scenario = Load("pendulum");
+  SECTION("upright in 0.3 s with 1.5 N·m is impossible") {
+    ScvxOptimizer dut(scenario, WithIntervals(15));
+    const auto t0 = std::chrono::steady_clock::now();
+    const OptimizationResult r = dut.Optimize(scenario->start(), GoalOf(*scenario), StopCondition::AfterSeconds(20));
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    INFO(r.message);
+    CHECK_FALSE(r.feasible());
+    CHECK(r.status != OptimizerStatus::kConverged);
+    CHECK_FALSE(r.validation.feasible);
+    CHECK(seconds < 21.0);
+    CHECK_FALSE(r.message.empty());
+  }
+  SECTION("a time limit is honoured") {
+    ScvxOptimizer dut(scenario, WithIntervals(150));
+    const OptimizationResult r = dut.Optimize(scenario->start(), GoalOf(*scenario), StopCondition::AfterSeconds(0.3));
+    CHECK(r.status == OptimizerStatus::kTimeout);
+    CHECK(r.stats.wall_seconds < 1.5);
+  }
+  SECTION("cancellation from another thread") {
+    ScvxOptimizer dut(scenario, WithIntervals(150));
+    StopCondition stop;
+    std::thread canceller([stop] {
+      std::this_thread::sleep_for(std::chrono::milliseconds(200));
+      stop.Cancel();
+    });
+    const OptimizationResult r = dut.Optimize(scenario->start(), GoalOf(*scenario), stop);
+    canceller.join();
+    CHECK(r.status == OptimizerStatus::kCancelled);
+    CHECK(r.stats.wall_seconds < 1.5);
+  }
+}
+
+TEST_CASE("an arm that needs support returns a non-feasible status in free space, not a fake success", "[scvx]") {
+  auto scenario = Load("brace_arm_free");  // goal needs 9.3 N·m at a shoulder limited to 8 N·m
+  ScvxOptimizer dut(scenario);
+  const OptimizationResult r = dut.Optimize(scenario->start(), GoalOf(*scenario), StopCondition::AfterSeconds(60));
+  INFO(r.message);
+  CHECK_FALSE(r.feasible());
+  CHECK_FALSE(r.validation.feasible);
+  CHECK((r.status == OptimizerStatus::kInfeasible || r.status == OptimizerStatus::kMaxIterations));
+}
+
+TEST_CASE("invalid inputs are reported, not optimized", "[scvx]") {
+  auto scenario = Load("pendulum");
+  ScvxOptimizer dut(scenario, WithIntervals(20));
+  State bad = scenario->start();
+  bad.q[0] = std::nan("");
+  OptimizationResult r = dut.Optimize(bad, GoalOf(*scenario));
+  CHECK(r.status == OptimizerStatus::kInvalidInput);
+  CHECK_THAT(r.message, Catch::Contains("NaN"));
+  SegmentTarget out = GoalOf(*scenario);
+  out.q[0] = 5.0;  // beyond the joint range
+  r = dut.Optimize(scenario->start(), out);
+  CHECK(r.status == OptimizerStatus::kInvalidInput);
+  CHECK_THAT(r.message, Catch::Contains("outside its limits"));
+  r = dut.OptimizeWarm(scenario->start(), WarmStart{}, GoalOf(*scenario));
+  CHECK(r.status == OptimizerStatus::kInvalidInput);
+}
+
+TEST_CASE("the validator rejects torques over the limit and names the reason", "[scvx][validator]") {
+  auto scenario = Load("pendulum");
+  ContactDynamics dynamics(scenario);
+  std::vector<Eigen::VectorXd> u(20, Eigen::VectorXd::Constant(1, 1.6));  // limit 1.5
+  const ValidationReport r = ValidateTrajectory(dynamics, scenario->start(), u, GoalOf(*scenario, 0));
+  CHECK_FALSE(r.feasible);
+  CHECK_THAT(r.message, Catch::Contains("torque 1.067x its limit") && Catch::Contains("misses the target"));
+  CHECK(r.max_torque_ratio == Approx(1.6 / 1.5));
+}
