@@ -53,6 +53,7 @@ void ScvxOptions::Validate() const {
           "virtual weight schedule must be positive and non-decreasing");
   require(initial_virtual.k >= 0 && initial_virtual.b >= 0 && initial_virtual.mu >= 0, "initial_virtual must be >= 0");
   require(goal_penalty > 0 && limit_penalty > 0, "penalties must be > 0");
+  require(limit_screen >= 0 && limit_screen < 1, "limit_screen must be in [0, 1)");
 }
 
 struct ScvxOptimizer::Problem {
@@ -431,7 +432,9 @@ OptimizationResult ScvxOptimizer::DoOptimize(const State& from, const WarmStart*
         }
       }
     }
-    // Limits, softened by normalized L1 slacks.
+    // Limits, softened by normalized L1 slacks. Rows far from their limit at the nominal (below
+    // limit_screen of it) are left out: they cannot bind inside a modest step, the merit still
+    // counts any violation, and the QP stays small (MUMPS dominates the solve time).
     for (int i = 1; i <= T; ++i) {
       const Eigen::VectorXd& x = cur.rollout.x[i];
       const Eigen::VectorXd& x_prev = cur.rollout.x[i - 1];
@@ -439,29 +442,42 @@ OptimizationResult ScvxOptimizer::DoOptimize(const State& from, const WarmStart*
         const double vl = lim.velocity[j], al = lim.acceleration[j];
         const int sv = base_sv + (i - 1) * n + j, sa = base_sa + (i - 1) * n + j, sq = base_sq + (i - 1) * n + j;
         // |q̇ + δq̇| ≤ q̇_lim (1 + s)
-        int row = add_row(-kInfinity, vl - x[n + j]);
-        A.emplace_back(row, ixs(i, n + j), 1.0);
-        A.emplace_back(row, sv, -vl);
-        row = add_row(-vl - x[n + j], kInfinity);
-        A.emplace_back(row, ixs(i, n + j), 1.0);
-        A.emplace_back(row, sv, vl);
+        if (std::abs(x[n + j]) >= opt.limit_screen * vl) {
+          int row = add_row(-kInfinity, vl - x[n + j]);
+          A.emplace_back(row, ixs(i, n + j), 1.0);
+          A.emplace_back(row, sv, -vl);
+          row = add_row(-vl - x[n + j], kInfinity);
+          A.emplace_back(row, ixs(i, n + j), 1.0);
+          A.emplace_back(row, sv, vl);
+        } else {
+          qp.upper[sv] = 0.0;
+        }
         // |(q̇_i + δq̇_i − q̇_{i−1} − δq̇_{i−1}) / dt| ≤ q̈_lim (1 + s)
         const double acc = (x[n + j] - x_prev[n + j]) / pb.dt;
-        row = add_row(-kInfinity, al - acc);
-        A.emplace_back(row, ixs(i, n + j), 1.0 / pb.dt);
-        if (i > 1) A.emplace_back(row, ixs(i - 1, n + j), -1.0 / pb.dt);
-        A.emplace_back(row, sa, -al);
-        row = add_row(-al - acc, kInfinity);
-        A.emplace_back(row, ixs(i, n + j), 1.0 / pb.dt);
-        if (i > 1) A.emplace_back(row, ixs(i - 1, n + j), -1.0 / pb.dt);
-        A.emplace_back(row, sa, al);
+        if (std::abs(acc) >= opt.limit_screen * al) {
+          int row = add_row(-kInfinity, al - acc);
+          A.emplace_back(row, ixs(i, n + j), 1.0 / pb.dt);
+          if (i > 1) A.emplace_back(row, ixs(i - 1, n + j), -1.0 / pb.dt);
+          A.emplace_back(row, sa, -al);
+          row = add_row(-al - acc, kInfinity);
+          A.emplace_back(row, ixs(i, n + j), 1.0 / pb.dt);
+          if (i > 1) A.emplace_back(row, ixs(i - 1, n + j), -1.0 / pb.dt);
+          A.emplace_back(row, sa, al);
+        } else {
+          qp.upper[sa] = 0.0;
+        }
         // q_min − s ≤ q + δq ≤ q_max + s
-        row = add_row(-kInfinity, lim.q_max[j] - x[j]);
-        A.emplace_back(row, ixs(i, j), 1.0);
-        A.emplace_back(row, sq, -1.0);
-        row = add_row(lim.q_min[j] - x[j], kInfinity);
-        A.emplace_back(row, ixs(i, j), 1.0);
-        A.emplace_back(row, sq, 1.0);
+        const double range = lim.q_max[j] - lim.q_min[j];
+        if (std::min(lim.q_max[j] - x[j], x[j] - lim.q_min[j]) <= (1.0 - opt.limit_screen) * 0.5 * range) {
+          int row = add_row(-kInfinity, lim.q_max[j] - x[j]);
+          A.emplace_back(row, ixs(i, j), 1.0);
+          A.emplace_back(row, sq, -1.0);
+          row = add_row(lim.q_min[j] - x[j], kInfinity);
+          A.emplace_back(row, ixs(i, j), 1.0);
+          A.emplace_back(row, sq, 1.0);
+        } else {
+          qp.upper[sq] = 0.0;
+        }
       }
     }
     // Target: x_i + δx_i − x_target = e⁺ − e⁻ on the goal states.

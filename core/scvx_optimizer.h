@@ -58,6 +58,9 @@ struct ScvxOptions {
   // Exact penalties (per unit of violation; limits are normalized by the limit itself).
   double goal_penalty = 300.0;            ///< per rad (and per rad/s at a goal velocity)
   double limit_penalty = 300.0;
+  /// Velocity/acceleration rows enter the QP only where the nominal is ≥ this fraction of the limit
+  /// (joint-range rows within the outer (1 − fraction)/2 of the range); the merit counts all.
+  double limit_screen = 0.5;
 
   // Candidate rollouts track the QP's predicted states with time-varying LQR gains (Q = diag of
   // 1/scale², R = diag of 1/u_lim²): see scvx_optimizer.cc on open-loop instability.
