@@ -94,7 +94,7 @@ int ScvxOptimizer::HorizonIntervals(const Eigen::VectorXd& q_from, const Eigen::
   return std::max(1, static_cast<int>(std::ceil(duration / dynamics_.control_interval() - 1e-9)));
 }
 
-std::vector<Eigen::VectorXd> ScvxOptimizer::ColdSeed(const State& from, const SegmentTarget& to, int intervals) {
+ScvxOptimizer::Seed ScvxOptimizer::ColdSeed(const State& from, const SegmentTarget& to, int intervals) {
   // Quintic (minimum-jerk) interpolation from (q0, v0, a=0) to (q1, v1, a=0), then the hold.
   const int n = scenario().dof();
   const mjModel& m = dynamics_.model();
@@ -108,28 +108,43 @@ std::vector<Eigen::VectorXd> ScvxOptimizer::ColdSeed(const State& from, const Se
   const Eigen::VectorXd c4 = (-30 * dp + (14 * v1 + 16 * from.qd) * D) / (2 * std::pow(D, 4));
   const Eigen::VectorXd c5 = (12 * dp - 6 * (v1 + from.qd) * D) / (2 * std::pow(D, 5));
   const Eigen::VectorXd& ulim = scenario().limits().torque;
-  std::vector<Eigen::VectorXd> u(intervals);
-  for (int i = 0; i < intervals; ++i) {
+  const double w = options_.seed_tracking_frequency;
+  Seed seed;
+  seed.u.resize(intervals);
+  seed.gains.resize(intervals);
+  seed.x_ref.resize(intervals + 1);
+  std::vector<mjtNum> mass(static_cast<size_t>(n) * n);
+  for (int i = 0; i <= intervals; ++i) {
     const double t = std::min(i * dt, D);
     Eigen::VectorXd q = from.q + from.qd * t + c3 * std::pow(t, 3) + c4 * std::pow(t, 4) + c5 * std::pow(t, 5);
     Eigen::VectorXd qd = from.qd + 3 * c3 * t * t + 4 * c4 * std::pow(t, 3) + 5 * c5 * std::pow(t, 4);
     Eigen::VectorXd qdd = 6 * c3 * t + 12 * c4 * t * t + 20 * c5 * std::pow(t, 3);
     if (i * dt >= D) {
       q = to.q;
-      qd = to.qd.value_or(Eigen::VectorXd::Zero(n));
+      qd = v1;
       qdd.setZero();
     }
+    seed.x_ref[i].resize(2 * n);
+    seed.x_ref[i] << q, qd;
+    if (i == intervals) break;
     std::copy_n(q.data(), n, d.qpos);
     std::copy_n(qd.data(), n, d.qvel);
     std::copy_n(qdd.data(), n, d.qacc);
     mj_kinematics(&m, &d);
     mj_comPos(&m, &d);
+    mj_crb(&m, &d);
     mj_comVel(&m, &d);
-    u[i].resize(n);
-    mj_rne(&m, &d, 1, u[i].data());  // M(q) q̈ + C(q, q̇) q̇ + G(q), no contact (Eq. 2 with Ω = 0)
-    u[i] = u[i].cwiseMax(-ulim).cwiseMin(ulim);
+    seed.u[i].resize(n);
+    mj_rne(&m, &d, 1, seed.u[i].data());  // M(q) q̈ + C(q, q̇) q̇ + G(q), no contact (Eq. 2 with Ω = 0)
+    seed.u[i] = seed.u[i].cwiseMax(-ulim).cwiseMin(ulim);
+    mj_fullM(&m, mass.data(), d.qM);
+    // u_fb = M(q) (ω² (q_ref − q) + 2ω (q̇_ref − q̇)): the full mass matrix, since a diagonal one
+    // overestimates the inertia of coupled directions and makes the sampled PD oscillate.
+    const Eigen::Map<const Eigen::Matrix<mjtNum, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> M(mass.data(), n, n);
+    seed.gains[i].resize(n, 2 * n);
+    seed.gains[i] << -w * w * M, -2.0 * w * M;
   }
-  return u;
+  return seed;
 }
 
 OptimizationResult ScvxOptimizer::DoOptimize(const State& from, const WarmStart* seed, const SegmentTarget& to,
@@ -150,6 +165,7 @@ OptimizationResult ScvxOptimizer::DoOptimize(const State& from, const WarmStart*
   const JointLimits& lim = *pb.lim;
 
   Iterate cur;
+  Seed cold_seed;
   if (seed) {
     cur.u = seed->u;
     cur.theta.assign(seed->u.size(), std::vector<VirtualContactParameters>(P));
@@ -159,7 +175,8 @@ OptimizationResult ScvxOptimizer::DoOptimize(const State& from, const WarmStart*
     for (auto& ui : cur.u) ui = ui.cwiseMax(-lim.torque).cwiseMin(lim.torque);
   } else {
     const int T = HorizonIntervals(from.q, to.q) + to.hold_intervals;
-    cur.u = ColdSeed(from, to, T);
+    cold_seed = ColdSeed(from, to, T);
+    cur.u = cold_seed.u;
     cur.theta.assign(T, std::vector<VirtualContactParameters>(P, opt.initial_virtual));
   }
   pb.T = static_cast<int>(cur.u.size());
@@ -256,9 +273,22 @@ OptimizationResult ScvxOptimizer::DoOptimize(const State& from, const WarmStart*
   // ---- the validated (θ = 0) form of an iterate ----
   bool have_feasible = false;
   ValidationReport best_validation;
+  // The candidate plan of an iterate: its states tracked in plain MuJoCo (θ = 0) with the current
+  // stabilizing gains, so that the gap between the virtual-force dynamics and the real ones (and
+  // MuJoCo's contact discontinuities) is closed by feedback; the realized torques are the plan and
+  // the validator replays them open loop, which reproduces the tracked rollout exactly.
+  const std::vector<Eigen::MatrixXd>* validation_gains = nullptr;
   auto try_validate = [&](const Iterate& it) {
+    std::vector<Eigen::VectorXd> plan_u = it.u;
+    if (validation_gains != nullptr) {
+      Iterate plain;
+      plain.u = it.u;
+      plain.theta.assign(T, {});
+      evaluate(plain, &it.rollout.x, validation_gains);
+      if (plain.rollout.numerical_error_interval < 0) plan_u = std::move(plain.u);
+    }
     const auto t0 = Clock::now();
-    ValidationReport v = ValidateTrajectory(dynamics_, from, it.u, to, opt.validation);
+    ValidationReport v = ValidateTrajectory(dynamics_, from, plan_u, to, opt.validation);
     stats.rollout_seconds += Since(t0);
     ++stats.rollouts;
     if (v.feasible && (!have_feasible || v.replay.cost.effort < best_validation.replay.cost.effort)) {
@@ -294,7 +324,12 @@ OptimizationResult ScvxOptimizer::DoOptimize(const State& from, const WarmStart*
     return result;
   };
 
-  evaluate(cur);
+  if (seed) {
+    evaluate(cur);
+  } else {
+    evaluate(cur, &cold_seed.x_ref, &cold_seed.gains);
+    validation_gains = &cold_seed.gains;
+  }
   if (!std::isfinite(cur.merit)) {
     return finish(OptimizerStatus::kNumericalError, "the initial rollout failed numerically");
   }
@@ -346,6 +381,7 @@ OptimizationResult ScvxOptimizer::DoOptimize(const State& from, const WarmStart*
         if (in_range[p]) active.push_back(p);
       }
       ComputeTrackingGains(jac, gains);
+      validation_gains = &gains;
       need_linearization = false;
     }
     const int Pa = static_cast<int>(active.size());

@@ -16,9 +16,16 @@
 //      evaluated on the nonlinear rollout), growing or shrinking r (published CITO settings:
 //      r0 = 100, ρ0/ρ1/ρ2 = 0/0.25/0.9, ×3.2, ÷2, 50 iterations).
 // The weight w on θ rises geometrically with every accepted step (the homotopy that starts relaxed,
-// with large virtual forces, and drives them to zero). After every accepted step the iterate's
-// torques are replayed with θ = 0 by the TrajectoryValidator; only such a validated trajectory is
-// ever called feasible.
+// with large virtual forces, and drives them to zero).
+//
+// Two departures from open-loop shooting, both because the arms are open-loop unstable (a link held
+// above the horizontal diverges; 1e-4 N·m grows ~1000× in a second) and MuJoCo contact is not smooth:
+//  - candidate rollouts track the QP's predicted states with time-varying LQR gains computed on the
+//    linearization (the cold seed's first rollout tracks its interpolation with M(q)-scaled PD gains);
+//    the realized torques replace the candidate's;
+//  - after every accepted step, the iterate's states are tracked in plain MuJoCo (θ = 0) with the same
+//    gains, and the realized torques are handed to the TrajectoryValidator, which replays them open
+//    loop with every virtual force off. Only such a validated trajectory is ever called feasible.
 //
 // Threading: an ScvxOptimizer owns its ContactDynamics (hence its mjData) and QP solver; use one per
 // thread. Results are deterministic: the same problem gives bit-identical trajectories.
@@ -66,6 +73,7 @@ struct ScvxOptions {
   // 1/scale², R = diag of 1/u_lim²): see scvx_optimizer.cc on open-loop instability.
   double tracking_position_scale = 0.01;  ///< [rad]
   double tracking_velocity_scale = 0.1;   ///< [rad/s]
+  double seed_tracking_frequency = 10.0;  ///< [rad/s] PD bandwidth of the cold seed's rollout
 
   bool stop_at_first_feasible = false;    ///< return the first validated iterate (planner speed)
   LinearizationOptions linearization;
@@ -89,9 +97,16 @@ class ScvxOptimizer final : public TrajectoryOptimizer {
   /// Number of intervals the automatic horizon gives for a segment (excluding the hold).
   int HorizonIntervals(const Eigen::VectorXd& q_from, const Eigen::VectorXd& q_to) const;
 
-  /// The cold seed: torques of a minimum-jerk joint-space interpolation by inverse dynamics without
-  /// contact, clamped to the torque limits (no contact schedule, no template).
-  std::vector<Eigen::VectorXd> ColdSeed(const State& from, const SegmentTarget& to, int intervals);
+  /// The cold seed (no contact schedule, no template): a minimum-jerk joint-space interpolation to the
+  /// target, its inverse-dynamics torques without contact (feed-forward, clamped to the limits), and
+  /// PD gains M(q)·(ω², 2ω) (ω = seed_tracking_frequency, critically damped)
+  /// with which the first rollout tracks it; open-loop, the interpolation would diverge.
+  struct Seed {
+    std::vector<Eigen::VectorXd> u;      ///< T feed-forward torques
+    std::vector<Eigen::VectorXd> x_ref;  ///< T+1 reference states
+    std::vector<Eigen::MatrixXd> gains;  ///< T gains K_i (u_i += K_i (x_i − x_ref,i))
+  };
+  Seed ColdSeed(const State& from, const SegmentTarget& to, int intervals);
 
  private:
   OptimizationResult DoOptimize(const State& from, const WarmStart* seed, const SegmentTarget& to,

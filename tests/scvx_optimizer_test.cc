@@ -6,6 +6,7 @@
 
 #include <catch2/catch.hpp>
 
+#include "core/static_torque.h"
 #include "test_paths.h"
 
 using namespace insat;
@@ -123,10 +124,33 @@ TEST_CASE("a goal out of reach returns a non-feasible status within its time lim
   }
 }
 
-TEST_CASE("an arm that needs support returns a non-feasible status in free space, not a fake success", "[scvx]") {
-  auto scenario = Load("brace_arm_free");  // goal needs 9.3 N·m at a shoulder limited to 8 N·m
-  ScvxOptimizer dut(scenario);
-  const OptimizationResult r = dut.Optimize(scenario->start(), GoalOf(*scenario), StopCondition::AfterSeconds(60));
+TEST_CASE("bracing discovered from nothing: the arm finds the board and rests on it", "[scvx][bracing]") {
+  // brace_arm: the goal needs 9.3 N·m at a shoulder limited to 8 N·m in free space (tested below).
+  // The start touches nothing and the cold seed is contact-free inverse dynamics; only the virtual
+  // contact model tells the optimizer that the board can carry the arm.
+  auto scenario = Load("brace_arm");
+  MjDataPtr data = MakeData(scenario->model());
+  REQUIRE_FALSE(CheckStaticTorque(*scenario, *data, scenario->goal().q).feasible);
+  // The horizon is fixed (0.8 s + 0.1 s hold): the optimizer is still sensitive to it on this
+  // contact problem (see docs/BENCHMARKS.md and the issue notes).
+  ScvxOptimizer dut(scenario, WithIntervals(40));
+  const OptimizationResult r = dut.Optimize(scenario->start(), GoalOf(*scenario), StopCondition::AfterSeconds(120));
+  INFO(r.message);
+  REQUIRE(r.feasible());
+  CHECK(r.trajectory.virtual_forces_off());
+  CHECK(r.validation.max_torque_ratio <= 1.0 + 1e-9);
+  CHECK(r.trajectory.contact.front() == 0);           // starts in free space
+  CHECK(r.trajectory.contact_fraction() > 0.2);       // a substantial part of it in contact
+  for (int i = r.trajectory.intervals() - 5; i < r.trajectory.intervals(); ++i) {
+    CHECK(r.trajectory.contact[i] != 0);              // holds the goal resting on the board
+  }
+  CHECK((r.trajectory.final_state().q - scenario->goal().q).cwiseAbs().maxCoeff() <= 0.02);
+}
+
+TEST_CASE("the same bracing problem without the board returns a non-feasible status, not a fake success", "[scvx][bracing]") {
+  auto scenario = Load("brace_arm_free");
+  ScvxOptimizer dut(scenario, WithIntervals(40));
+  const OptimizationResult r = dut.Optimize(scenario->start(), GoalOf(*scenario), StopCondition::AfterSeconds(120));
   INFO(r.message);
   CHECK_FALSE(r.feasible());
   CHECK_FALSE(r.validation.feasible);

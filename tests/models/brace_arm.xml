@@ -2,7 +2,10 @@
      board. Stretched out at the goal (shoulder 0.75 rad above the horizontal) it needs 9.3 N·m at the
      shoulder in free space, more than its 8 N·m limit; lying on the board, which is parallel to the arm
      there, it needs much less. The start (1.1 rad) is holdable in free space (5.7 N·m); the arm can be
-     held down to ~0.89 rad, and the last 0.14 rad need the board's support. -->
+     held down to ~0.89 rad, and the last 0.14 rad need the board's support.
+     Acceleration limit 100 rad/s²: landing on the board under MuJoCo's default contact stiffness
+     takes ~87 rad/s² (interval average) even for a slow computed-torque descent, so a lower limit
+     would make the task infeasible for any controller, not just hard for the optimizer. -->
 <mujoco model="brace_arm">
   <compiler angle="radian"/>
   <option timestep="0.002" integrator="Euler"/>
@@ -31,7 +34,7 @@
   </actuator>
   <custom>
     <numeric name="insat_velocity_limit" data="3 3"/>
-    <numeric name="insat_acceleration_limit" data="30 30"/>
+    <numeric name="insat_acceleration_limit" data="100 100"/>
     <text name="insat_contact_surfaces" data="board"/>
     <text name="insat_payload_body" data="payload"/>
   </custom>
