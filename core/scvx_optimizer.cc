@@ -278,15 +278,7 @@ OptimizationResult ScvxOptimizer::DoOptimize(const State& from, const WarmStart*
   // MuJoCo's contact discontinuities) is closed by feedback; the realized torques are the plan and
   // the validator replays them open loop, which reproduces the tracked rollout exactly.
   const std::vector<Eigen::MatrixXd>* validation_gains = nullptr;
-  auto try_validate = [&](const Iterate& it) {
-    std::vector<Eigen::VectorXd> plan_u = it.u;
-    if (validation_gains != nullptr) {
-      Iterate plain;
-      plain.u = it.u;
-      plain.theta.assign(T, {});
-      evaluate(plain, &it.rollout.x, validation_gains);
-      if (plain.rollout.numerical_error_interval < 0) plan_u = std::move(plain.u);
-    }
+  auto consider = [&](const std::vector<Eigen::VectorXd>& plan_u) {
     const auto t0 = Clock::now();
     ValidationReport v = ValidateTrajectory(dynamics_, from, plan_u, to, opt.validation);
     stats.rollout_seconds += Since(t0);
@@ -298,6 +290,19 @@ OptimizationResult ScvxOptimizer::DoOptimize(const State& from, const WarmStart*
     }
     if (!have_feasible) best_validation = std::move(v);  // keep the latest reason for failure
     return false;
+  };
+  // Both the iterate's own torques and their tracked form are candidates: the open-loop replay is
+  // often feasible as it is (stable arms, smooth contact), the tracked form when it is not.
+  auto try_validate = [&](const Iterate& it) {
+    bool found = consider(it.u);
+    if (validation_gains != nullptr) {
+      Iterate plain;
+      plain.u = it.u;
+      plain.theta.assign(T, {});
+      evaluate(plain, &it.rollout.x, validation_gains);
+      if (plain.rollout.numerical_error_interval < 0) found |= consider(plain.u);
+    }
+    return found;
   };
 
   auto finish = [&](OptimizerStatus status, std::string message) {
@@ -324,10 +329,13 @@ OptimizationResult ScvxOptimizer::DoOptimize(const State& from, const WarmStart*
     return result;
   };
 
-  if (seed) {
-    evaluate(cur);
-  } else {
-    evaluate(cur, &cold_seed.x_ref, &cold_seed.gains);
+  evaluate(cur);
+  if (!seed) {
+    // The interpolation tracked with PD gains, or open loop: whichever has the lower merit (open
+    // loop wins on stable, smooth problems; tracking where the open-loop seed diverges).
+    Iterate tracked = cur;
+    evaluate(tracked, &cold_seed.x_ref, &cold_seed.gains);
+    if (tracked.merit < cur.merit) cur = std::move(tracked);
     validation_gains = &cold_seed.gains;
   }
   if (!std::isfinite(cur.merit)) {
