@@ -45,6 +45,7 @@ void ScvxOptions::Validate() const {
   require(intervals >= 0, "intervals must be >= 0");
   require(speed_fraction > 0 && speed_fraction <= 1, "speed_fraction must be in (0, 1]");
   require(min_duration > 0 && max_duration >= min_duration, "need 0 < min_duration <= max_duration");
+  require(horizon_retries >= 0 && horizon_growth > 1, "need horizon_retries >= 0 and horizon_growth > 1");
   require(max_iterations >= 1, "max_iterations must be >= 1");
   require(trust_region_initial > trust_region_min && trust_region_min > 0, "need trust_region_initial > trust_region_min > 0");
   require(rho0 <= rho1 && rho1 <= rho2 && rho2 < 1, "need rho0 <= rho1 <= rho2 < 1");
@@ -149,6 +150,42 @@ ScvxOptimizer::Seed ScvxOptimizer::ColdSeed(const State& from, const SegmentTarg
 
 OptimizationResult ScvxOptimizer::DoOptimize(const State& from, const WarmStart* seed, const SegmentTarget& to,
                                              const StopCondition& stop) {
+  const int automatic = HorizonIntervals(from.q, to.q);
+  if (seed != nullptr || options_.intervals > 0) return SolveWithHorizon(from, seed, to, stop, automatic);
+  // Automatic horizon: the velocity-limit estimate ignores the torque limits, which can make it too
+  // short for a torque-limited arm (it must then slam into a surface or give up); lengthen it and
+  // solve again while nothing feasible was found.
+  OptimizationResult result;
+  OptimizerStats total;
+  double factor = 1.0;
+  for (int attempt = 0; attempt <= options_.horizon_retries; ++attempt, factor *= options_.horizon_growth) {
+    const int intervals = std::max(1, static_cast<int>(std::ceil(factor * automatic - 1e-9)));
+    result = SolveWithHorizon(from, nullptr, to, stop, intervals);
+    const OptimizerStats& s = result.stats;
+    total.iterations += s.iterations;
+    total.accepted += s.accepted;
+    total.rollouts += s.rollouts;
+    total.linearized_intervals += s.linearized_intervals;
+    total.interval_rollouts += s.interval_rollouts;
+    total.qp_iterations += s.qp_iterations;
+    total.rollout_seconds += s.rollout_seconds;
+    total.linearize_seconds += s.linearize_seconds;
+    total.qp_seconds += s.qp_seconds;
+    total.qp_lock_wait_seconds = s.qp_lock_wait_seconds;
+    total.wall_seconds += s.wall_seconds;
+    total.final_trust_region = s.final_trust_region;
+    total.final_virtual_weight = s.final_virtual_weight;
+    if (result.feasible() || result.status == OptimizerStatus::kCancelled ||
+        result.status == OptimizerStatus::kTimeout || result.status == OptimizerStatus::kInvalidInput) {
+      break;
+    }
+  }
+  result.stats = total;
+  return result;
+}
+
+OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const WarmStart* seed, const SegmentTarget& to,
+                                                   const StopCondition& stop, int move_intervals) {
   const auto t_start = Clock::now();
   OptimizationResult result;
   OptimizerStats& stats = result.stats;
@@ -174,7 +211,7 @@ OptimizationResult ScvxOptimizer::DoOptimize(const State& from, const WarmStart*
     }
     for (auto& ui : cur.u) ui = ui.cwiseMax(-lim.torque).cwiseMin(lim.torque);
   } else {
-    const int T = HorizonIntervals(from.q, to.q) + to.hold_intervals;
+    const int T = move_intervals + to.hold_intervals;
     cold_seed = ColdSeed(from, to, T);
     cur.u = cold_seed.u;
     cur.theta.assign(T, std::vector<VirtualContactParameters>(P, opt.initial_virtual));

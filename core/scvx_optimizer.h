@@ -45,6 +45,8 @@ struct ScvxOptions {
   double speed_fraction = 0.35;           ///< automatic: duration = max_j |Δq_j| / (fraction · q̇_lim,j)
   double min_duration = 0.4;              ///< [s] automatic horizon bounds (before the hold)
   double max_duration = 4.0;             ///< (SegmentTarget::hold_intervals are added to the horizon)
+  int horizon_retries = 2;                ///< automatic horizon only: solve again this many times ...
+  double horizon_growth = 2.0;            ///< ... with the horizon lengthened by this factor each time
 
   // SCvx (published CITO settings).
   int max_iterations = 50;
@@ -111,6 +113,8 @@ class ScvxOptimizer final : public TrajectoryOptimizer {
  private:
   OptimizationResult DoOptimize(const State& from, const WarmStart* seed, const SegmentTarget& to,
                                 const StopCondition& stop) override;
+  OptimizationResult SolveWithHorizon(const State& from, const WarmStart* seed, const SegmentTarget& to,
+                                      const StopCondition& stop, int move_intervals);
   struct Problem;
   ContactDynamics dynamics_;
   ScvxOptions options_;

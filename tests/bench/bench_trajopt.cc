@@ -36,6 +36,7 @@ int main(int argc, char** argv) {
   const std::string models = root + "/tests/models/", scenarios = root + "/configs/scenarios/";
   Run("pendulum swing-up (test 1)", models + "pendulum.xml", 150, nullptr, nullptr);
   Run("bracing arm, board (test 2)", models + "brace_arm.xml", 40, nullptr, nullptr);
+  Run("bracing arm, board, auto horizon", models + "brace_arm.xml", 0, nullptr, nullptr);
   Run("bracing arm, free space (test 2)", models + "brace_arm_free.xml", 40, nullptr, nullptr);
   // One lattice edge of planar_ledge: the start with joint 1 moved by one resolution step (0.2 rad).
   auto ledge = Scenario::Load(scenarios + "planar_ledge.xml");
