@@ -10,6 +10,7 @@ add_library(insat_core
   trajectory_validator.cc
   trajectory_optimizer.cc
   ipopt_qp_solver.cc
+  interior_point_qp_solver.cc
   scvx_optimizer.cc
 )
 target_include_directories(insat_core PUBLIC ${PROJECT_SOURCE_DIR})

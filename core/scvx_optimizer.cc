@@ -10,6 +10,7 @@
 #include <Eigen/Cholesky>
 #include <fmt/format.h>
 
+#include "core/interior_point_qp_solver.h"
 #include "core/ipopt_qp_solver.h"
 
 namespace insat {
@@ -74,7 +75,9 @@ ScvxOptimizer::ScvxOptimizer(std::shared_ptr<const Scenario> scenario, std::shar
                              const ScvxOptions& options, const ContactDynamicsOptions& dynamics_options)
     : dynamics_(std::move(scenario), std::move(model), dynamics_options),
       options_(options),
-      qp_solver_(std::make_unique<IpoptQpSolver>()),
+      qp_solver_(options.qp_backend == ScvxOptions::QpBackend::kIpopt
+                     ? std::unique_ptr<ConvexQpSolver>(std::make_unique<IpoptQpSolver>())
+                     : std::unique_ptr<ConvexQpSolver>(std::make_unique<InteriorPointQpSolver>())),
       scratch_(MakeData(dynamics_.model())) {
   options_.Validate();
 }
@@ -83,6 +86,13 @@ ScvxOptimizer::~ScvxOptimizer() = default;
 
 void ScvxOptimizer::set_options(const ScvxOptions& options) {
   options.Validate();
+  if (options.qp_backend != options_.qp_backend) {
+    if (options.qp_backend == ScvxOptions::QpBackend::kIpopt) {
+      qp_solver_ = std::make_unique<IpoptQpSolver>();
+    } else {
+      qp_solver_ = std::make_unique<InteriorPointQpSolver>();
+    }
+  }
   options_ = options;
 }
 

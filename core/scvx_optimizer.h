@@ -77,6 +77,11 @@ struct ScvxOptions {
   double tracking_velocity_scale = 0.1;   ///< [rad/s]
   double seed_tracking_frequency = 10.0;  ///< [rad/s] PD bandwidth of the cold seed's rollout
 
+  /// Solver of the convex subproblems. Ipopt (MUMPS) serializes on a process-wide lock; the
+  /// interior-point solver of core/interior_point_qp_solver.h is thread-safe.
+  enum class QpBackend { kIpopt, kInteriorPoint };
+  QpBackend qp_backend = QpBackend::kIpopt;
+
   bool stop_at_first_feasible = false;    ///< return the first validated iterate (planner speed)
   LinearizationOptions linearization;
   ValidationOptions validation;

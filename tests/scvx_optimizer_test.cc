@@ -50,6 +50,23 @@ TEST_CASE("torque-limited pendulum swing-up: pumps energy, validated upright", "
   CHECK(std::memcmp(replay.replay.x.back().data(), r.trajectory.x.back().data(), 2 * sizeof(double)) == 0);
 }
 
+TEST_CASE("the interior-point QP backend solves the swing-up too, and is deterministic", "[scvx][qp]") {
+  auto scenario = Load("pendulum");
+  ScvxOptions options = WithIntervals(150);
+  options.qp_backend = ScvxOptions::QpBackend::kInteriorPoint;
+  ScvxOptimizer a(scenario, options), b(scenario, options);
+  const OptimizationResult ra = a.Optimize(scenario->start(), GoalOf(*scenario));
+  const OptimizationResult rb = b.Optimize(scenario->start(), GoalOf(*scenario));
+  INFO(ra.message);
+  REQUIRE(ra.feasible());
+  CHECK(std::abs(ra.trajectory.final_state().q[0] - M_PI) <= 0.02);
+  CHECK(ra.stats.qp_lock_wait_seconds == 0.0);  // no process-wide lock on this backend
+  REQUIRE(ra.trajectory.u.size() == rb.trajectory.u.size());
+  for (size_t i = 0; i < ra.trajectory.u.size(); ++i) {
+    REQUIRE(std::memcmp(ra.trajectory.u[i].data(), rb.trajectory.u[i].data(), sizeof(double)) == 0);
+  }
+}
+
 TEST_CASE("the same problem solved twice gives bit-identical trajectories", "[scvx]") {
   auto scenario = Load("pendulum");
   ScvxOptimizer a(scenario, WithIntervals(150)), b(scenario, WithIntervals(150));

@@ -10,21 +10,28 @@
 using namespace insat;
 
 namespace {
-void Run(const std::string& label, const std::string& file, int intervals, const State* from, const SegmentTarget* to) {
+void RunWith(ScvxOptions::QpBackend backend, const std::string& label, const std::string& file, int intervals,
+             const State* from, const SegmentTarget* to) {
   auto scenario = std::make_shared<const Scenario>(Scenario::Load(file));
   ScvxOptions options;
   options.intervals = intervals;
+  options.qp_backend = backend;
   ScvxOptimizer optimizer(scenario, options);
   const State start = from ? *from : scenario->start();
   const SegmentTarget target = to ? *to : SegmentTarget{scenario->goal().q, scenario->goal().qd, 5};
   const OptimizationResult r = optimizer.Optimize(start, target, StopCondition::AfterSeconds(300));
   const OptimizerStats& s = r.stats;
-  fmt::print("{:<34} T={:<4} {:<15} wall {:6.2f} s | rollouts {:5.2f} s ({:2.0f}%) linearize {:5.2f} s ({:2.0f}%) QP {:5.2f} s "
-             "({:2.0f}%, {} Ipopt its) | SCvx its {:2d} accepted {:2d} | effort {:.4f} goal err {:.4f} | {}\n",
-             label, r.trajectory.intervals(), ToString(r.status), s.wall_seconds, s.rollout_seconds,
+  fmt::print("{:<6} {:<34} T={:<4} {:<15} wall {:6.2f} s | rollouts {:5.2f} s ({:2.0f}%) linearize {:5.2f} s ({:2.0f}%) QP {:5.2f} s "
+             "({:2.0f}%, {} QP its) | SCvx its {:2d} accepted {:2d} | effort {:.4f} goal err {:.4f} | {}\n",
+             backend == ScvxOptions::QpBackend::kIpopt ? "ipopt" : "ipm", label, r.trajectory.intervals(), ToString(r.status), s.wall_seconds, s.rollout_seconds,
              100 * s.rollout_seconds / s.wall_seconds, s.linearize_seconds, 100 * s.linearize_seconds / s.wall_seconds,
              s.qp_seconds, 100 * s.qp_seconds / s.wall_seconds, s.qp_iterations, s.iterations, s.accepted,
              r.trajectory.cost.effort, r.validation.goal_error, r.validation.message);
+}
+// Both QP backends on the same problem, back to back (a ratio in one run).
+void Run(const std::string& label, const std::string& file, int intervals, const State* from, const SegmentTarget* to) {
+  RunWith(ScvxOptions::QpBackend::kIpopt, label, file, intervals, from, to);
+  RunWith(ScvxOptions::QpBackend::kInteriorPoint, label, file, intervals, from, to);
 }
 }  // namespace
 
