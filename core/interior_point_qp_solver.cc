@@ -129,6 +129,7 @@ QpSolution InteriorPointQpSolver::DoSolve(const ConvexQp& qp, const Eigen::Vecto
   QpSolution out;
   out.status = QpStatus::kIterationLimit;
   double last_residual = std::numeric_limits<double>::infinity();
+  int stalled = 0;
 
   auto solve_kkt = [&](const Eigen::VectorXd& rhs_v, const Eigen::VectorXd& rhs_y, Eigen::VectorXd& dv,
                        Eigen::VectorXd& dy) {
@@ -233,6 +234,14 @@ QpSolution InteriorPointQpSolver::DoSolve(const ConvexQp& qp, const Eigen::Vecto
     if (!std::isfinite(alpha) || !dv.allFinite() || !dy.allFinite()) {
       out.status = QpStatus::kNumericalError;
       out.message = "non-finite search direction";
+      break;
+    }
+    // A stalled method (a blocking bound keeps every step tiny) fails fast so that the caller can
+    // fall back to another solver instead of spending the iteration budget.
+    stalled = alpha < 1e-6 ? stalled + 1 : 0;
+    if (stalled >= 5) {
+      out.status = QpStatus::kNumericalError;
+      out.message = "stalled at a blocking bound";
       break;
     }
     v += alpha * dv;

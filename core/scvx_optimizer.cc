@@ -178,6 +178,7 @@ OptimizationResult ScvxOptimizer::DoOptimize(const State& from, const WarmStart*
     total.linearized_intervals += s.linearized_intervals;
     total.interval_rollouts += s.interval_rollouts;
     total.qp_iterations += s.qp_iterations;
+    total.qp_fallbacks += s.qp_fallbacks;
     total.rollout_seconds += s.rollout_seconds;
     total.linearize_seconds += s.linearize_seconds;
     total.qp_seconds += s.qp_seconds;
@@ -586,7 +587,13 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
     qp.constraint_upper = Eigen::Map<Eigen::VectorXd>(row_hi.data(), static_cast<Eigen::Index>(row_hi.size()));
 
     const auto t_qp = Clock::now();
-    const QpSolution sol = qp_solver_->Solve(qp);
+    QpSolution sol = qp_solver_->Solve(qp);
+    if (sol.status != QpStatus::kSolved && opt.qp_backend == ScvxOptions::QpBackend::kInteriorPoint) {
+      // Rare interior-point failures fall back to Ipopt (under its lock) for this one QP.
+      if (!fallback_qp_solver_) fallback_qp_solver_ = std::make_unique<IpoptQpSolver>();
+      sol = fallback_qp_solver_->Solve(qp);
+      ++stats.qp_fallbacks;
+    }
     stats.qp_seconds += Since(t_qp);
     stats.qp_iterations += sol.iterations;
     if (auto* ipopt = dynamic_cast<IpoptQpSolver*>(qp_solver_.get())) stats.qp_lock_wait_seconds = ipopt->lock_wait_seconds();

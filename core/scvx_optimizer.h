@@ -78,7 +78,8 @@ struct ScvxOptions {
   double seed_tracking_frequency = 10.0;  ///< [rad/s] PD bandwidth of the cold seed's rollout
 
   /// Solver of the convex subproblems. Ipopt (MUMPS) serializes on a process-wide lock; the
-  /// interior-point solver of core/interior_point_qp_solver.h is thread-safe.
+  /// interior-point solver of core/interior_point_qp_solver.h is thread-safe (a QP it fails on is
+  /// solved again by Ipopt, counted in OptimizerStats::qp_fallbacks).
   enum class QpBackend { kIpopt, kInteriorPoint };
   QpBackend qp_backend = QpBackend::kIpopt;
 
@@ -124,6 +125,7 @@ class ScvxOptimizer final : public TrajectoryOptimizer {
   ContactDynamics dynamics_;
   ScvxOptions options_;
   std::unique_ptr<ConvexQpSolver> qp_solver_;
+  std::unique_ptr<ConvexQpSolver> fallback_qp_solver_;  // Ipopt, created on the first interior-point failure
   MjDataPtr scratch_;
 };
 

@@ -31,7 +31,8 @@ struct OptimizerStats {
   int rollouts = 0;            ///< whole-trajectory nonlinear rollouts
   int linearized_intervals = 0;
   int interval_rollouts = 0;   ///< single-interval rollouts spent in finite differences
-  int qp_iterations = 0;       ///< Ipopt iterations, summed
+  int qp_iterations = 0;       ///< QP solver iterations, summed
+  int qp_fallbacks = 0;        ///< QPs the interior-point backend failed on, solved again by Ipopt
   double rollout_seconds = 0, linearize_seconds = 0, qp_seconds = 0, qp_lock_wait_seconds = 0, wall_seconds = 0;
   double final_trust_region = 0, final_virtual_weight = 0;
 };
