@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <limits>
 #include <stdexcept>
@@ -19,7 +20,20 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double Since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
-constexpr double kVirtualZero = 1e-9;  // θ below this after a step is exactly zero
+constexpr double kVirtualZero = 1e-9;
+
+// Writes a QP as text (diagnostics: INSAT_QP_DUMP=dir).
+void DumpQp(const ConvexQp& qp, const std::string& path) {
+  std::FILE* f = std::fopen(path.c_str(), "w");
+  if (!f) return;
+  std::fprintf(f, "%d %d %zu\n", qp.num_variables(), qp.num_constraints(), qp.constraint_entries.size());
+  for (int i = 0; i < qp.num_variables(); ++i) {
+    std::fprintf(f, "%.17g %.17g %.17g %.17g\n", qp.hessian_diagonal[i], qp.gradient[i], qp.lower[i], qp.upper[i]);
+  }
+  for (int j = 0; j < qp.num_constraints(); ++j) std::fprintf(f, "%.17g %.17g\n", qp.constraint_lower[j], qp.constraint_upper[j]);
+  for (const auto& t : qp.constraint_entries) std::fprintf(f, "%d %d %.17g\n", t.row(), t.col(), t.value());
+  std::fclose(f);
+}  // θ below this after a step is exactly zero
 
 double Weighted(const VirtualContactParameters& w, const VirtualContactParameters& p) {
   return w.k * p.k + w.b * p.b + w.mu * p.mu;
@@ -589,6 +603,7 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
     const auto t_qp = Clock::now();
     QpSolution sol = qp_solver_->Solve(qp);
     if (sol.status != QpStatus::kSolved && opt.qp_backend == ScvxOptions::QpBackend::kInteriorPoint) {
+      if (const char* dir = std::getenv("INSAT_QP_DUMP")) DumpQp(qp, fmt::format("{}/qp_{}.txt", dir, stats.qp_fallbacks));
       // Rare interior-point failures fall back to Ipopt (under its lock) for this one QP.
       if (!fallback_qp_solver_) fallback_qp_solver_ = std::make_unique<IpoptQpSolver>();
       sol = fallback_qp_solver_->Solve(qp);
