@@ -36,18 +36,19 @@ struct RolloutSummary {
   double seconds = 0;
 };
 
-RolloutSummary RunHold(ContactDynamics& dynamics, const Eigen::VectorXd& u_hold, int intervals,
+RolloutSummary RunHold(ContactDynamics& dynamics, const State& from, const Eigen::VectorXd& u_hold, int intervals,
                        const std::vector<VirtualContactParameters>& theta) {
   std::vector<Eigen::VectorXd> u(intervals, u_hold);
   std::vector<std::vector<VirtualContactParameters>> th;
   if (!theta.empty()) th.assign(intervals, theta);
   const auto t0 = std::chrono::steady_clock::now();
-  RolloutSummary s{Rollout(dynamics, StackState(dynamics.scenario().start()), u, th), 0.0};
+  RolloutSummary s{Rollout(dynamics, StackState(from), u, th), 0.0};
   s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return s;
 }
 
-void PrintRollout(const char* label, const Scenario& scenario, const RolloutSummary& s, int substeps) {
+void PrintRollout(const char* label, const Scenario& scenario, const State& from, const RolloutSummary& s,
+                  int substeps) {
   const auto& r = s.result;
   std::uint64_t touched = 0;
   double penetration = 0, max_virtual = 0, max_normal = 0;
@@ -60,13 +61,13 @@ void PrintRollout(const char* label, const Scenario& scenario, const RolloutSumm
     if (collision_at < 0 && r.reports[i].collision) collision_at = static_cast<int>(i);
   }
   const int n = scenario.dof();
-  const Eigen::VectorXd drift = r.x.back().head(n) - scenario.start().q;
+  const Eigen::VectorXd drift = r.x.back().head(n) - from.q;
   std::vector<std::string> names;
   for (size_t k = 0; k < scenario.contact_surface_geoms().size(); ++k) {
     if (touched & (std::uint64_t{1} << k)) names.push_back(ObjectName(scenario.model(), mjOBJ_GEOM, scenario.contact_surface_geoms()[k]));
   }
   const double steps = static_cast<double>(r.reports.size()) * substeps;
-  fmt::print("  {}:\n    drift from start after {:.2f} s: {} rad (|max| {:.3f})\n", label,
+  fmt::print("  {}:\n    drift after {:.2f} s: {} rad (|max| {:.3f})\n", label,
              r.reports.size() * substeps * scenario.model().opt.timestep, Vec(drift), drift.cwiseAbs().maxCoeff());
   fmt::print("    surfaces touched: {}; deepest surface penetration {:.4f} m; largest contact force {:.1f} N; "
              "largest virtual force {:.1f} N\n",
@@ -89,8 +90,8 @@ void PrintRollout(const char* label, const Scenario& scenario, const RolloutSumm
 
 int main(int argc, char** argv) {
   CLI::App app{"Load an INSAT scenario file, check its limits, and roll out its contact dynamics.\n"
-               "The rollout holds the start with gravity-compensation torques clamped to the torque limits,\n"
-               "once in plain MuJoCo and once with the virtual contact model switched on."};
+               "The start and the goal are each held with gravity compensation clamped to the torque limits and\n"
+               "with the motors off (plain MuJoCo), and the goal once more with the virtual contact model on."};
   std::string file;
   double duration = 1.0, payload = -1.0, k = 20.0;
   int substeps = 10;
@@ -130,16 +131,26 @@ int main(int argc, char** argv) {
     ContactDynamicsOptions options;
     options.substeps = substeps;
     ContactDynamics dynamics(scenario, options);
-    const Eigen::VectorXd g = GravityTorque(m, *scratch, scenario->start().q);
-    const Eigen::VectorXd u_hold = g.cwiseMax(-lim.torque).cwiseMin(lim.torque);
+    // Each keyframe held two ways: gravity compensation clamped to the torque limits (what free space
+    // asks for), and motors off (what resting on the surfaces leaves). A goal that needs bracing drifts
+    // under the first and stays under the second when a surface carries it.
     const int intervals = std::max(1, static_cast<int>(duration / dynamics.control_interval() + 0.5));
-    fmt::print("rollout: {} control intervals of {} s, u = clamp(G(q_start)) = {} N·m\n", intervals,
-               dynamics.control_interval(), Vec(u_hold, 2));
-    PrintRollout("plain MuJoCo (virtual forces off)", *scenario, RunHold(dynamics, u_hold, intervals, {}), substeps);
+    for (const auto& [label, state] : {std::pair<const char*, const State*>{"start", &scenario->start()},
+                                       std::pair<const char*, const State*>{"goal", &scenario->goal()}}) {
+      const Eigen::VectorXd g = GravityTorque(m, *scratch, state->q);
+      const Eigen::VectorXd u_hold = g.cwiseMax(-lim.torque).cwiseMin(lim.torque);
+      fmt::print("rollouts from the {} ({} control intervals of {} s):\n", label, intervals, dynamics.control_interval());
+      PrintRollout(fmt::format("u = clamp(G(q)) = {} N·m", Vec(u_hold, 2)).c_str(), *scenario, *state,
+                   RunHold(dynamics, *state, u_hold, intervals, {}), substeps);
+      PrintRollout("u = 0 (motors off)", *scenario, *state,
+                   RunHold(dynamics, *state, Eigen::VectorXd::Zero(scenario->dof()), intervals, {}), substeps);
+    }
     if (dynamics.num_pairs() > 0) {
       const std::vector<VirtualContactParameters> theta(dynamics.num_pairs(), VirtualContactParameters{k, 0.1 * k, 0.5});
-      PrintRollout(fmt::format("virtual contact model on (k = {} N, b = {} N·s/m, mu = 0.5)", k, 0.1 * k).c_str(),
-                   *scenario, RunHold(dynamics, u_hold, intervals, theta), substeps);
+      const Eigen::VectorXd u_hold = GravityTorque(m, *scratch, scenario->goal().q).cwiseMax(-lim.torque).cwiseMin(lim.torque);
+      fmt::print("the goal again, u = clamp(G(q)), with the virtual contact model on:\n");
+      PrintRollout(fmt::format("k = {} N, b = {} N·s/m, mu = 0.5 at every candidate pair", k, 0.1 * k).c_str(), *scenario,
+                   scenario->goal(), RunHold(dynamics, scenario->goal(), u_hold, intervals, theta), substeps);
     }
     return 0;
   } catch (const std::exception& e) {
