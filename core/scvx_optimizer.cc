@@ -506,6 +506,15 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
         }
       }
     }
+    if (opt.state_trust_position > 0) {  // trust region on the predicted state deltas too
+      for (int i = 1; i <= T; ++i) {
+        for (int r = 0; r < nx; ++r) {
+          const double box = radius * (r < n ? opt.state_trust_position : opt.state_trust_velocity);
+          qp.lower[ixs(i, r)] = -box;
+          qp.upper[ixs(i, r)] = box;
+        }
+      }
+    }
     for (int v = base_sv; v < base_ep; ++v) {
       qp.lower[v] = 0.0;
       qp.gradient[v] = opt.limit_penalty;

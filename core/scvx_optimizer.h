@@ -63,6 +63,8 @@ struct ScvxOptions {
   double virtual_weight_growth = 1.6;     ///< w ← w·growth on every accepted step
   double virtual_weight_max = 1e2;
   VirtualContactParameters theta_trust_scale{1.0, 0.1, 0.05};  ///< trust region of θ per unit r
+  double state_trust_position = 0.0;      ///< |δq| ≤ r·this [rad per N·m of r]; 0: no state trust region
+  double state_trust_velocity = 0.0;      ///< |δq̇| ≤ r·this
 
   // Exact penalties (per unit of violation; limits are normalized by the limit itself).
   double goal_penalty = 300.0;            ///< per rad (and per rad/s at a goal velocity)
