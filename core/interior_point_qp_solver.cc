@@ -136,11 +136,18 @@ QpSolution InteriorPointQpSolver::DoSolve(const ConvexQp& qp, const Eigen::Vecto
     Eigen::VectorXd rhs(nv + m);
     rhs << rhs_v, rhs_y;
     Eigen::VectorXd sol = ldlt.solve(rhs);
-    // Iterative refinement against the unregularized system [D, Eᵀ; E, 0].
+    // Iterative refinement against the unregularized system [D, Eᵀ; E, 0], until its residual is at
+    // rounding level: the regularization δ and the wide range of D (bound-hugging variables) make a
+    // single solve too inaccurate for the primal residual to converge.
+    const double target = 1e-13 * (1.0 + rhs.lpNorm<Eigen::Infinity>());
     for (int k = 0; k < options_.refinement_steps; ++k) {
       Eigen::VectorXd res(nv + m);
       res.head(nv) = rhs_v - D.cwiseProduct(sol.head(nv)) - Et * sol.tail(m);
       res.tail(m) = rhs_y - E * sol.head(nv);
+      for (int i = 0; i < nv; ++i) {
+        if (fixed[i]) res[i] = 0.0;  // a fixed variable's row is D·Δv = 0 with D = 1e20
+      }
+      if (res.lpNorm<Eigen::Infinity>() <= target) break;
       sol += ldlt.solve(res);
     }
     dv = sol.head(nv);
@@ -252,7 +259,7 @@ QpSolution InteriorPointQpSolver::DoSolve(const ConvexQp& qp, const Eigen::Vecto
       if (fixed[i]) v[i] = lo[i];
     }
   }
-  if (out.status != QpStatus::kSolved && last_residual <= 1e-5) {
+  if (out.status != QpStatus::kSolved && last_residual <= 1e-6) {
     out.status = QpStatus::kSolved;  // acceptable level, like Ipopt's Solved_To_Acceptable_Level
   }
   out.z = v.head(n);

@@ -17,9 +17,9 @@ namespace insat {
 struct InteriorPointQpOptions {
   double tolerance = 1e-8;      ///< relative primal/dual residual and complementarity gap
   int max_iterations = 100;
-  double regularization = 1e-7; ///< δ of the quasi-definite KKT matrix (1e-9 loses the search
-                                ///< direction on SCvx QPs with ~1000 free state deltas; 1e-5 slows convergence)
-  int refinement_steps = 2;     ///< iterative refinement against the unregularized system
+  double regularization = 1e-8; ///< δ of the quasi-definite KKT matrix (chosen on QPs dumped from SCvx
+                                ///< runs: 1e-9 loses the direction, 1e-7 and above slow convergence)
+  int refinement_steps = 20;    ///< at most this many refinement steps against the unregularized system
 };
 
 class InteriorPointQpSolver final : public ConvexQpSolver {
