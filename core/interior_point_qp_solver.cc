@@ -14,6 +14,8 @@ namespace {
 
 bool Finite(double bound) { return std::abs(bound) < kInfinity; }
 
+const bool kTrace = std::getenv("INSAT_IPM_TRACE") != nullptr;  // diagnostics, read once
+
 // Largest α ∈ (0, 1] with s + α·ds ≥ (1 − τ)·s for every s > 0 (fraction to the boundary).
 double StepToBoundary(const Eigen::VectorXd& s, const Eigen::VectorXd& ds, const std::vector<char>& active,
                       double tau) {
@@ -174,7 +176,7 @@ QpSolution InteriorPointQpSolver::DoSolve(const ConvexQp& qp, const Eigen::Vecto
     out.iterations = it;
     last_residual = std::max({rp.lpNorm<Eigen::Infinity>() / scale_p, rd_free.lpNorm<Eigen::Infinity>() / scale_d, mu});
     if (!std::isfinite(last_residual)) last_residual = std::numeric_limits<double>::infinity();
-    if (std::getenv("INSAT_IPM_TRACE")) {
+    if (kTrace) {
       fmt::print(stderr, "ipm {:3d} rp {:.3e} rd {:.3e} mu {:.3e}\n", it, rp.lpNorm<Eigen::Infinity>() / scale_p,
                  rd_free.lpNorm<Eigen::Infinity>() / scale_d, mu);
     }

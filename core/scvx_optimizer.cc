@@ -667,7 +667,7 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
     evaluate(cand, &x_ref, &gains);
     const double actual = cur.merit - cand.merit;
     const double rho = std::isfinite(cand.merit) ? actual / predicted : -1.0;
-    if (std::getenv("INSAT_SCVX_TRACE")) {
+    if (kTrace) {
       fmt::print(stderr, "scvx it {:3d} r {:9.4g} w {:8.3g} J {:10.5g} pred {:10.4g} act {:10.4g} rho {:7.3f} qp_it {} | eff {:.4g} virt {:.4g} goal {:.4g} viol {:.4g}\n",
                  stats.iterations, radius, weight, cur.merit, predicted, actual, rho, sol.iterations, cur.cost.effort,
                  cur.cost.virtual_penalty, cur.cost.goal_error, cur.cost.constraint_violation);
