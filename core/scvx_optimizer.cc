@@ -21,6 +21,7 @@ using Clock = std::chrono::steady_clock;
 double Since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
 constexpr double kVirtualZero = 1e-9;
+const bool kTrace = std::getenv("INSAT_SCVX_TRACE") != nullptr;  // diagnostics, read once
 
 // Writes a QP as text (diagnostics: INSAT_QP_DUMP=dir).
 void DumpQp(const ConvexQp& qp, const std::string& path) {
