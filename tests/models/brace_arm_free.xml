@@ -5,7 +5,8 @@
      held down to ~0.89 rad, and the last 0.14 rad need the board's support.
      Acceleration limit 100 rad/s²: landing on the board under MuJoCo's default contact stiffness
      takes ~87 rad/s² (interval average) even for a slow computed-torque descent, so a lower limit
-     would make the task infeasible for any controller, not just hard for the optimizer. -->
+     would make the task infeasible for any controller, not just hard for the optimizer
+     (scripts/bench-horizons runs that computed-torque reference descent). -->
 <mujoco model="brace_arm_free">
   <compiler angle="radian"/>
   <option timestep="0.002" integrator="Euler"/>
