@@ -29,6 +29,12 @@ void PrintStatic(const char* label, const Scenario& scenario, mjData& data, cons
   fmt::print("  {:<6} q = {}\n         G(q) = {} N·m  ->  {} (worst joint {} '{}' at {:.0f}% of its limit)\n", label,
              Vec(x.q), Vec(c.gravity, 2), c.feasible ? "holdable in free space" : "NOT holdable in free space",
              c.worst_joint + 1, scenario.joint_names()[c.worst_joint], 100.0 * c.worst_ratio);
+  const BracingTorqueCheck b = CheckBracingTorque(scenario, data, x.q);
+  if (b.contacts > 0) {
+    fmt::print("         bracing on {} surface contacts ({:.1f} N normal force): u = {} N·m  ->  {} (worst {:.0f}% of a limit)\n",
+               b.contacts, b.normal_force, Vec(b.torque, 2), b.feasible ? "holdable" : "NOT holdable",
+               100.0 * b.worst_ratio);
+  }
 }
 
 struct RolloutSummary {

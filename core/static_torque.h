@@ -6,6 +6,7 @@
 #include <Eigen/Core>
 #include <mujoco/mujoco.h>
 
+#include "core/convex_qp.h"
 #include "core/scenario.h"
 
 namespace insat {
@@ -24,5 +25,30 @@ struct StaticTorqueCheck {
 
 /// Free-space static torque check at q against the scenario's torque limits.
 StaticTorqueCheck CheckStaticTorque(const Scenario& scenario, mjData& data, const Eigen::VectorXd& q);
+
+/// Options of the bracing check.
+struct BracingOptions {
+  double touch_distance = 0.002;  ///< robot–surface contacts with dist ≤ this [m] may carry load
+  int pyramid_edges = 4;          ///< edges of the linearized friction cone (inscribed), 4 or more, even
+  double violation_weight = 1e4;  ///< cost per N·m of torque beyond a limit (the check's exact penalty)
+};
+
+/// The bracing (contact-supported) static torque check of paper Sec. V-A: the minimum-effort joint
+/// torques u = G(q) − J_cᵀ f with contact forces f inside the (linearized) friction cones of the
+/// robot's contacts with the contact surfaces at q, and whether |u| ≤ τ_lim is achievable.
+struct BracingTorqueCheck {
+  StaticTorqueCheck free_space;    ///< G(q) alone, as CheckStaticTorque
+  Eigen::VectorXd torque;          ///< the best u [N·m] (= G(q) without contacts)
+  Eigen::VectorXd margin;          ///< τ_lim − |u| [N·m]
+  bool feasible = false;           ///< |u| ≤ τ_lim with admissible contact forces
+  int contacts = 0;                ///< robot–surface contacts that could carry load
+  double normal_force = 0.0;       ///< Σ normal force of the best f [N]
+  double worst_ratio = 0.0;        ///< max |u_j| / τ_lim,j
+  std::string message;             ///< solver trouble, if any
+};
+
+/// Solves the bracing check with `solver` (an InteriorPointQpSolver if null). Uses `data` as scratch.
+BracingTorqueCheck CheckBracingTorque(const Scenario& scenario, mjData& data, const Eigen::VectorXd& q,
+                                      const BracingOptions& options = {}, ConvexQpSolver* solver = nullptr);
 
 }  // namespace insat

@@ -50,3 +50,50 @@ TEST_CASE("payload mass changes the gravity torque linearly", "[static_torque]")
   CHECK(base.payload_mass() == Approx(1.0));  // the original is untouched
   CHECK(none.payload_mass() == 0.0);
 }
+
+TEST_CASE("bracing check: a surface carries what the motors cannot", "[static_torque][bracing]") {
+  SECTION("planar_ledge goal: 15 N·m at joint 1 in free space, held resting on the ledge") {
+    const Scenario dut = Scenario::Load(test::ScenarioPath("planar_ledge"));
+    MjDataPtr data = MakeData(dut.model());
+    const BracingTorqueCheck check = CheckBracingTorque(dut, *data, dut.goal().q);
+    INFO(check.message << " torque " << check.torque.transpose());
+    CHECK_FALSE(check.free_space.feasible);
+    CHECK(check.contacts > 0);
+    CHECK(check.feasible);
+    CHECK(check.worst_ratio < 0.5);  // the ledge carries nearly everything
+    // The contact forces carry (most of) the arm's weight: arm + payload mass × g.
+    double mass = dut.payload_mass();
+    for (int b = 1; b < dut.model().nbody; ++b) {
+      if (dut.model().body_weldid[b] != 0 && b != *dut.payload_body()) mass += dut.model().body_mass[b];
+    }
+    CHECK(check.normal_force > 0.5 * mass * 9.81);
+  }
+  SECTION("gen3_shelf_to_table start: J2 beyond its 39 N·m limit unless the shelf carries the payload") {
+    const Scenario dut = Scenario::Load(test::ScenarioPath("gen3_shelf_to_table"));
+    MjDataPtr data = MakeData(dut.model());
+    const BracingTorqueCheck check = CheckBracingTorque(dut, *data, dut.start().q);
+    INFO(check.message << " torque " << check.torque.transpose());
+    CHECK_FALSE(check.free_space.feasible);
+    CHECK(check.feasible);
+  }
+  SECTION("the bracing test arm: its goal rests on the board") {
+    const Scenario dut = Scenario::Load(test::TestModelPath("brace_arm"));
+    MjDataPtr data = MakeData(dut.model());
+    const BracingTorqueCheck at_goal = CheckBracingTorque(dut, *data, dut.goal().q);
+    CHECK_FALSE(at_goal.free_space.feasible);
+    CHECK(at_goal.feasible);
+    // At the start nothing is touched: the bracing check is the free-space check.
+    const BracingTorqueCheck at_start = CheckBracingTorque(dut, *data, dut.start().q);
+    CHECK(at_start.contacts == 0);
+    CHECK(at_start.feasible == at_start.free_space.feasible);
+    CHECK((at_start.torque - at_start.free_space.gravity).cwiseAbs().maxCoeff() < 1e-6);
+  }
+  SECTION("no surface, no help") {
+    const Scenario dut = Scenario::Load(test::TestModelPath("brace_arm_free"));
+    MjDataPtr data = MakeData(dut.model());
+    const BracingTorqueCheck check = CheckBracingTorque(dut, *data, dut.goal().q);
+    CHECK(check.contacts == 0);
+    CHECK_FALSE(check.feasible);
+    CHECK(check.worst_ratio == Approx(check.free_space.worst_ratio).epsilon(1e-6));
+  }
+}
