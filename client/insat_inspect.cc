@@ -4,7 +4,6 @@
 
 #include <chrono>
 #include <cstdio>
-#include <iostream>
 
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>

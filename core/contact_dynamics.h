@@ -89,12 +89,11 @@ class ContactDynamics {
   void Step(const Eigen::VectorXd& x, const Eigen::VectorXd& u, std::span<const VirtualContactParameters> theta,
             DynamicsMemory& memory, Eigen::VectorXd& x_next, IntervalReport* report = nullptr);
 
-  /// Generalized virtual force J_Γᵀ Γ at the state currently in data() after mj_step1
-  /// (exposed for tests and diagnostics). Returns the largest |Γ| of a pair.
+ private:
+  // Adds the generalized virtual force J_Γᵀ Γ to qfrc_applied at the state in data() after
+  // mj_step1; returns the largest |Γ| of a pair.
   double AccumulateVirtualForces(std::span<const VirtualContactParameters> theta, const Eigen::VectorXd& normal_force,
                                  IntervalReport* report);
-
- private:
   void RecordContacts(DynamicsMemory& memory, IntervalReport* report);
   int PairIndex(int geom1, int geom2) const { return pair_lookup_[geom1 * model_->ngeom + geom2]; }
 

@@ -23,6 +23,12 @@ double Since(Clock::time_point t0) { return std::chrono::duration<double>(Clock:
 constexpr double kVirtualZero = 1e-9;
 const bool kTrace = std::getenv("INSAT_SCVX_TRACE") != nullptr;  // diagnostics, read once
 
+// Seconds an Ipopt solver has waited for the process-wide lock since it was made (0 for others).
+double LockWait(const ConvexQpSolver* solver) {
+  const auto* ipopt = dynamic_cast<const IpoptQpSolver*>(solver);
+  return ipopt ? ipopt->lock_wait_seconds() : 0.0;
+}
+
 // Writes a QP as text (diagnostics: INSAT_QP_DUMP=dir).
 void DumpQp(const ConvexQp& qp, const std::string& path) {
   std::FILE* f = std::fopen(path.c_str(), "w");
@@ -76,8 +82,6 @@ void ScvxOptions::Validate() const {
 struct ScvxOptimizer::Problem {
   int n = 0, T = 0, P = 0;
   double dt = 0;
-  State from;
-  SegmentTarget target;
   int first_goal_state = 0;  // goal penalty on states first_goal_state..T
   const JointLimits* lim = nullptr;
 };
@@ -197,7 +201,7 @@ OptimizationResult ScvxOptimizer::DoOptimize(const State& from, const WarmStart*
     total.rollout_seconds += s.rollout_seconds;
     total.linearize_seconds += s.linearize_seconds;
     total.qp_seconds += s.qp_seconds;
-    total.qp_lock_wait_seconds = s.qp_lock_wait_seconds;
+    total.qp_lock_wait_seconds += s.qp_lock_wait_seconds;
     total.wall_seconds += s.wall_seconds;
     total.final_trust_region = s.final_trust_region;
     total.final_virtual_weight = s.final_virtual_weight;
@@ -221,8 +225,6 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
   pb.n = scenario().dof();
   pb.P = dynamics_.num_pairs();
   pb.dt = dynamics_.control_interval();
-  pb.from = from;
-  pb.target = to;
   pb.lim = &scenario().limits();
   const int n = pb.n, P = pb.P, nx = 2 * n;
   const JointLimits& lim = *pb.lim;
@@ -611,6 +613,7 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
     qp.constraint_upper = Eigen::Map<Eigen::VectorXd>(row_hi.data(), static_cast<Eigen::Index>(row_hi.size()));
 
     const auto t_qp = Clock::now();
+    const double wait_before = LockWait(qp_solver_.get()) + LockWait(fallback_qp_solver_.get());
     QpSolution sol = qp_solver_->Solve(qp);
     if (sol.status != QpStatus::kSolved && opt.qp_backend == ScvxOptions::QpBackend::kInteriorPoint) {
       if (const char* dir = std::getenv("INSAT_QP_DUMP")) DumpQp(qp, fmt::format("{}/qp_{}.txt", dir, stats.qp_fallbacks));
@@ -621,7 +624,7 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
     }
     stats.qp_seconds += Since(t_qp);
     stats.qp_iterations += sol.iterations;
-    if (auto* ipopt = dynamic_cast<IpoptQpSolver*>(qp_solver_.get())) stats.qp_lock_wait_seconds = ipopt->lock_wait_seconds();
+    stats.qp_lock_wait_seconds += LockWait(qp_solver_.get()) + LockWait(fallback_qp_solver_.get()) - wait_before;
     ++stats.iterations;
     if (sol.status != QpStatus::kSolved) {
       if (++qp_failures >= 3) {

@@ -33,7 +33,8 @@ struct OptimizerStats {
   int interval_rollouts = 0;   ///< single-interval rollouts spent in finite differences
   int qp_iterations = 0;       ///< QP solver iterations, summed
   int qp_fallbacks = 0;        ///< QPs the interior-point backend failed on, solved again by Ipopt
-  double rollout_seconds = 0, linearize_seconds = 0, qp_seconds = 0, qp_lock_wait_seconds = 0, wall_seconds = 0;
+  double rollout_seconds = 0, linearize_seconds = 0, qp_seconds = 0, wall_seconds = 0;
+  double qp_lock_wait_seconds = 0;  ///< of qp_seconds, waiting for Ipopt's process-wide lock
   double final_trust_region = 0, final_virtual_weight = 0;
 };
 

@@ -60,7 +60,8 @@ TEST_CASE("the interior-point QP backend solves the swing-up too, and is determi
   INFO(ra.message);
   REQUIRE(ra.feasible());
   CHECK(std::abs(ra.trajectory.final_state().q[0] - M_PI) <= 0.02);
-  CHECK(ra.stats.qp_lock_wait_seconds == 0.0);  // no process-wide lock on this backend
+  CHECK(ra.stats.qp_fallbacks == 0);            // every QP solved without Ipopt ...
+  CHECK(ra.stats.qp_lock_wait_seconds == 0.0);  // ... so nothing waited for its process-wide lock
   REQUIRE(ra.trajectory.u.size() == rb.trajectory.u.size());
   for (size_t i = 0; i < ra.trajectory.u.size(); ++i) {
     REQUIRE(std::memcmp(ra.trajectory.u[i].data(), rb.trajectory.u[i].data(), sizeof(double)) == 0);
