@@ -1,5 +1,7 @@
 #include "core/scvx_optimizer.h"
 
+#include "core/static_torque.h"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -83,6 +85,7 @@ struct ScvxOptimizer::Problem {
   int n = 0, T = 0, P = 0;
   double dt = 0;
   int first_goal_state = 0;  // goal penalty on states first_goal_state..T
+  int acceleration_window = 1;  // intervals k of the windowed mean acceleration (ValidationOptions)
   const JointLimits* lim = nullptr;
 };
 
@@ -166,8 +169,16 @@ ScvxOptimizer::Seed ScvxOptimizer::ColdSeed(const State& from, const SegmentTarg
     mj_comVel(&m, &d);
     seed.u[i].resize(n);
     mj_rne(&m, &d, 1, seed.u[i].data());  // M(q) q̈ + C(q, q̇) q̇ + G(q), no contact (Eq. 2 with Ω = 0)
-    seed.u[i] = seed.u[i].cwiseMax(-ulim).cwiseMin(ulim);
     mj_fullM(&m, mass.data(), d.qM);
+    if ((seed.u[i].cwiseAbs().array() > options_.seed_bracing_fraction * ulim.array()).any()) {
+      // Near a limit in free space: let the surfaces within reach of q_ref carry what they can
+      // (Eq. 2 with Ω = J_cᵀ f, f in the friction cones). The remaining torque presses the arm
+      // onto the surface, where MuJoCo's contact supplies f.
+      const BracingTorqueCheck braced = BraceRequiredTorque(scenario(), d, q, seed.u[i]);
+      if (braced.contacts > 0 && braced.message.empty()) seed.u[i] = braced.torque;
+    }
+    seed.peak_torque_ratio = std::max(seed.peak_torque_ratio, seed.u[i].cwiseAbs().cwiseQuotient(ulim).maxCoeff());
+    seed.u[i] = seed.u[i].cwiseMax(-ulim).cwiseMin(ulim);
     // u_fb = M(q) (ω² (q_ref − q) + 2ω (q̇_ref − q̇)): the full mass matrix, since a diagonal one
     // overestimates the inertia of coupled directions and makes the sampled PD oscillate.
     const Eigen::Map<const Eigen::Matrix<mjtNum, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> M(mass.data(), n, n);
@@ -186,7 +197,15 @@ OptimizationResult ScvxOptimizer::DoOptimize(const State& from, const WarmStart*
   // solve again while nothing feasible was found.
   OptimizationResult result;
   OptimizerStats total;
+  // The first horizon is the shortest (in steps of torque_horizon_growth, up to max_duration) whose
+  // cold seed needs no more torque than the limits allow, braced where the surfaces can help: a
+  // seed that must be clamped cannot be tracked and wastes a whole solve.
   double factor = 1.0;
+  const int longest = std::max(automatic, static_cast<int>(std::ceil(options_.max_duration / dynamics_.control_interval())));
+  for (int intervals = automatic; intervals < longest; intervals = static_cast<int>(std::ceil(factor * automatic - 1e-9))) {
+    if (ColdSeed(from, to, intervals + to.hold_intervals).peak_torque_ratio <= 1.0) break;
+    factor *= options_.torque_horizon_growth;
+  }
   for (int attempt = 0; attempt <= options_.horizon_retries; ++attempt, factor *= options_.horizon_growth) {
     const int intervals = std::max(1, static_cast<int>(std::ceil(factor * automatic - 1e-9)));
     result = SolveWithHorizon(from, nullptr, to, stop, intervals);
@@ -226,6 +245,7 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
   pb.P = dynamics_.num_pairs();
   pb.dt = dynamics_.control_interval();
   pb.lim = &scenario().limits();
+  pb.acceleration_window = opt.validation.AccelerationWindowIntervals(pb.dt);
   const int n = pb.n, P = pb.P, nx = 2 * n;
   const JointLimits& lim = *pb.lim;
 
@@ -312,7 +332,8 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
     double violation = 0.0;
     for (int i = 1; i <= T; ++i) {
       const auto q = it.rollout.x[i].head(n), qd = it.rollout.x[i].tail(n);
-      const Eigen::VectorXd qdd = (qd - it.rollout.x[i - 1].tail(n)) / pb.dt;
+      const int back = std::min(i, pb.acceleration_window);  // windowed mean q̈ (ValidationOptions)
+      const Eigen::VectorXd qdd = (qd - it.rollout.x[i - back].tail(n)) / (back * pb.dt);
       violation += (qd.cwiseAbs().cwiseQuotient(lim.velocity).array() - 1.0).max(0.0).sum();
       violation += (qdd.cwiseAbs().cwiseQuotient(lim.acceleration).array() - 1.0).max(0.0).sum();
       violation += (q - lim.q_max).array().max(0.0).sum() + (lim.q_min - q).array().max(0.0).sum();
@@ -555,7 +576,9 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
     // counts any violation, and the QP stays small (MUMPS dominates the solve time).
     for (int i = 1; i <= T; ++i) {
       const Eigen::VectorXd& x = cur.rollout.x[i];
-      const Eigen::VectorXd& x_prev = cur.rollout.x[i - 1];
+      const int back = std::min(i, pb.acceleration_window);
+      const double window_time = back * pb.dt;
+      const Eigen::VectorXd& x_prev = cur.rollout.x[i - back];
       for (int j = 0; j < n; ++j) {
         const double vl = lim.velocity[j], al = lim.acceleration[j];
         const int sv = base_sv + (i - 1) * n + j, sa = base_sa + (i - 1) * n + j, sq = base_sq + (i - 1) * n + j;
@@ -570,16 +593,16 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
         } else {
           qp.upper[sv] = 0.0;
         }
-        // |(q̇_i + δq̇_i − q̇_{i−1} − δq̇_{i−1}) / dt| ≤ q̈_lim (1 + s)
-        const double acc = (x[n + j] - x_prev[n + j]) / pb.dt;
+        // |(q̇_i + δq̇_i − q̇_{i−k} − δq̇_{i−k}) / (k·dt)| ≤ q̈_lim (1 + s), k the acceleration window
+        const double acc = (x[n + j] - x_prev[n + j]) / window_time;
         if (std::abs(acc) >= opt.limit_screen * al) {
           int row = add_row(-kInfinity, al - acc);
-          A.emplace_back(row, ixs(i, n + j), 1.0 / pb.dt);
-          if (i > 1) A.emplace_back(row, ixs(i - 1, n + j), -1.0 / pb.dt);
+          A.emplace_back(row, ixs(i, n + j), 1.0 / window_time);
+          if (i > back) A.emplace_back(row, ixs(i - back, n + j), -1.0 / window_time);
           A.emplace_back(row, sa, -al);
           row = add_row(-al - acc, kInfinity);
-          A.emplace_back(row, ixs(i, n + j), 1.0 / pb.dt);
-          if (i > 1) A.emplace_back(row, ixs(i - 1, n + j), -1.0 / pb.dt);
+          A.emplace_back(row, ixs(i, n + j), 1.0 / window_time);
+          if (i > back) A.emplace_back(row, ixs(i - back, n + j), -1.0 / window_time);
           A.emplace_back(row, sa, al);
         } else {
           qp.upper[sa] = 0.0;

@@ -47,6 +47,8 @@ struct ScvxOptions {
   double max_duration = 4.0;             ///< (SegmentTarget::hold_intervals are added to the horizon)
   int horizon_retries = 2;                ///< automatic horizon only: solve again this many times ...
   double horizon_growth = 2.0;            ///< ... with the horizon lengthened by this factor each time
+  double torque_horizon_growth = 1.25;    ///< automatic: lengthen the first horizon by this factor until
+                                          ///< the cold seed fits the torque limits (up to max_duration)
 
   // SCvx (published CITO settings).
   int max_iterations = 50;
@@ -78,6 +80,9 @@ struct ScvxOptions {
   double tracking_position_scale = 0.01;  ///< [rad]
   double tracking_velocity_scale = 0.1;   ///< [rad/s]
   double seed_tracking_frequency = 10.0;  ///< [rad/s] PD bandwidth of the cold seed's rollout
+  /// Cold seed: where the free-space inverse-dynamics torque exceeds this fraction of a limit, the
+  /// feed-forward is the bracing one (core/static_torque.h: BraceRequiredTorque) at q_ref.
+  double seed_bracing_fraction = 0.9;
 
   /// Solver of the convex subproblems. Ipopt (MUMPS) serializes on a process-wide lock; the
   /// interior-point solver of core/interior_point_qp_solver.h is thread-safe (a QP it fails on is
@@ -108,13 +113,15 @@ class ScvxOptimizer final : public TrajectoryOptimizer {
   int HorizonIntervals(const Eigen::VectorXd& q_from, const Eigen::VectorXd& q_to) const;
 
   /// The cold seed (no contact schedule, no template): a minimum-jerk joint-space interpolation to the
-  /// target, its inverse-dynamics torques without contact (feed-forward, clamped to the limits), and
+  /// target, its inverse-dynamics torques (feed-forward, clamped to the limits; braced on the surfaces
+  /// within reach where free space would need more than seed_bracing_fraction of a limit), and
   /// PD gains M(q)·(ω², 2ω) (ω = seed_tracking_frequency, critically damped)
   /// with which the first rollout tracks it; open-loop, the interpolation would diverge.
   struct Seed {
     std::vector<Eigen::VectorXd> u;      ///< T feed-forward torques
     std::vector<Eigen::VectorXd> x_ref;  ///< T+1 reference states
     std::vector<Eigen::MatrixXd> gains;  ///< T gains K_i (u_i += K_i (x_i − x_ref,i))
+    double peak_torque_ratio = 0.0;      ///< max |u_ff|/u_lim before clamping (> 1: too fast)
   };
   Seed ColdSeed(const State& from, const SegmentTarget& to, int intervals);
 

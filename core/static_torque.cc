@@ -44,15 +44,26 @@ StaticTorqueCheck CheckStaticTorque(const Scenario& scenario, mjData& data, cons
 
 BracingTorqueCheck CheckBracingTorque(const Scenario& scenario, mjData& data, const Eigen::VectorXd& q,
                                       const BracingOptions& options, ConvexQpSolver* solver) {
+  StaticTorqueCheck free_space = CheckStaticTorque(scenario, data, q);
+  BracingTorqueCheck check = BraceRequiredTorque(scenario, data, q, free_space.gravity, options, solver);
+  check.free_space = std::move(free_space);
+  return check;
+}
+
+BracingTorqueCheck BraceRequiredTorque(const Scenario& scenario, mjData& data, const Eigen::VectorXd& q,
+                                       const Eigen::VectorXd& required, const BracingOptions& options,
+                                       ConvexQpSolver* solver) {
   if (options.pyramid_edges < 4 || options.pyramid_edges % 2 != 0) {
     throw std::invalid_argument("BracingOptions: pyramid_edges must be even and >= 4");
   }
   const mjModel& m = scenario.model();
   const int n = scenario.dof();
   const Eigen::VectorXd& limit = scenario.limits().torque;
+  if (required.size() != n) {
+    throw std::invalid_argument(fmt::format("BraceRequiredTorque: required torque has size {}, expected {}", required.size(), n));
+  }
   BracingTorqueCheck check;
-  check.free_space = CheckStaticTorque(scenario, data, q);
-  const Eigen::VectorXd& G = check.free_space.gravity;
+  const Eigen::VectorXd& G = required;
 
   // The contacts at q: positions, collision, near contacts (the surfaces' margin reports them).
   std::copy_n(q.data(), n, data.qpos);
@@ -83,7 +94,7 @@ BracingTorqueCheck CheckBracingTorque(const Scenario& scenario, mjData& data, co
   }
   check.contacts = static_cast<int>(edge_forces.size());
 
-  // min Σ (u_j/τ_lim,j)² + W Σ s_j + ε‖λ‖²   s.t.  u + Σ_c E_c λ_c = G,  |u_j| ≤ τ_lim,j + s_j,  λ, s ≥ 0.
+  // min Σ (u_j/τ_lim,j)² + W Σ s_j + ε‖λ‖²   s.t.  u + Σ_c E_c λ_c = τ_req,  |u_j| ≤ τ_lim,j + s_j,  λ, s ≥ 0.
   const int L = K * check.contacts;
   const int nvar = n + n + L;  // u, s, λ
   ConvexQp qp;

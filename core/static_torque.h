@@ -51,4 +51,12 @@ struct BracingTorqueCheck {
 BracingTorqueCheck CheckBracingTorque(const Scenario& scenario, mjData& data, const Eigen::VectorXd& q,
                                       const BracingOptions& options = {}, ConvexQpSolver* solver = nullptr);
 
+/// The same QP for any required generalized force τ_req at q (Eq. 2 solved for u with Ω = J_cᵀ f):
+/// u = τ_req − J_cᵀ f, minimum effort, f in the friction cones. With τ_req = G(q) this is the
+/// bracing check; with inverse-dynamics torques M q̈ + C q̇ + G it is a contact-aware feed-forward.
+/// `free_space` is left empty.
+BracingTorqueCheck BraceRequiredTorque(const Scenario& scenario, mjData& data, const Eigen::VectorXd& q,
+                                       const Eigen::VectorXd& required, const BracingOptions& options = {},
+                                       ConvexQpSolver* solver = nullptr);
+
 }  // namespace insat

@@ -7,6 +7,10 @@
 
 namespace insat {
 
+int ValidationOptions::AccelerationWindowIntervals(double dt) const {
+  return std::max(1, static_cast<int>(std::lround(acceleration_window / dt)));
+}
+
 ValidationReport ValidateTrajectory(ContactDynamics& dynamics, const State& from, const std::vector<Eigen::VectorXd>& u,
                                     const SegmentTarget& target, const ValidationOptions& options) {
   const Scenario& scenario = dynamics.scenario();
@@ -41,11 +45,13 @@ ValidationReport ValidateTrajectory(ContactDynamics& dynamics, const State& from
   }
   if (r.max_torque_ratio > slack) problems.push_back(fmt::format("torque {:.3f}x its limit", r.max_torque_ratio));
 
+  const int window = options.AccelerationWindowIntervals(dt);
   bool range_violated = false;
   for (size_t i = 1; i < r.replay.x.size(); ++i) {
     const auto q = r.replay.x[i].head(n), qd = r.replay.x[i].tail(n);
     r.max_velocity_ratio = std::max(r.max_velocity_ratio, qd.cwiseAbs().cwiseQuotient(lim.velocity).maxCoeff());
-    const Eigen::VectorXd qdd = (qd - r.replay.x[i - 1].tail(n)) / dt;
+    const size_t back = std::min<size_t>(i, static_cast<size_t>(window));
+    const Eigen::VectorXd qdd = (qd - r.replay.x[i - back].tail(n)) / (static_cast<double>(back) * dt);
     r.max_acceleration_ratio = std::max(r.max_acceleration_ratio, qdd.cwiseAbs().cwiseQuotient(lim.acceleration).maxCoeff());
     range_violated |= ((q - lim.q_max).array() > 1e-9).any() || ((lim.q_min - q).array() > 1e-9).any();
   }

@@ -4,7 +4,7 @@
 //   - the target is reached: |q − q_to| ≤ goal_tolerance (and |q̇ − q̇_to| ≤ goal_velocity_tolerance
 //     when the target prescribes a velocity) on the final `hold_intervals` + 1 states;
 //   - |u| ≤ u_lim at every interval, |q̇| ≤ q̇_lim and joint limits at every state, and the
-//     interval-average acceleration |Δq̇/dt| ≤ q̈_lim;
+//     mean acceleration over a short window (ValidationOptions::acceleration_window) ≤ q̈_lim;
 //   - no robot geom penetrates a non-surface geom at all, and contact surfaces by no more than β.
 // The replayed states (not the optimizer's) become the trajectory that is reported.
 
@@ -31,6 +31,13 @@ struct ValidationOptions {
   double goal_tolerance = 0.02;           ///< [rad], max-norm
   double goal_velocity_tolerance = 0.1;   ///< [rad/s], max-norm (prescribed velocity only)
   double limit_tolerance = 1e-9;          ///< relative slack on every limit (rounding only)
+  /// |q̈| ≤ q̈_lim is checked on the mean acceleration over windows of this length [s] (at least one
+  /// control interval): (q̇_i − q̇_{i−k}) / (k·dt). The limit bounds the commanded motion; a contact
+  /// onset in MuJoCo's soft contact decelerates a link within ~2 solref time constants (0.04 s), a
+  /// transient no finite-gain controller avoids. See docs/ARCHITECTURE.md ("Acceleration limits").
+  double acceleration_window = 0.1;
+  /// Intervals k of the acceleration window for control interval dt.
+  int AccelerationWindowIntervals(double dt) const;
 };
 
 struct ValidationReport {
@@ -40,7 +47,7 @@ struct ValidationReport {
   double goal_velocity_error = 0.0;      ///< worst |q̇ − q̇_to| (prescribed velocity only)
   double max_torque_ratio = 0.0;         ///< max |u|/u_lim
   double max_velocity_ratio = 0.0;       ///< max |q̇|/q̇_lim
-  double max_acceleration_ratio = 0.0;   ///< max |Δq̇/dt|/q̈_lim
+  double max_acceleration_ratio = 0.0;   ///< max |q̈|/q̈_lim (windowed mean q̈)
   double max_surface_penetration = 0.0;  ///< [m]
   bool collision = false;
   bool numerical_error = false;

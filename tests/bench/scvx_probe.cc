@@ -49,6 +49,7 @@ int main(int argc, char** argv) {
   std::string file, backend = "ipopt", start_text;
   int intervals = 0, iterations = 50, hold = 5;
   double state_trust = 0.0, computed_torque = 0.0;
+  bool first_feasible = false;
   app.add_option("scenario", file, "scenario MJCF file")->required()->check(CLI::ExistingFile);
   app.add_option("--intervals", intervals, "control intervals before the hold (0: automatic)")->capture_default_str();
   app.add_option("--iterations", iterations, "SCvx iterations")->capture_default_str();
@@ -57,6 +58,7 @@ int main(int argc, char** argv) {
   app.add_option("--hold", hold, "goal hold intervals")->capture_default_str();
   app.add_option("--start", start_text, "start configuration, space-separated (default: the keyframe)");
   app.add_option("--computed-torque", computed_torque, "instead of SCvx: a computed-torque descent over this many seconds");
+  app.add_flag("--first-feasible", first_feasible, "stop at the first validated iterate (as the planner does)");
   CLI11_PARSE(app, argc, argv);
 
   Scenario loaded = Scenario::Load(file);
@@ -76,6 +78,7 @@ int main(int argc, char** argv) {
   ScvxOptions options;
   options.intervals = intervals;
   options.max_iterations = iterations;
+  options.stop_at_first_feasible = first_feasible;
   options.qp_backend = backend == "ipm" ? ScvxOptions::QpBackend::kInteriorPoint : ScvxOptions::QpBackend::kIpopt;
   options.state_trust_position = state_trust;
   options.state_trust_velocity = 10.0 * state_trust;
