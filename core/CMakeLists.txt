@@ -12,8 +12,11 @@ add_library(insat_core
   ipopt_qp_solver.cc
   interior_point_qp_solver.cc
   scvx_optimizer.cc
+  lattice.cc
+  insat_planner.cc
+  plan_json.cc
 )
 target_include_directories(insat_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(insat_core
-  PUBLIC mujoco::mujoco Eigen3::Eigen
+  PUBLIC mujoco::mujoco Eigen3::Eigen nlohmann_json::nlohmann_json
   PRIVATE fmt::fmt PkgConfig::IPOPT)

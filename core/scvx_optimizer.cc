@@ -174,7 +174,9 @@ ScvxOptimizer::Seed ScvxOptimizer::ColdSeed(const State& from, const SegmentTarg
       // Near a limit in free space: let the surfaces within reach of q_ref carry what they can
       // (Eq. 2 with Ω = J_cᵀ f, f in the friction cones). The remaining torque presses the arm
       // onto the surface, where MuJoCo's contact supplies f.
-      const BracingTorqueCheck braced = BraceRequiredTorque(scenario(), d, q, seed.u[i]);
+      BracingOptions bracing;
+      bracing.friction_scale = options_.seed_friction_scale;
+      const BracingTorqueCheck braced = BraceRequiredTorque(scenario(), d, q, seed.u[i], bracing);
       if (braced.contacts > 0 && braced.message.empty()) seed.u[i] = braced.torque;
     }
     seed.peak_torque_ratio = std::max(seed.peak_torque_ratio, seed.u[i].cwiseAbs().cwiseQuotient(ulim).maxCoeff());
@@ -200,12 +202,19 @@ OptimizationResult ScvxOptimizer::DoOptimize(const State& from, const WarmStart*
   // The first horizon is the shortest (in steps of torque_horizon_growth, up to max_duration) whose
   // cold seed needs no more torque than the limits allow, braced where the surfaces can help: a
   // seed that must be clamped cannot be tracked and wastes a whole solve.
-  double factor = 1.0;
-  const int longest = std::max(automatic, static_cast<int>(std::ceil(options_.max_duration / dynamics_.control_interval())));
-  for (int intervals = automatic; intervals < longest; intervals = static_cast<int>(std::ceil(factor * automatic - 1e-9))) {
-    if (ColdSeed(from, to, intervals + to.hold_intervals).peak_torque_ratio <= 1.0) break;
+  double factor = 1.0, best_factor = 1.0, best_peak = std::numeric_limits<double>::infinity();
+  const int longest = std::min(static_cast<int>(std::ceil(options_.torque_horizon_max_factor * automatic)),
+                               std::max(automatic, static_cast<int>(std::ceil(options_.max_duration / dynamics_.control_interval()))));
+  for (int intervals = automatic; intervals <= longest; intervals = static_cast<int>(std::ceil(factor * automatic - 1e-9))) {
+    const double peak = ColdSeed(from, to, intervals + to.hold_intervals).peak_torque_ratio;
+    if (peak < best_peak) {
+      best_peak = peak;
+      best_factor = factor;
+    }
+    if (peak <= options_.seed_torque_fraction) break;
     factor *= options_.torque_horizon_growth;
   }
+  factor = best_factor;
   for (int attempt = 0; attempt <= options_.horizon_retries; ++attempt, factor *= options_.horizon_growth) {
     const int intervals = std::max(1, static_cast<int>(std::ceil(factor * automatic - 1e-9)));
     result = SolveWithHorizon(from, nullptr, to, stop, intervals);

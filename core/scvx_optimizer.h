@@ -48,7 +48,10 @@ struct ScvxOptions {
   int horizon_retries = 2;                ///< automatic horizon only: solve again this many times ...
   double horizon_growth = 2.0;            ///< ... with the horizon lengthened by this factor each time
   double torque_horizon_growth = 1.25;    ///< automatic: lengthen the first horizon by this factor until
-                                          ///< the cold seed fits the torque limits (up to max_duration)
+                                          ///< the cold seed fits the torque limits (up to max_duration
+  double torque_horizon_max_factor = 3.0; ///< and to this multiple of the velocity-based horizon)
+  double seed_torque_fraction = 0.9;      ///< "fits": feed-forward ≤ this fraction of every limit (the rest
+                                          ///< is for feedback); else the horizon with the smallest peak
 
   // SCvx (published CITO settings).
   int max_iterations = 50;
@@ -83,6 +86,8 @@ struct ScvxOptions {
   /// Cold seed: where the free-space inverse-dynamics torque exceeds this fraction of a limit, the
   /// feed-forward is the bracing one (core/static_torque.h: BraceRequiredTorque) at q_ref.
   double seed_bracing_fraction = 0.9;
+  /// ... with friction cones narrowed by this factor: a seed at the edge of its cones slides.
+  double seed_friction_scale = 0.5;
 
   /// Solver of the convex subproblems. Ipopt (MUMPS) serializes on a process-wide lock; the
   /// interior-point solver of core/interior_point_qp_solver.h is thread-safe (a QP it fails on is

@@ -81,7 +81,7 @@ BracingTorqueCheck BraceRequiredTorque(const Scenario& scenario, mjData& data, c
     const double sign = robot == c.geom2 ? 1.0 : -1.0;  // normal out of the surface, into the robot
     const Eigen::Vector3d normal = sign * Eigen::Vector3d(c.frame[0], c.frame[1], c.frame[2]);
     const Eigen::Vector3d t1(c.frame[3], c.frame[4], c.frame[5]), t2(c.frame[6], c.frame[7], c.frame[8]);
-    const double mu = c.friction[0];
+    const double mu = options.friction_scale * c.friction[0];
     mj_jac(&m, &data, jacp.data(), nullptr, c.pos, m.geom_bodyid[robot]);
     const Eigen::Map<const Eigen::Matrix<mjtNum, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> J(jacp.data(), 3, m.nv);
     Eigen::MatrixXd edges(n, K);

@@ -31,6 +31,7 @@ struct BracingOptions {
   double touch_distance = 0.002;  ///< robot–surface contacts with dist ≤ this [m] may carry load
   int pyramid_edges = 4;          ///< edges of the linearized friction cone (inscribed), 4 or more, even
   double violation_weight = 1e4;  ///< cost per N·m of torque beyond a limit (the check's exact penalty)
+  double friction_scale = 1.0;    ///< cone half-width μ·scale: < 1 keeps a margin from slipping
 };
 
 /// The bracing (contact-supported) static torque check of paper Sec. V-A: the minimum-effort joint

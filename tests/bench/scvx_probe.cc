@@ -50,6 +50,7 @@ int main(int argc, char** argv) {
   int intervals = 0, iterations = 50, hold = 5;
   double state_trust = 0.0, computed_torque = 0.0;
   bool first_feasible = false;
+  std::string target_text;
   app.add_option("scenario", file, "scenario MJCF file")->required()->check(CLI::ExistingFile);
   app.add_option("--intervals", intervals, "control intervals before the hold (0: automatic)")->capture_default_str();
   app.add_option("--iterations", iterations, "SCvx iterations")->capture_default_str();
@@ -58,6 +59,7 @@ int main(int argc, char** argv) {
   app.add_option("--hold", hold, "goal hold intervals")->capture_default_str();
   app.add_option("--start", start_text, "start configuration, space-separated (default: the keyframe)");
   app.add_option("--computed-torque", computed_torque, "instead of SCvx: a computed-torque descent over this many seconds");
+  app.add_option("--target", target_text, "end at this configuration with free velocity and no hold (a planner edge)");
   app.add_flag("--first-feasible", first_feasible, "stop at the first validated iterate (as the planner does)");
   CLI11_PARSE(app, argc, argv);
 
@@ -83,8 +85,14 @@ int main(int argc, char** argv) {
   options.state_trust_position = state_trust;
   options.state_trust_velocity = 10.0 * state_trust;
   ScvxOptimizer optimizer(scenario, options);
+  SegmentTarget target{scenario->goal().q, scenario->goal().qd, hold};
+  if (!target_text.empty()) {
+    std::istringstream in(target_text);
+    target = {Eigen::VectorXd::Zero(scenario->dof()), std::nullopt, 0};
+    for (int j = 0; j < scenario->dof(); ++j) in >> target.q[j];
+  }
   const OptimizationResult r =
-      optimizer.Optimize(scenario->start(), {scenario->goal().q, scenario->goal().qd, hold}, StopCondition::AfterSeconds(600));
+      optimizer.Optimize(scenario->start(), target, StopCondition::AfterSeconds(600));
   fmt::print("{} T={} {} | {} SCvx its, {} accepted, {} QP fallbacks, {:.2f} s | contact fraction {:.2f} | {}\n",
              scenario->name(), r.trajectory.intervals(), ToString(r.status), r.stats.iterations, r.stats.accepted,
              r.stats.qp_fallbacks, r.stats.wall_seconds, r.trajectory.contact_fraction(), r.validation.message);

@@ -1,0 +1,135 @@
+// insat-plan: plan one scenario with INSAT (paper Alg. 1) and write plan.json.
+// Exit code 0 only for a validated plan (plain MuJoCo, virtual forces off); otherwise non-zero
+// with the reason on stderr.
+
+#include <atomic>
+#include <csignal>
+#include <cstdio>
+#include <fstream>
+#include <memory>
+#include <sstream>
+#include <thread>
+
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+
+#include "core/insat_planner.h"
+#include "core/plan_json.h"
+#include "workers/thread_pool.h"
+
+using namespace insat;
+
+namespace {
+std::atomic<bool> g_interrupted{false};
+void OnSignal(int) { g_interrupted.store(true); }
+
+int ExitCode(PlanStatus status) {
+  switch (status) {
+    case PlanStatus::kSolved: return 0;
+    case PlanStatus::kNoPath: return 2;
+    case PlanStatus::kTimeout: return 3;
+    case PlanStatus::kCancelled: return 4;
+    case PlanStatus::kInvalidStart:
+    case PlanStatus::kInvalidGoal: return 5;
+    case PlanStatus::kInternalError: return 6;
+  }
+  return 6;
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"Plan a scenario with INSAT (interleaved search and trajectory optimization) and write plan.json.\n"
+               "Exit codes: 0 validated plan, 1 bad input, 2 no path, 3 time limit, 4 cancelled (Ctrl-C),\n"
+               "5 invalid start or goal, 6 internal error."};
+  std::string file, out, start_text;
+  InsatOptions options = InsatOptions::Defaults();
+  int threads = 1;
+  double time_limit = 600.0;
+  bool quiet = false;
+  app.add_option("scenario", file, "scenario MJCF file (configs/scenarios/*.xml)")->required()->check(CLI::ExistingFile);
+  app.add_option("--threads", threads, "worker threads K (the plan does not depend on K)")->check(CLI::Range(1, 256))->capture_default_str();
+  app.add_option("--eps", options.epsilon, "heuristic weight epsilon of Key = g + eps*h")->check(CLI::NonNegativeNumber)->capture_default_str();
+  app.add_option("--resolution", options.lattice.resolution, "lattice resolution delta [rad]")->check(CLI::PositiveNumber)->capture_default_str();
+  app.add_option("--time-limit", time_limit, "planning time limit [s]")->check(CLI::PositiveNumber)->capture_default_str();
+  app.add_option("--max-expansions", options.max_expansions, "stop after this many expansions (0: no limit)")->capture_default_str();
+  app.add_option("--out", out, "write plan.json here (docs/plan-format.md)");
+  app.add_option("--start", start_text, "start configuration q (space-separated, at rest) instead of the 'start' keyframe");
+  app.add_flag("--quiet", quiet, "no progress line");
+  CLI11_PARSE(app, argc, argv);
+
+  std::shared_ptr<const Scenario> scenario;
+  try {
+    Scenario loaded = Scenario::Load(file);
+    if (!start_text.empty()) {
+      std::istringstream in(start_text);
+      State start{Eigen::VectorXd::Zero(loaded.dof()), Eigen::VectorXd::Zero(loaded.dof())};
+      for (int j = 0; j < loaded.dof(); ++j) {
+        if (!(in >> start.q[j])) throw std::invalid_argument(fmt::format("--start needs {} numbers", loaded.dof()));
+      }
+      loaded = loaded.WithStartGoal(start, std::nullopt);
+    }
+    scenario = std::make_shared<const Scenario>(std::move(loaded));
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "insat-plan: {}\n", e.what());
+    return 1;
+  }
+  std::unique_ptr<InsatPlanner> planner;
+  try {
+    std::shared_ptr<TaskRunner> runner;
+    if (threads > 1) runner = std::make_shared<ThreadPool>(threads);
+    planner = std::make_unique<InsatPlanner>(scenario, options, runner);
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "insat-plan: {}\n", e.what());
+    return 1;
+  }
+
+  const StopCondition stop = StopCondition::AfterSeconds(time_limit);
+  std::signal(SIGINT, OnSignal);
+  std::signal(SIGTERM, OnSignal);
+  std::atomic<bool> done{false};
+  std::thread watcher([&] {  // Ctrl-C cancels the planner (it returns kCancelled within a second)
+    while (!done.load()) {
+      if (g_interrupted.load()) stop.Cancel();
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+  });
+  const bool live = !quiet && isatty(fileno(stderr));
+  auto progress = [&](const PlanProgress& p) {
+    if (!live) return;
+    fmt::print(stderr, "\r\033[K[insat-plan] {:.1f} s  expansions {}  OPEN {}  best h {:.3f} rad  optimizations {}",
+               p.elapsed_seconds, p.expansions, p.open_size, p.best_heuristic, p.optimizations);
+    std::fflush(stderr);
+  };
+  fmt::print(stderr, "insat-plan: {} ({} DoF), {} thread{}, eps {}, resolution {} rad, time limit {} s\n",
+             scenario->name(), scenario->dof(), threads, threads > 1 ? "s" : "", options.epsilon,
+             options.lattice.resolution, time_limit);
+  const PlanResult result = planner->Plan(stop, progress);
+  done.store(true);
+  watcher.join();
+  if (live) fmt::print(stderr, "\n");
+
+  const PlanStats& s = result.stats;
+  fmt::print(stderr, "insat-plan: {}: {}\n", ToString(result.status), result.message);
+  fmt::print(stderr,
+             "  {:.2f} s wall ({:.2f} s in optimization over {} thread(s), {:.2f} s search); {} expansions, {} successors "
+             "({} pruned, {} projected onto a surface), {} optimizations ({} succeeded)\n",
+             s.wall_seconds, s.optimization_seconds, s.threads, s.search_seconds, s.expansions, s.generated, s.pruned,
+             s.projected, s.optimizations, s.optimizations_succeeded);
+  if (result.solved()) {
+    fmt::print(stderr, "  plan: {:.2f} s, {} intervals, max |u|/u_lim {:.3f}, goal error {:.4f} rad, in contact {:.0f}% of the time\n",
+               result.trajectory.duration(), result.trajectory.intervals(), result.validation.max_torque_ratio,
+               result.validation.goal_error, 100.0 * result.trajectory.contact_fraction());
+  }
+  if (!out.empty()) {
+    std::ofstream f(out);
+    if (!f) {
+      fmt::print(stderr, "insat-plan: cannot write {}\n", out);
+      return 1;
+    }
+    f << PlanToJson(result, *scenario, options).dump(1) << "\n";
+    fmt::print(stderr, "  wrote {}\n", out);
+  }
+  return ExitCode(result.status);
+}

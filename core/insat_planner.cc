@@ -1,0 +1,366 @@
+#include "core/insat_planner.h"
+
+#include <algorithm>
+#include <cstdlib>
+#include <chrono>
+#include <cmath>
+#include <exception>
+#include <limits>
+#include <map>
+#include <queue>
+#include <stdexcept>
+#include <tuple>
+
+#include <fmt/format.h>
+
+#include "core/mujoco_support.h"
+
+namespace insat {
+
+namespace {
+using Clock = std::chrono::steady_clock;
+double Since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+constexpr double kInf = std::numeric_limits<double>::infinity();
+}  // namespace
+
+std::string_view ToString(PlanStatus status) {
+  switch (status) {
+    case PlanStatus::kSolved: return "solved";
+    case PlanStatus::kTimeout: return "timeout";
+    case PlanStatus::kCancelled: return "cancelled";
+    case PlanStatus::kInvalidStart: return "invalid_start";
+    case PlanStatus::kInvalidGoal: return "invalid_goal";
+    case PlanStatus::kNoPath: return "no_path";
+    case PlanStatus::kInternalError: return "internal_error";
+  }
+  return "unknown";
+}
+
+double EffortCost(const Trajectory& trajectory, const JointLimits& limits) {
+  double J = 0.0;
+  for (const auto& u : trajectory.u) J += trajectory.dt * u.cwiseQuotient(limits.torque).squaredNorm();
+  return J;
+}
+
+InsatOptions InsatOptions::Defaults() {
+  InsatOptions o;
+  for (ScvxOptions* s : {&o.segment, &o.whole}) {
+    s->qp_backend = ScvxOptions::QpBackend::kInteriorPoint;
+    s->stop_at_first_feasible = true;
+  }
+  // Budgets in iterations, never in seconds: a plan must not depend on timing or the thread count.
+  // Most edges validate from the cold seed (0 iterations); a failing edge costs the whole budget.
+  o.segment.max_iterations = 6;
+  o.segment.horizon_retries = 0;
+  o.whole.max_iterations = 4;
+  return o;
+}
+
+void InsatOptions::Validate() const {
+  if (!(epsilon >= 0.0) || !std::isfinite(epsilon)) throw std::invalid_argument("InsatOptions: epsilon must be >= 0");
+  lattice.Validate();
+  if (!(max_segment_distance >= 0.0)) throw std::invalid_argument("InsatOptions: max_segment_distance must be >= 0");
+  if (!(reopen_margin >= 0.0 && reopen_margin < 1.0)) throw std::invalid_argument("InsatOptions: reopen_margin must be in [0, 1)");
+  if (goal_hold_intervals < 0) throw std::invalid_argument("InsatOptions: goal_hold_intervals must be >= 0");
+  if (max_expansions < 0) throw std::invalid_argument("InsatOptions: max_expansions must be >= 0");
+  segment.Validate();
+  whole.Validate();
+}
+
+// A worker's private state: its own mjModel copy, scratch data and optimizers.
+struct InsatPlanner::Worker {
+  std::shared_ptr<const mjModel> model;
+  MjDataPtr scratch;
+  std::unique_ptr<ScvxOptimizer> segment;  // O
+  std::unique_ptr<ScvxOptimizer> whole;    // O_w
+};
+
+// A node of the search: a lattice cell reached with one full-D trajectory φ_{S→s}.
+struct InsatPlanner::Node {
+  Lattice::Cell cell;
+  Eigen::VectorXd q;
+  int parent = -1;
+  double g = kInf, h = 0.0, key = kInf;
+  std::shared_ptr<const Trajectory> trajectory;  // null at the start
+  bool closed = false;
+};
+
+// One successor's outcome, computed on a worker.
+struct InsatPlanner::Edge {
+  LatticeConfiguration configuration;
+  bool goal = false;
+  bool found = false;
+  Trajectory trajectory;         // the whole validated trajectory start → s'
+  ValidationReport validation;
+  int segment_runs = 0, whole_runs = 0, succeeded = 0;
+  double seconds = 0.0;
+  std::string error;             // an exception caught on the worker
+};
+
+InsatPlanner::InsatPlanner(std::shared_ptr<const Scenario> scenario, const InsatOptions& options,
+                           std::shared_ptr<TaskRunner> runner)
+    : scenario_(std::move(scenario)),
+      options_(options),
+      lattice_((options.Validate(), scenario_), options.lattice),
+      runner_(runner ? std::move(runner) : std::make_shared<SerialRunner>()) {
+  if (options_.max_segment_distance == 0.0) options_.max_segment_distance = 2.5 * options_.lattice.resolution;
+  const int K = runner_->workers();
+  if (K < 1) throw std::invalid_argument("InsatPlanner: the task runner has no workers");
+  for (int k = 0; k < K; ++k) {
+    auto w = std::make_unique<Worker>();
+    MjModelPtr copy = CopyModel(scenario_->model());
+    w->model = std::shared_ptr<const mjModel>(copy.release(), MjModelDeleter{});
+    w->scratch = MakeData(*w->model);
+    w->segment = std::make_unique<ScvxOptimizer>(scenario_, w->model, options_.segment);
+    w->whole = std::make_unique<ScvxOptimizer>(scenario_, w->model, options_.whole);
+    workers_.push_back(std::move(w));
+  }
+}
+
+InsatPlanner::~InsatPlanner() = default;
+
+int InsatPlanner::threads() const { return runner_->workers(); }
+
+InsatPlanner::Edge InsatPlanner::GenerateTrajectory(Worker& worker, const std::vector<int>& ancestors,
+                                                    const Eigen::VectorXd& q_successor, bool goal,
+                                                    const StopCondition& stop) {
+  const auto t0 = Clock::now();
+  Edge edge;
+  edge.goal = goal;
+  SegmentTarget target;
+  if (goal) {
+    target = {scenario_->goal().q, scenario_->goal().qd, options_.goal_hold_intervals};
+  } else {
+    target = {q_successor, std::nullopt, 0};
+  }
+  // Ancestors from the start towards s: the farthest first (Alg. 1).
+  for (const int a : ancestors) {
+    if (stop.ShouldStop()) break;
+    const Node& ancestor = nodes_[static_cast<size_t>(a)];
+    if ((ancestor.q - target.q).cwiseAbs().maxCoeff() > options_.max_segment_distance) continue;
+    const State from = ancestor.trajectory ? ancestor.trajectory->final_state() : scenario_->start();
+    ++edge.segment_runs;
+    const OptimizationResult phi = worker.segment->Optimize(from, target, stop);  // φ = O(x_a, x_s')
+    if (!phi.feasible()) continue;
+    ++edge.succeeded;
+    if (!ancestor.trajectory) {  // a is the start: φ is the whole trajectory
+      edge.found = true;
+      edge.trajectory = phi.trajectory;
+      edge.validation = phi.validation;
+      break;
+    }
+    ++edge.whole_runs;
+    const OptimizationResult whole = worker.whole->OptimizeWarm(*ancestor.trajectory, phi.trajectory, target, stop);
+    if (whole.feasible()) {
+      ++edge.succeeded;
+      edge.found = true;
+      edge.trajectory = whole.trajectory;
+      edge.validation = whole.validation;
+      break;
+    }
+  }
+  edge.seconds = Since(t0);
+  return edge;
+}
+
+PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback& progress) {
+  const auto t_start = Clock::now();
+  PlanResult result;
+  PlanStats& stats = result.stats;
+  stats.threads = threads();
+  nodes_.clear();
+  double worker_wall = 0.0;  // time the coordinator spent waiting on the workers
+  auto finish = [&](PlanStatus status, std::string message) {
+    result.status = status;
+    result.message = std::move(message);
+    stats.wall_seconds = Since(t_start);
+    stats.search_seconds = std::max(0.0, stats.wall_seconds - worker_wall);
+    if (progress) {
+      progress({stats.expansions, stats.open_size, stats.optimizations, stats.best_heuristic, stats.wall_seconds});
+    }
+    return result;
+  };
+
+  const bool trace = std::getenv("INSAT_PLAN_TRACE") != nullptr;  // diagnostics: one line per expansion/edge
+  mjData& scratch = *workers_.front()->scratch;  // the coordinator's own use is between expansions
+  const State& xs = scenario_->start();
+  const State& xg = scenario_->goal();
+  // Start and goal must be valid nodes: limits, no collision, within β of a surface, static torque.
+  try {
+    scenario_->ValidateState(xs, "start");
+  } catch (const std::exception& e) {
+    return finish(PlanStatus::kInvalidStart, e.what());
+  }
+  try {
+    scenario_->ValidateState(xg, "goal");
+  } catch (const std::exception& e) {
+    return finish(PlanStatus::kInvalidGoal, e.what());
+  }
+  const LatticeConfiguration start_cfg = lattice_.Evaluate(xs.q, scratch);
+  if (!start_cfg.valid() || start_cfg.projected) {
+    return finish(PlanStatus::kInvalidStart,
+                  fmt::format("start: {}", start_cfg.projected ? "penetrates a contact surface deeper than beta" : start_cfg.reason));
+  }
+  const LatticeConfiguration goal_cfg = lattice_.Evaluate(xg.q, scratch);
+  if (!goal_cfg.valid() || goal_cfg.projected) {
+    return finish(PlanStatus::kInvalidGoal,
+                  fmt::format("goal: {}", goal_cfg.projected ? "penetrates a contact surface deeper than beta" : goal_cfg.reason));
+  }
+
+  // OPEN: (key, insertion order, node); the insertion order breaks ties deterministically.
+  using Entry = std::tuple<double, std::int64_t, int>;
+  std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> open;
+  std::int64_t pushes = 0;
+  std::map<Lattice::Cell, std::vector<int>> cells;  // a cell's copies (the last is the current one)
+  auto push = [&](int id) {
+    Node& node = nodes_[static_cast<size_t>(id)];
+    node.key = node.g + options_.epsilon * node.h;
+    open.emplace(node.key, pushes++, id);
+  };
+  {
+    Node start;
+    start.cell = lattice_.CellOf(xs.q);
+    start.q = xs.q;
+    start.g = 0.0;
+    start.h = lattice_.Heuristic(xs.q);
+    nodes_.push_back(std::move(start));
+    cells[nodes_[0].cell].push_back(0);
+    push(0);
+    stats.best_heuristic = nodes_[0].h;
+  }
+  // The live OPEN size: entries of nodes neither closed nor superseded.
+  auto open_size = [&] {
+    int count = 0;
+    for (const Node& n : nodes_) count += (!n.closed && std::isfinite(n.g)) ? 1 : 0;
+    return count;
+  };
+
+  while (true) {
+    if (stop.cancelled()) return finish(PlanStatus::kCancelled, "cancelled");
+    if (stop.timed_out()) return finish(PlanStatus::kTimeout, fmt::format("time limit reached after {} expansions", stats.expansions));
+    if (options_.max_expansions > 0 && stats.expansions >= options_.max_expansions) {
+      return finish(PlanStatus::kNoPath, fmt::format("expansion limit {} reached", options_.max_expansions));
+    }
+    // Pop the best live entry.
+    int s = -1;
+    while (!open.empty()) {
+      const auto [key, order, id] = open.top();
+      open.pop();
+      const Node& node = nodes_[static_cast<size_t>(id)];
+      if (!node.closed && key == node.key) {
+        s = id;
+        break;
+      }
+    }
+    if (s < 0) {
+      stats.open_size = 0;
+      return finish(PlanStatus::kNoPath,
+                    fmt::format("OPEN is empty after {} expansions: no dynamically feasible path on this lattice "
+                                "(closest node {:.3f} rad from the goal)", stats.expansions, stats.best_heuristic));
+    }
+    nodes_[static_cast<size_t>(s)].closed = true;
+    ++stats.expansions;
+    if (trace) {
+      const Node& e = nodes_[static_cast<size_t>(s)];
+      std::string qs;
+      for (Eigen::Index j = 0; j < e.q.size(); ++j) qs += fmt::format(" {:.3f}", e.q[j]);
+      fmt::print(stderr, "[insat] expand #{} node {} q=[{} ] g={:.4f} h={:.4f} key={:.4f} T={}\n", stats.expansions, s, qs, e.g,
+                 e.h, e.key, e.trajectory ? e.trajectory->intervals() : 0);
+    }
+
+    std::vector<int> ancestors;  // start … s
+    for (int a = s; a >= 0; a = nodes_[static_cast<size_t>(a)].parent) ancestors.push_back(a);
+    std::reverse(ancestors.begin(), ancestors.end());
+    const std::vector<Eigen::VectorXd> successors = lattice_.Successors(nodes_[static_cast<size_t>(s)].q);
+    std::vector<Edge> edges(successors.size());
+    const auto t_run = Clock::now();
+    runner_->Run(static_cast<int>(successors.size()), [&](int j, int w) {
+      Edge& edge = edges[static_cast<size_t>(j)];
+      try {
+        Worker& worker = *workers_[static_cast<size_t>(w)];
+        LatticeConfiguration cfg = lattice_.Evaluate(successors[static_cast<size_t>(j)], *worker.scratch);
+        if (cfg.valid()) {
+          edge = GenerateTrajectory(worker, ancestors, cfg.q, lattice_.NearGoal(cfg.q), stop);
+        }
+        edge.configuration = std::move(cfg);
+      } catch (const std::exception& e) {
+        edge.error = e.what();
+      } catch (...) {
+        edge.error = "unknown exception";
+      }
+    });
+    worker_wall += Since(t_run);
+
+    // Fold the results back in the fixed successor order.
+    for (Edge& edge : edges) {
+      ++stats.generated;
+      if (!edge.error.empty()) return finish(PlanStatus::kInternalError, "a worker failed: " + edge.error);
+      const LatticeConfiguration& cfg = edge.configuration;
+      if (trace) {
+        fmt::print(stderr, "    edge: {}{}{} runs {}+{} ok {} {:.2f}s {}\n", cfg.valid() ? "valid" : cfg.reason,
+                   cfg.projected ? " projected" : "", cfg.in_contact ? " contact" : "", edge.segment_runs, edge.whole_runs,
+                   edge.succeeded, edge.seconds, edge.found ? "FOUND" : "-");
+      }
+      if (!cfg.valid()) {
+        ++stats.pruned;
+        continue;
+      }
+      stats.projected += cfg.projected ? 1 : 0;
+      stats.contact_nodes += cfg.in_contact ? 1 : 0;
+      stats.optimizations += edge.segment_runs + edge.whole_runs;
+      stats.segment_optimizations += edge.segment_runs;
+      stats.whole_optimizations += edge.whole_runs;
+      stats.optimizations_succeeded += edge.succeeded;
+      stats.optimization_seconds += edge.seconds;
+      if (!edge.found) {
+        ++stats.edges_without_trajectory;
+        continue;
+      }
+      if (edge.goal) {
+        result.trajectory = std::move(edge.trajectory);
+        result.validation = std::move(edge.validation);
+        stats.best_heuristic = 0.0;
+        stats.open_size = open_size();
+        return finish(PlanStatus::kSolved, "validated plan from start to goal (virtual forces off)");
+      }
+      const double cost = EffortCost(edge.trajectory, scenario_->limits());
+      const Lattice::Cell cell = lattice_.CellOf(cfg.q);
+      std::vector<int>& copies = cells[cell];
+      int id = -1;
+      if (copies.empty()) {
+        id = static_cast<int>(nodes_.size());
+        nodes_.emplace_back();
+      } else {
+        Node& current = nodes_[static_cast<size_t>(copies.back())];
+        if (!current.closed) {
+          if (cost < current.g) id = copies.back();
+        } else {
+          double best = kInf;
+          for (const int c : copies) best = std::min(best, nodes_[static_cast<size_t>(c)].g);
+          if (cost < (1.0 - options_.reopen_margin) * best) {  // a fresh copy with g = ∞ (Alg. 1)
+            id = static_cast<int>(nodes_.size());
+            nodes_.emplace_back();
+            ++stats.reopened;
+          }
+        }
+      }
+      if (id < 0) continue;
+      Node& node = nodes_[static_cast<size_t>(id)];
+      if (copies.empty() || copies.back() != id) copies.push_back(id);
+      node.cell = cell;
+      node.q = cfg.q;
+      node.parent = s;
+      node.g = cost;
+      node.h = lattice_.Heuristic(cfg.q);
+      node.trajectory = std::make_shared<const Trajectory>(std::move(edge.trajectory));
+      stats.best_heuristic = std::min(stats.best_heuristic, node.h);
+      push(id);
+    }
+    stats.open_size = open_size();
+    if (progress) {
+      progress({stats.expansions, stats.open_size, stats.optimizations, stats.best_heuristic, Since(t_start)});
+    }
+  }
+}
+
+}  // namespace insat

@@ -1,0 +1,138 @@
+#pragma once
+// INSAT (paper Alg. 1): weighted A* over the low-dimensional lattice (core/lattice.h), interleaved
+// with full-dimensional trajectory optimization (core/scvx_optimizer.h).
+//
+//   Key(s) = g(s) + ε·h(s), g(s) = J_total of the validated trajectory φ_{S→s} stored at s.
+//   Expanding s, every successor s' gets GenerateTrajectory(s, s'): for the ancestors a of s from the
+//   start towards s (farthest first), φ = O(x_a, q_s'); the first feasible φ is joined to the prefix
+//   φ_{S→a} by the warm-started O_w(φ_{S→a}, φ) over the whole trajectory start → s'. If that whole
+//   trajectory validates (plain MuJoCo, virtual forces off) and is cheaper than g(s'), s' stores it.
+//   A CLOSED cell reached again gets a fresh copy (Alg. 1: a lattice cell may be revisited with
+//   another full-D state).
+//   The search ends when a successor within one lattice step of q_goal reaches x^G: the returned
+//   plan is always a validated trajectory from x^S to x^G.
+//
+// Departures from the paper, all options (see docs/ARCHITECTURE.md, "Planner"):
+//  - the ancestor walk skips ancestors farther than max_segment_distance from s' (joint max-norm):
+//    long segments across several lattice steps seldom succeed and cost the most;
+//  - a CLOSED cell is re-opened only when the new trajectory is cheaper than every copy of the cell
+//    (reopen_margin), which keeps back-and-forth moves from multiplying copies;
+//  - O and O_w stop at their first validated iterate (ScvxOptions::stop_at_first_feasible): the
+//    search needs feasibility; effort is what the weighted-A* key then compares.
+//
+// Parallelism (multithreaded INSAT, PINSAT): the coordinator (the thread calling Plan) alone owns
+// OPEN/CLOSED. The GenerateTrajectory calls of one expansion's successors run on a TaskRunner's
+// workers, each with its own mjModel copy, mjData and optimizer; the results are folded back in the
+// fixed successor order, so the plan is bit-identical for any number of threads. No exception leaves
+// a worker: a task that throws reports kInternalError.
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "core/lattice.h"
+#include "core/scenario.h"
+#include "core/scvx_optimizer.h"
+#include "core/stop_condition.h"
+#include "core/task_runner.h"
+#include "core/trajectory.h"
+#include "core/trajectory_validator.h"
+
+namespace insat {
+
+enum class PlanStatus { kSolved, kTimeout, kCancelled, kInvalidStart, kInvalidGoal, kNoPath, kInternalError };
+std::string_view ToString(PlanStatus status);
+
+struct InsatOptions {
+  double epsilon = 5.0;               ///< ε of Key = g + ε·h (g: Σ dt‖u/u_lim‖², h: rad)
+  LatticeOptions lattice;             ///< δ, β, projection, bracing check
+  double max_segment_distance = 0.0;  ///< [rad] max-norm; ancestors farther from s' are skipped (0: 2.5·δ)
+  double reopen_margin = 1e-6;        ///< re-open a CLOSED cell when J_new < (1 − margin)·min J of its copies
+  int goal_hold_intervals = 5;        ///< the goal segment holds x^G this many intervals
+  ScvxOptions segment;                ///< O (one segment)
+  ScvxOptions whole;                  ///< O_w (the whole trajectory, warm-started)
+  int max_expansions = 0;             ///< 0: unlimited
+  /// Defaults for planning: the interior-point QP backend (thread-safe), first-feasible stops, short
+  /// iteration budgets, no horizon retries for O_w.
+  static InsatOptions Defaults();
+  void Validate() const;
+};
+
+struct PlanStats {
+  int expansions = 0;
+  int generated = 0;           ///< successors generated (2N per expansion)
+  int pruned = 0;              ///< of those, not valid lattice nodes (limits, collision, torque)
+  int projected = 0;           ///< successors moved onto a contact surface by the projection
+  int contact_nodes = 0;       ///< valid successors in contact
+  int optimizations = 0;       ///< O and O_w runs
+  int optimizations_succeeded = 0;
+  int segment_optimizations = 0, whole_optimizations = 0;
+  int edges_without_trajectory = 0;  ///< successors for which GenerateTrajectory found nothing
+  int reopened = 0;            ///< fresh copies of CLOSED cells
+  int open_size = 0;           ///< |OPEN| at the end
+  double best_heuristic = 0.0; ///< smallest h of any node with a trajectory [rad]
+  double optimization_seconds = 0.0;  ///< summed over workers
+  double search_seconds = 0.0;        ///< coordinator time outside the workers
+  double wall_seconds = 0.0;
+  int threads = 1;
+};
+
+/// Live progress, reported by the coordinator after every expansion (and at the end).
+struct PlanProgress {
+  int expansions = 0, open_size = 0, optimizations = 0;
+  double best_heuristic = 0.0, elapsed_seconds = 0.0;
+};
+
+struct PlanRequest {
+  std::shared_ptr<const Scenario> scenario;  ///< its start and goal keyframes are x^S and x^G
+  InsatOptions options = InsatOptions::Defaults();
+};
+
+struct PlanResult {
+  PlanStatus status = PlanStatus::kInternalError;
+  std::string message;
+  Trajectory trajectory;        ///< kSolved: the validated plan x^S → x^G (virtual forces off)
+  ValidationReport validation;  ///< kSolved: its validation
+  PlanStats stats;
+  bool solved() const { return status == PlanStatus::kSolved; }
+};
+
+class InsatPlanner {
+ public:
+  using ProgressCallback = std::function<void(const PlanProgress&)>;
+
+  /// `runner` executes the successors' trajectory generation (null: serially on the caller's thread).
+  /// The planner creates one worker (own mjModel copy, optimizers, scratch) per runner worker.
+  InsatPlanner(std::shared_ptr<const Scenario> scenario, const InsatOptions& options = InsatOptions::Defaults(),
+               std::shared_ptr<TaskRunner> runner = nullptr);
+  ~InsatPlanner();
+  InsatPlanner(const InsatPlanner&) = delete;
+  InsatPlanner& operator=(const InsatPlanner&) = delete;
+
+  PlanResult Plan(const StopCondition& stop = {}, const ProgressCallback& progress = {});
+
+  const Lattice& lattice() const { return lattice_; }
+  int threads() const;
+
+ private:
+  struct Worker;
+  struct Node;
+  struct Edge;
+  Edge GenerateTrajectory(Worker& worker, const std::vector<int>& ancestors, const Eigen::VectorXd& q_successor,
+                          bool goal, const StopCondition& stop);
+
+  std::shared_ptr<const Scenario> scenario_;
+  InsatOptions options_;
+  Lattice lattice_;
+  std::shared_ptr<TaskRunner> runner_;
+  std::vector<std::unique_ptr<Worker>> workers_;
+  std::vector<Node> nodes_;  // the search graph (coordinator only; workers read it during an expansion)
+};
+
+/// Effort J_total of a trajectory (Eq. 8's effort term): Σ dt ‖u/u_lim‖².
+double EffortCost(const Trajectory& trajectory, const JointLimits& limits);
+
+}  // namespace insat

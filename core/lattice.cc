@@ -1,0 +1,203 @@
+#include "core/lattice.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+#include <Eigen/Cholesky>
+#include <fmt/format.h>
+
+#include "core/mujoco_support.h"
+
+namespace insat {
+
+void LatticeOptions::Validate() const {
+  if (!(resolution > 0.0) || !std::isfinite(resolution)) throw std::invalid_argument("LatticeOptions: resolution must be > 0");
+  if (!(surface_band > 0.0)) throw std::invalid_argument("LatticeOptions: surface_band (beta) must be > 0");
+  if (projection_iterations < 1) throw std::invalid_argument("LatticeOptions: projection_iterations must be >= 1");
+  if (!(projection_max_step > 0.0)) throw std::invalid_argument("LatticeOptions: projection_max_step must be > 0");
+}
+
+std::string_view ToString(LatticeVerdict verdict) {
+  switch (verdict) {
+    case LatticeVerdict::kValid: return "valid";
+    case LatticeVerdict::kJointLimit: return "joint limit";
+    case LatticeVerdict::kCollision: return "collision";
+    case LatticeVerdict::kProjectionFailed: return "contact projection failed";
+    case LatticeVerdict::kTorqueLimit: return "static torque limit";
+  }
+  return "unknown";
+}
+
+Lattice::Lattice(std::shared_ptr<const Scenario> scenario, const LatticeOptions& options)
+    : scenario_(std::move(scenario)), options_(options) {
+  if (!scenario_) throw std::invalid_argument("Lattice: null scenario");
+  options_.Validate();
+}
+
+Lattice::Cell Lattice::CellOf(const Eigen::VectorXd& q) const {
+  const Eigen::VectorXd& q0 = scenario_->start().q;
+  Cell cell(static_cast<size_t>(q.size()));
+  for (Eigen::Index j = 0; j < q.size(); ++j) {
+    cell[static_cast<size_t>(j)] = static_cast<int>(std::lround((q[j] - q0[j]) / options_.resolution));
+  }
+  return cell;
+}
+
+std::vector<Eigen::VectorXd> Lattice::Successors(const Eigen::VectorXd& q) const {
+  std::vector<Eigen::VectorXd> out;
+  out.reserve(2 * static_cast<size_t>(q.size()));
+  for (Eigen::Index j = 0; j < q.size(); ++j) {
+    for (const double sign : {1.0, -1.0}) {
+      Eigen::VectorXd s = q;
+      s[j] += sign * options_.resolution;
+      out.push_back(std::move(s));
+    }
+  }
+  return out;
+}
+
+double Lattice::Heuristic(const Eigen::VectorXd& q) const { return (q - scenario_->goal().q).norm(); }
+
+bool Lattice::NearGoal(const Eigen::VectorXd& q) const {
+  return (q - scenario_->goal().q).cwiseAbs().maxCoeff() <= options_.resolution * (1.0 + 1e-9);
+}
+
+Lattice::Contacts Lattice::Inspect(const Eigen::VectorXd& q, mjData& d) const {
+  const mjModel& m = scenario_->model();
+  std::copy_n(q.data(), m.nq, d.qpos);
+  std::fill_n(d.qvel, m.nv, 0.0);
+  mj_fwdPosition(&m, &d);
+  Contacts c;
+  for (int i = 0; i < d.ncon; ++i) {
+    const mjContact& con = d.contact[i];
+    const bool r1 = scenario_->is_robot_geom(con.geom1), r2 = scenario_->is_robot_geom(con.geom2);
+    if (r1 == r2) continue;
+    const int other = r1 ? con.geom2 : con.geom1;
+    if (scenario_->is_contact_surface(other)) {
+      c.deepest_surface = std::min(c.deepest_surface, static_cast<double>(con.dist));
+      c.touching |= con.dist <= options_.bracing.touch_distance;
+    } else if (con.dist < 0.0) {
+      c.collision = true;
+      const char* a = mj_id2name(&m, mjOBJ_GEOM, r1 ? con.geom1 : con.geom2);
+      const char* b = mj_id2name(&m, mjOBJ_GEOM, other);
+      c.collision_name = fmt::format("{} penetrates {}", a ? a : "robot geom", b ? b : "an obstacle");
+    }
+  }
+  return c;
+}
+
+bool Lattice::Project(Eigen::VectorXd& q, mjData& d) const {
+  const mjModel& m = scenario_->model();
+  const int n = scenario_->dof();
+  const double beta = options_.surface_band, target = -0.5 * beta;
+  std::vector<mjtNum> jacp(3 * static_cast<size_t>(m.nv));
+  for (int iter = 0; iter < options_.projection_iterations; ++iter) {
+    std::copy_n(q.data(), m.nq, d.qpos);
+    std::fill_n(d.qvel, m.nv, 0.0);
+    mj_fwdPosition(&m, &d);
+    // Rows: the surface contacts deeper than the band's middle; d(dist)/dq = n_outᵀ J(contact point).
+    std::vector<Eigen::VectorXd> rows;
+    std::vector<double> rhs;
+    double deepest = 0.0;
+    for (int i = 0; i < d.ncon; ++i) {
+      const mjContact& con = d.contact[i];
+      const bool r1 = scenario_->is_robot_geom(con.geom1), r2 = scenario_->is_robot_geom(con.geom2);
+      if (r1 == r2) continue;
+      const int robot = r1 ? con.geom1 : con.geom2, other = r1 ? con.geom2 : con.geom1;
+      if (!scenario_->is_contact_surface(other)) continue;
+      deepest = std::min(deepest, static_cast<double>(con.dist));
+      if (con.dist >= target) continue;
+      const double sign = robot == con.geom2 ? 1.0 : -1.0;  // normal out of the surface, into the robot
+      const Eigen::Vector3d normal = sign * Eigen::Vector3d(con.frame[0], con.frame[1], con.frame[2]);
+      mj_jac(&m, &d, jacp.data(), nullptr, con.pos, m.geom_bodyid[robot]);
+      const Eigen::Map<const Eigen::Matrix<mjtNum, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> J(jacp.data(), 3, m.nv);
+      rows.push_back(J.transpose() * normal);
+      rhs.push_back(target - con.dist);
+    }
+    if (-deepest <= beta) return true;  // inside X^S (or free)
+    Eigen::MatrixXd A(static_cast<Eigen::Index>(rows.size()), n);
+    Eigen::VectorXd b(static_cast<Eigen::Index>(rows.size()));
+    for (size_t r = 0; r < rows.size(); ++r) {
+      A.row(static_cast<Eigen::Index>(r)) = rows[r].transpose();
+      b[static_cast<Eigen::Index>(r)] = rhs[r];
+    }
+    // Least-norm step with a little damping (contacts of one capsule on a face are nearly parallel rows).
+    const Eigen::MatrixXd AAt = A * A.transpose() + 1e-6 * Eigen::MatrixXd::Identity(A.rows(), A.rows());
+    Eigen::VectorXd step = A.transpose() * AAt.ldlt().solve(b);
+    const double largest = step.cwiseAbs().maxCoeff();
+    if (!std::isfinite(largest)) return false;
+    if (largest > options_.projection_max_step) step *= options_.projection_max_step / largest;
+    q += step;
+  }
+  return false;
+}
+
+LatticeConfiguration Lattice::Evaluate(const Eigen::VectorXd& q_in, mjData& scratch) const {
+  InstallMujocoErrorHandlers();
+  const JointLimits& lim = scenario_->limits();
+  LatticeConfiguration c;
+  c.q = q_in;
+  auto outside = [&](const Eigen::VectorXd& q) {
+    for (Eigen::Index j = 0; j < q.size(); ++j) {
+      if (!(q[j] >= lim.q_min[j] && q[j] <= lim.q_max[j])) {
+        return fmt::format("{} = {:.4f} outside [{:.4f}, {:.4f}]", scenario_->joint_names()[static_cast<size_t>(j)],
+                           q[j], lim.q_min[j], lim.q_max[j]);
+      }
+    }
+    return std::string();
+  };
+  if (std::string why = outside(c.q); !why.empty()) {
+    c.verdict = LatticeVerdict::kJointLimit;
+    c.reason = std::move(why);
+    return c;
+  }
+  Contacts contacts = Inspect(c.q, scratch);
+  if (contacts.collision) {
+    c.verdict = LatticeVerdict::kCollision;
+    c.reason = contacts.collision_name;
+    return c;
+  }
+  if (-contacts.deepest_surface > options_.surface_band) {
+    // Paper Fig. 3: push the configuration back out to the surface band.
+    if (!Project(c.q, scratch)) {
+      c.verdict = LatticeVerdict::kProjectionFailed;
+      c.reason = fmt::format("still {:.4f} m inside a contact surface after {} projection steps",
+                             -Inspect(c.q, scratch).deepest_surface, options_.projection_iterations);
+      return c;
+    }
+    c.projected = true;
+    if (std::string why = outside(c.q); !why.empty()) {
+      c.verdict = LatticeVerdict::kJointLimit;
+      c.reason = "projected onto the surface: " + why;
+      return c;
+    }
+    contacts = Inspect(c.q, scratch);
+    if (contacts.collision) {
+      c.verdict = LatticeVerdict::kCollision;
+      c.reason = "projected onto the surface: " + contacts.collision_name;
+      return c;
+    }
+  }
+  c.in_contact = contacts.touching;
+  c.max_penetration = std::max(0.0, -contacts.deepest_surface);
+  if (c.in_contact) {
+    const BracingTorqueCheck braced = CheckBracingTorque(*scenario_, scratch, c.q, options_.bracing);
+    c.torque_ratio = braced.worst_ratio;
+    if (!braced.feasible) {
+      c.verdict = LatticeVerdict::kTorqueLimit;
+      c.reason = fmt::format("braced static torque {:.3f}x a limit", braced.worst_ratio);
+    }
+  } else {
+    const StaticTorqueCheck free_space = CheckStaticTorque(*scenario_, scratch, c.q);
+    c.torque_ratio = free_space.worst_ratio;
+    if (!free_space.feasible) {
+      c.verdict = LatticeVerdict::kTorqueLimit;
+      c.reason = fmt::format("gravity torque of {} is {:.3f}x its limit",
+                             scenario_->joint_names()[static_cast<size_t>(free_space.worst_joint)], free_space.worst_ratio);
+    }
+  }
+  return c;
+}
+
+}  // namespace insat

@@ -1,0 +1,86 @@
+#pragma once
+// The low-dimensional graph of INSAT (paper Sec. V-A): joint angles on a lattice of resolution δ
+// around the start, 2N successors (±δ per joint), every new node checked for joint limits, collision,
+// contact (Eq. 7, with the projection of paper Fig. 3) and static torque limits (free space: gravity
+// compensation with the payload; in contact: the bracing check of core/static_torque.h).
+//
+// Contact projection: a configuration that penetrates a contact surface deeper than β is pushed back
+// out along the contact normals (least-norm joint steps, δq = J_nᵀ (J_n J_nᵀ + λI)⁻¹ (d* − d), d* =
+// −β/2 the middle of the band) until it lies in the surface band X^S: it becomes a contact
+// configuration. Penetrating any geom that is not a contact surface discards the configuration.
+//
+// Thread-safety: a Lattice is immutable after construction and may be shared; every call takes the
+// caller's mjData as scratch (one per thread).
+
+#include <memory>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include <Eigen/Core>
+#include <mujoco/mujoco.h>
+
+#include "core/scenario.h"
+#include "core/static_torque.h"
+
+namespace insat {
+
+struct LatticeOptions {
+  double resolution = 0.2;        ///< δ [rad] per joint
+  double surface_band = 0.005;    ///< β [m] (Eq. 7); keep equal to ContactDynamicsOptions::surface_band
+  int projection_iterations = 25; ///< Gauss–Newton steps of the contact projection
+  double projection_max_step = 0.1;  ///< [rad] max-norm of one projection step
+  BracingOptions bracing;         ///< the in-contact static check (its touch_distance defines "in contact")
+  void Validate() const;
+};
+
+/// Why a configuration is not a node of the graph (kValid: it is).
+enum class LatticeVerdict { kValid, kJointLimit, kCollision, kProjectionFailed, kTorqueLimit };
+std::string_view ToString(LatticeVerdict verdict);
+
+struct LatticeConfiguration {
+  Eigen::VectorXd q;                 ///< the configuration (projected onto X^S if it penetrated)
+  LatticeVerdict verdict = LatticeVerdict::kValid;
+  std::string reason;                ///< why not valid, in words
+  bool projected = false;            ///< the contact projection moved it
+  bool in_contact = false;           ///< touches a contact surface (dist ≤ bracing.touch_distance)
+  double max_penetration = 0.0;      ///< deepest contact-surface penetration after projection [m]
+  double torque_ratio = 0.0;         ///< static max |u|/τ_lim (braced when in contact)
+  bool valid() const { return verdict == LatticeVerdict::kValid; }
+};
+
+class Lattice {
+ public:
+  using Cell = std::vector<int>;  ///< integer coordinates k: q ≈ q_start + δ·k
+
+  Lattice(std::shared_ptr<const Scenario> scenario, const LatticeOptions& options = {});
+
+  const LatticeOptions& options() const { return options_; }
+  const Scenario& scenario() const { return *scenario_; }
+
+  /// The lattice cell of q (nearest lattice point).
+  Cell CellOf(const Eigen::VectorXd& q) const;
+  /// The 2N raw successors q ± δ·e_j, in the fixed order +e_0, −e_0, +e_1, −e_1, …
+  std::vector<Eigen::VectorXd> Successors(const Eigen::VectorXd& q) const;
+  /// Joint limits, collision, contact projection and static torque at q.
+  LatticeConfiguration Evaluate(const Eigen::VectorXd& q, mjData& scratch) const;
+  /// h(q) = ‖q − q_goal‖ (paper Sec. V-A).
+  double Heuristic(const Eigen::VectorXd& q) const;
+  /// Within one lattice step of the goal (max-norm ≤ δ): the next segment targets x^G exactly.
+  bool NearGoal(const Eigen::VectorXd& q) const;
+
+ private:
+  struct Contacts {
+    double deepest_surface = 0.0;  ///< most negative dist with a surface (0 if none penetrate)
+    bool collision = false;
+    std::string collision_name;
+    bool touching = false;
+  };
+  Contacts Inspect(const Eigen::VectorXd& q, mjData& d) const;
+  bool Project(Eigen::VectorXd& q, mjData& d) const;
+
+  std::shared_ptr<const Scenario> scenario_;
+  LatticeOptions options_;
+};
+
+}  // namespace insat

@@ -1,0 +1,84 @@
+#include "core/plan_json.h"
+
+#include <mujoco/mujoco.h>
+
+namespace insat {
+
+namespace {
+nlohmann::json Array(const Eigen::VectorXd& v) {
+  nlohmann::json a = nlohmann::json::array();
+  for (Eigen::Index i = 0; i < v.size(); ++i) a.push_back(v[i]);
+  return a;
+}
+}  // namespace
+
+std::vector<std::string> SurfaceNames(const Scenario& scenario, std::uint64_t mask) {
+  std::vector<std::string> names;
+  const auto& geoms = scenario.contact_surface_geoms();
+  for (size_t s = 0; s < geoms.size() && s < 64; ++s) {
+    if (mask & (std::uint64_t{1} << s)) {
+      const char* name = mj_id2name(&scenario.model(), mjOBJ_GEOM, geoms[s]);
+      names.emplace_back(name ? name : "geom" + std::to_string(geoms[s]));
+    }
+  }
+  return names;
+}
+
+nlohmann::json PlanToJson(const PlanResult& result, const Scenario& scenario, const InsatOptions& options) {
+  const PlanStats& s = result.stats;
+  const Trajectory& traj = result.trajectory;
+  nlohmann::json j;
+  j["format"] = "insat-plan/1";
+  j["status"] = std::string(ToString(result.status));
+  j["message"] = result.message;
+  j["scenario"] = scenario.name();
+  j["scenario_file"] = scenario.source();
+  j["threads"] = s.threads;
+  j["planning_time_s"] = s.wall_seconds;
+  j["options"] = {{"epsilon", options.epsilon},
+                  {"resolution", options.lattice.resolution},
+                  {"beta", options.lattice.surface_band},
+                  {"max_segment_distance", options.max_segment_distance}};
+  j["stats"] = {{"expansions", s.expansions},
+                {"generated", s.generated},
+                {"pruned", s.pruned},
+                {"projected", s.projected},
+                {"contact_nodes", s.contact_nodes},
+                {"optimizations", s.optimizations},
+                {"optimizations_succeeded", s.optimizations_succeeded},
+                {"segment_optimizations", s.segment_optimizations},
+                {"whole_optimizations", s.whole_optimizations},
+                {"edges_without_trajectory", s.edges_without_trajectory},
+                {"reopened", s.reopened},
+                {"open_size", s.open_size},
+                {"best_heuristic", s.best_heuristic},
+                {"optimization_seconds", s.optimization_seconds},
+                {"search_seconds", s.search_seconds},
+                {"wall_seconds", s.wall_seconds}};
+  j["joint_names"] = scenario.joint_names();
+  j["torque_limit"] = Array(scenario.limits().torque);
+  j["dt"] = traj.dt;
+  nlohmann::json t = nlohmann::json::array(), q = nlohmann::json::array(), qd = nlohmann::json::array(),
+                 u = nlohmann::json::array(), contact = nlohmann::json::array();
+  const int n = scenario.dof();
+  for (size_t i = 0; i < traj.x.size(); ++i) {
+    t.push_back(static_cast<double>(i) * traj.dt);
+    q.push_back(Array(traj.x[i].head(n)));
+    qd.push_back(Array(traj.x[i].tail(n)));
+  }
+  for (const auto& ui : traj.u) u.push_back(Array(ui));
+  for (const auto mask : traj.contact) contact.push_back(SurfaceNames(scenario, mask));
+  j["t"] = t;
+  j["q"] = q;
+  j["qd"] = qd;
+  j["u"] = u;
+  j["contact"] = contact;
+  const bool solved = result.solved();
+  j["max_torque_ratio"] = solved ? result.validation.max_torque_ratio : 0.0;
+  j["goal_error"] = solved ? result.validation.goal_error : 0.0;
+  j["contact_fraction"] = solved ? traj.contact_fraction() : 0.0;
+  j["effort"] = solved ? EffortCost(traj, scenario.limits()) : 0.0;
+  return j;
+}
+
+}  // namespace insat
