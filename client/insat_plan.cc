@@ -54,6 +54,9 @@ int main(int argc, char** argv) {
   app.add_option("--resolution", options.lattice.resolution, "lattice resolution delta [rad]")->check(CLI::PositiveNumber)->capture_default_str();
   app.add_option("--time-limit", time_limit, "planning time limit [s]")->check(CLI::PositiveNumber)->capture_default_str();
   app.add_option("--max-expansions", options.max_expansions, "stop after this many expansions (0: no limit)")->capture_default_str();
+  app.add_option("--segment-iterations", options.segment.max_iterations, "SCvx iteration budget of one segment O")->check(CLI::NonNegativeNumber)->capture_default_str();
+  app.add_option("--whole-iterations", options.whole.max_iterations, "SCvx iteration budget of the warm-started O_w")->check(CLI::NonNegativeNumber)->capture_default_str();
+  app.add_option("--max-segment", options.max_segment_distance, "skip ancestors farther than this from a successor [rad, max-norm] (0: 2.5 x resolution)")->check(CLI::NonNegativeNumber)->capture_default_str();
   app.add_option("--out", out, "write plan.json here (docs/plan-format.md)");
   app.add_option("--start", start_text, "start configuration q (space-separated, at rest) instead of the 'start' keyframe");
   app.add_flag("--quiet", quiet, "no progress line");
@@ -113,9 +116,9 @@ int main(int argc, char** argv) {
   const PlanStats& s = result.stats;
   fmt::print(stderr, "insat-plan: {}: {}\n", ToString(result.status), result.message);
   fmt::print(stderr,
-             "  {:.2f} s wall ({:.2f} s in optimization over {} thread(s), {:.2f} s search); {} expansions, {} successors "
-             "({} pruned, {} projected onto a surface), {} optimizations ({} succeeded)\n",
-             s.wall_seconds, s.optimization_seconds, s.threads, s.search_seconds, s.expansions, s.generated, s.pruned,
+             "  {:.2f} s wall ({:.2f} s in optimization and {:.2f} s in successor checks over {} thread(s), {:.2f} s search); "
+             "{} expansions, {} successors ({} pruned, {} projected onto a surface), {} optimizations ({} succeeded)\n",
+             s.wall_seconds, s.optimization_seconds, s.lattice_seconds, s.threads, s.search_seconds, s.expansions, s.generated, s.pruned,
              s.projected, s.optimizations, s.optimizations_succeeded);
   if (result.solved()) {
     fmt::print(stderr, "  plan: {:.2f} s, {} intervals, max |u|/u_lim {:.3f}, goal error {:.4f} rad, in contact {:.0f}% of the time\n",

@@ -1,6 +1,7 @@
 #include "core/insat_planner.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cstdlib>
 #include <chrono>
 #include <cmath>
@@ -50,9 +51,9 @@ InsatOptions InsatOptions::Defaults() {
   }
   // Budgets in iterations, never in seconds: a plan must not depend on timing or the thread count.
   // Most edges validate from the cold seed (0 iterations); a failing edge costs the whole budget.
-  o.segment.max_iterations = 6;
+  o.segment.max_iterations = 3;
   o.segment.horizon_retries = 0;
-  o.whole.max_iterations = 4;
+  o.whole.max_iterations = 2;
   return o;
 }
 
@@ -93,7 +94,8 @@ struct InsatPlanner::Edge {
   Trajectory trajectory;         // the whole validated trajectory start → s'
   ValidationReport validation;
   int segment_runs = 0, whole_runs = 0, succeeded = 0;
-  double seconds = 0.0;
+  double seconds = 0.0;          // in GenerateTrajectory
+  double lattice_seconds = 0.0;  // in Lattice::Evaluate
   std::string error;             // an exception caught on the worker
 };
 
@@ -274,15 +276,27 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
     const std::vector<Eigen::VectorXd> successors = lattice_.Successors(nodes_[static_cast<size_t>(s)].q);
     std::vector<Edge> edges(successors.size());
     const auto t_run = Clock::now();
+    // The fold stops at the first successor (in order) that reaches the goal: successors after it
+    // cannot change the result, so they are skipped once it is known (any thread count alike).
+    std::atomic<int> first_goal{std::numeric_limits<int>::max()};
     runner_->Run(static_cast<int>(successors.size()), [&](int j, int w) {
       Edge& edge = edges[static_cast<size_t>(j)];
+      if (j > first_goal.load()) return;
       try {
         Worker& worker = *workers_[static_cast<size_t>(w)];
+        const auto t_lattice = Clock::now();
         LatticeConfiguration cfg = lattice_.Evaluate(successors[static_cast<size_t>(j)], *worker.scratch);
+        const double lattice_seconds = Since(t_lattice);
         if (cfg.valid()) {
           edge = GenerateTrajectory(worker, ancestors, cfg.q, lattice_.NearGoal(cfg.q), stop);
         }
         edge.configuration = std::move(cfg);
+        edge.lattice_seconds = lattice_seconds;
+        if (edge.goal && edge.found) {
+          int current = first_goal.load();
+          while (j < current && !first_goal.compare_exchange_weak(current, j)) {
+          }
+        }
       } catch (const std::exception& e) {
         edge.error = e.what();
       } catch (...) {
@@ -294,6 +308,7 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
     // Fold the results back in the fixed successor order.
     for (Edge& edge : edges) {
       ++stats.generated;
+      stats.lattice_seconds += edge.lattice_seconds;
       if (!edge.error.empty()) return finish(PlanStatus::kInternalError, "a worker failed: " + edge.error);
       const LatticeConfiguration& cfg = edge.configuration;
       if (trace) {

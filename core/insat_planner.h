@@ -74,7 +74,8 @@ struct PlanStats {
   int reopened = 0;            ///< fresh copies of CLOSED cells
   int open_size = 0;           ///< |OPEN| at the end
   double best_heuristic = 0.0; ///< smallest h of any node with a trajectory [rad]
-  double optimization_seconds = 0.0;  ///< summed over workers
+  double optimization_seconds = 0.0;  ///< in GenerateTrajectory, summed over workers
+  double lattice_seconds = 0.0;       ///< in successor checks (projection, static torque), summed over workers
   double search_seconds = 0.0;        ///< coordinator time outside the workers
   double wall_seconds = 0.0;
   int threads = 1;

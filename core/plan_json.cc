@@ -53,6 +53,7 @@ nlohmann::json PlanToJson(const PlanResult& result, const Scenario& scenario, co
                 {"open_size", s.open_size},
                 {"best_heuristic", s.best_heuristic},
                 {"optimization_seconds", s.optimization_seconds},
+                {"lattice_seconds", s.lattice_seconds},
                 {"search_seconds", s.search_seconds},
                 {"wall_seconds", s.wall_seconds}};
   j["joint_names"] = scenario.joint_names();

@@ -70,7 +70,7 @@ void ScvxOptions::Validate() const {
   require(speed_fraction > 0 && speed_fraction <= 1, "speed_fraction must be in (0, 1]");
   require(min_duration > 0 && max_duration >= min_duration, "need 0 < min_duration <= max_duration");
   require(horizon_retries >= 0 && horizon_growth > 1, "need horizon_retries >= 0 and horizon_growth > 1");
-  require(max_iterations >= 1, "max_iterations must be >= 1");
+  require(max_iterations >= 0, "max_iterations must be >= 0 (0: the seed alone)");
   require(trust_region_initial > trust_region_min && trust_region_min > 0, "need trust_region_initial > trust_region_min > 0");
   require(rho0 <= rho1 && rho1 <= rho2 && rho2 < 1, "need rho0 <= rho1 <= rho2 < 1");
   require(trust_expand > 1 && trust_shrink > 1, "trust_expand and trust_shrink must be > 1");

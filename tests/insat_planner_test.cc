@@ -1,0 +1,225 @@
+// The INSAT planner (core/insat_planner.h) and its lattice (core/lattice.h): planar_ledge solved
+// with contact, thread-count independence, cancellation, time limit, no path, and the lattice's
+// limits and contact projection.
+
+#include <chrono>
+#include <thread>
+
+#include <catch2/catch.hpp>
+
+#include "core/contact_dynamics.h"
+#include "core/insat_planner.h"
+#include "core/lattice.h"
+#include "core/mujoco_support.h"
+#include "core/plan_json.h"
+#include "core/static_torque.h"
+#include "core/trajectory_validator.h"
+#include "test_paths.h"
+#include "workers/thread_pool.h"
+
+using namespace insat;
+
+namespace {
+
+std::shared_ptr<const Scenario> Load(const std::string& path, const std::optional<Eigen::VectorXd>& start = std::nullopt) {
+  Scenario s = Scenario::Load(path);
+  if (start) s = s.WithStartGoal(State{*start, Eigen::VectorXd::Zero(s.dof())}, std::nullopt);
+  return std::make_shared<const Scenario>(std::move(s));
+}
+
+// planar_ledge from links 4–5 raised 0.6 rad off the ledge (links 2–3 lying on it): a CI-sized
+// instance of the scenario's final phase, every node braced on the ledge.
+std::shared_ptr<const Scenario> LedgeInstance() {
+  Eigen::VectorXd q(5);
+  q << -1.5707963, 0, 0, -0.6, 0;
+  return Load(test::ScenarioPath("planar_ledge"), q);
+}
+
+// The deepest robot–surface penetration and whether a non-surface geom is penetrated, by MuJoCo itself.
+std::pair<double, bool> Penetration(const Scenario& scenario, const Eigen::VectorXd& q) {
+  const mjModel& m = scenario.model();
+  MjDataPtr d = MakeData(m);
+  std::copy_n(q.data(), m.nq, d->qpos);
+  mj_fwdPosition(&m, d.get());
+  double deepest = 0.0;
+  bool collision = false;
+  for (int i = 0; i < d->ncon; ++i) {
+    const mjContact& c = d->contact[i];
+    const bool r1 = scenario.is_robot_geom(c.geom1), r2 = scenario.is_robot_geom(c.geom2);
+    if (r1 == r2) continue;
+    const int other = r1 ? c.geom2 : c.geom1;
+    if (scenario.is_contact_surface(other)) deepest = std::max(deepest, -static_cast<double>(c.dist));
+    else if (c.dist < 0) collision = true;
+  }
+  return {deepest, collision};
+}
+
+}  // namespace
+
+TEST_CASE("lattice successors are ±δ per joint and respect the joint limits") {
+  auto scenario = Load(test::TestModelPath("two_link_table"));
+  Lattice lattice(scenario, {});
+  MjDataPtr d = MakeData(scenario->model());
+  const Eigen::VectorXd q = scenario->start().q;
+  const auto successors = lattice.Successors(q);
+  REQUIRE(successors.size() == 4);
+  for (size_t k = 0; k < successors.size(); ++k) {
+    const Eigen::VectorXd step = successors[k] - q;
+    CHECK(step.cwiseAbs().maxCoeff() == Approx(0.2));
+    CHECK(step.cwiseAbs().sum() == Approx(0.2));  // one joint at a time
+  }
+  // A configuration beyond the elbow's range is not a node.
+  Eigen::VectorXd beyond = q;
+  beyond[1] = scenario->limits().q_max[1] + 0.05;
+  const LatticeConfiguration c = lattice.Evaluate(beyond, *d);
+  CHECK(c.verdict == LatticeVerdict::kJointLimit);
+  CHECK_THAT(c.reason, Catch::Contains("elbow"));
+  // Every valid configuration lies inside the limits.
+  for (const auto& s : successors) {
+    const LatticeConfiguration e = lattice.Evaluate(s, *d);
+    if (e.valid()) {
+      CHECK((e.q.array() >= scenario->limits().q_min.array()).all());
+      CHECK((e.q.array() <= scenario->limits().q_max.array()).all());
+      CHECK(e.torque_ratio <= 1.0);
+    }
+  }
+}
+
+TEST_CASE("a penetrating successor is projected into the surface band; a non-surface geom discards it") {
+  auto scenario = Load(test::TestModelPath("two_link_table"));
+  Lattice lattice(scenario, {});
+  MjDataPtr d = MakeData(scenario->model());
+  const double beta = lattice.options().surface_band;
+  Eigen::VectorXd into_table(2);
+  into_table << -0.4, 0.0;  // the payload 3 cm inside the table top
+  REQUIRE(Penetration(*scenario, into_table).first > 0.02);  // far deeper than beta
+  const LatticeConfiguration c = lattice.Evaluate(into_table, *d);
+  REQUIRE(c.valid());
+  CHECK(c.projected);
+  CHECK(c.in_contact);
+  const auto [depth, collision] = Penetration(*scenario, c.q);
+  CHECK(depth <= beta);
+  CHECK(depth > 0.0);  // in X^S: touching, not hovering
+  CHECK_FALSE(collision);
+  CHECK(c.max_penetration == Approx(depth).margin(1e-9));
+
+  Eigen::VectorXd into_wall(2);
+  into_wall << 3.0, 0.0;  // the arm swung round through the wall (not a contact surface)
+  REQUIRE(Penetration(*scenario, into_wall).second);
+  const LatticeConfiguration w = lattice.Evaluate(into_wall, *d);
+  CHECK(w.verdict == LatticeVerdict::kCollision);
+  CHECK_THAT(w.reason, Catch::Contains("wall"));
+}
+
+TEST_CASE("planar_ledge: the plan ends on the ledge, braced, within every torque limit") {
+  auto scenario = LedgeInstance();
+  MjDataPtr d = MakeData(scenario->model());
+  // The goal cannot be held in free space: the ledge must carry the arm.
+  REQUIRE_FALSE(CheckStaticTorque(*scenario, *d, scenario->goal().q).feasible);
+
+  InsatPlanner planner(scenario);
+  const PlanResult result = planner.Plan(StopCondition::AfterSeconds(120));
+  INFO(result.message);
+  REQUIRE(result.status == PlanStatus::kSolved);
+  const Trajectory& plan = result.trajectory;
+  REQUIRE(plan.intervals() > 0);
+  CHECK(result.validation.feasible);
+  CHECK(result.validation.max_torque_ratio <= 1.0 + 1e-9);
+  CHECK(plan.virtual_forces_off());
+  CHECK(plan.contact_fraction() > 0.5);
+  REQUIRE_FALSE(plan.contact.empty());
+  CHECK(SurfaceNames(*scenario, plan.contact.back()) == std::vector<std::string>{"ledge"});
+  CHECK((plan.final_state().q - scenario->goal().q).cwiseAbs().maxCoeff() <= 0.02);
+  CHECK(result.stats.expansions >= 1);
+  CHECK(result.stats.optimizations_succeeded >= 1);
+
+  // An independent replay in plain MuJoCo (a fresh ContactDynamics, virtual forces off) agrees.
+  ContactDynamics dynamics(scenario);
+  const ValidationReport replay = ValidateTrajectory(
+      dynamics, scenario->start(), plan.u, {scenario->goal().q, scenario->goal().qd, InsatOptions::Defaults().goal_hold_intervals});
+  INFO(replay.message);
+  CHECK(replay.feasible);
+  for (const auto& u : plan.u) CHECK((u.cwiseAbs().array() <= scenario->limits().torque.array() * (1 + 1e-9)).all());
+}
+
+TEST_CASE("the plan does not depend on the number of threads") {
+  auto scenario = LedgeInstance();
+  InsatPlanner serial(scenario);
+  const PlanResult one = serial.Plan(StopCondition::AfterSeconds(120));
+  REQUIRE(one.solved());
+  for (const int threads : {2, 4}) {
+    InsatPlanner parallel(scenario, InsatOptions::Defaults(), std::make_shared<ThreadPool>(threads));
+    REQUIRE(parallel.threads() == threads);
+    const PlanResult many = parallel.Plan(StopCondition::AfterSeconds(120));
+    INFO(threads << " threads");
+    REQUIRE(many.solved());
+    CHECK(many.stats.threads == threads);
+    CHECK(many.stats.expansions == one.stats.expansions);
+    CHECK(many.stats.optimizations == one.stats.optimizations);
+    REQUIRE(many.trajectory.intervals() == one.trajectory.intervals());
+    bool identical = true;
+    for (int i = 0; i < one.trajectory.intervals(); ++i) identical &= (many.trajectory.u[i].array() == one.trajectory.u[i].array()).all();
+    for (size_t i = 0; i < one.trajectory.x.size(); ++i) identical &= (many.trajectory.x[i].array() == one.trajectory.x[i].array()).all();
+    CHECK(identical);
+    // plan.json differs only in timing and the thread count.
+    nlohmann::json a = PlanToJson(one, *scenario, InsatOptions::Defaults());
+    nlohmann::json b = PlanToJson(many, *scenario, InsatOptions::Defaults());
+    for (auto* j : {&a, &b}) {
+      j->erase("threads");
+      j->erase("planning_time_s");
+      j->erase("stats");
+    }
+    CHECK(a == b);
+  }
+}
+
+TEST_CASE("cancelling a plan returns kCancelled within a second") {
+  auto scenario = Load(test::ScenarioPath("planar_ledge"));  // the whole scenario: far longer than this test
+  InsatPlanner planner(scenario, InsatOptions::Defaults(), std::make_shared<ThreadPool>(2));
+  const StopCondition stop;
+  std::chrono::steady_clock::time_point cancelled_at;
+  std::thread canceller([&] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+    cancelled_at = std::chrono::steady_clock::now();
+    stop.Cancel();
+  });
+  const PlanResult result = planner.Plan(stop);
+  const auto returned = std::chrono::steady_clock::now();
+  canceller.join();
+  CHECK(result.status == PlanStatus::kCancelled);
+  CHECK(std::chrono::duration<double>(returned - cancelled_at).count() < 1.0);
+  CHECK(result.trajectory.intervals() == 0);
+}
+
+TEST_CASE("a time limit returns kTimeout, never a plan") {
+  auto scenario = Load(test::ScenarioPath("planar_ledge"));
+  InsatPlanner planner(scenario);
+  const auto t0 = std::chrono::steady_clock::now();
+  const PlanResult result = planner.Plan(StopCondition::AfterSeconds(1.0));
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  CHECK(result.status == PlanStatus::kTimeout);
+  CHECK(seconds < 2.0);
+  CHECK(result.trajectory.intervals() == 0);
+}
+
+TEST_CASE("an unreachable goal returns kNoPath") {
+  // The torque-limited pendulum: upright (G = 0) is a valid goal, but every lattice node between
+  // needs more than the 1.5 N·m limit to hold, so the search runs out of nodes.
+  auto scenario = Load(test::TestModelPath("pendulum"));
+  InsatPlanner planner(scenario);
+  const PlanResult result = planner.Plan(StopCondition::AfterSeconds(60));
+  CHECK(result.status == PlanStatus::kNoPath);
+  CHECK_THAT(result.message, Catch::Contains("OPEN is empty"));
+  CHECK(result.stats.pruned > 0);
+  CHECK(result.trajectory.intervals() == 0);
+}
+
+TEST_CASE("an invalid start or goal is reported as such") {
+  Eigen::VectorXd q(2);
+  q << 3.0, 0.0;  // through the wall
+  auto scenario = Load(test::TestModelPath("two_link_table"), q);
+  InsatPlanner planner(scenario);
+  const PlanResult result = planner.Plan(StopCondition::AfterSeconds(10));
+  CHECK(result.status == PlanStatus::kInvalidStart);
+  CHECK_THAT(result.message, Catch::Contains("wall"));
+}
