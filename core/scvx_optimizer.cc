@@ -176,6 +176,7 @@ ScvxOptimizer::Seed ScvxOptimizer::ColdSeed(const State& from, const SegmentTarg
       // onto the surface, where MuJoCo's contact supplies f.
       BracingOptions bracing;
       bracing.friction_scale = options_.seed_friction_scale;
+      bracing.force_weight = options_.seed_force_weight;
       const BracingTorqueCheck braced = BraceRequiredTorque(scenario(), d, q, seed.u[i], bracing);
       if (braced.contacts > 0 && braced.message.empty()) seed.u[i] = braced.torque;
     }

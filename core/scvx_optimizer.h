@@ -88,6 +88,9 @@ struct ScvxOptions {
   double seed_bracing_fraction = 0.9;
   /// ... with friction cones narrowed by this factor: a seed at the edge of its cones slides.
   double seed_friction_scale = 0.5;
+  /// ... and a cost on contact force (BracingOptions::force_weight), so that the surfaces carry only
+  /// what the torques cannot: forces pressed harder than needed lock a sliding or pivoting motion.
+  double seed_force_weight = 1e-8;
 
   /// Solver of the convex subproblems. Ipopt (MUMPS) serializes on a process-wide lock; the
   /// interior-point solver of core/interior_point_qp_solver.h is thread-safe (a QP it fails on is

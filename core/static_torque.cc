@@ -94,7 +94,7 @@ BracingTorqueCheck BraceRequiredTorque(const Scenario& scenario, mjData& data, c
   }
   check.contacts = static_cast<int>(edge_forces.size());
 
-  // min Σ (u_j/τ_lim,j)² + W Σ s_j + ε‖λ‖²   s.t.  u + Σ_c E_c λ_c = τ_req,  |u_j| ≤ τ_lim,j + s_j,  λ, s ≥ 0.
+  // min Σ (u_j/τ_lim,j)² + W Σ s_j + w_f‖λ‖²   s.t.  u + Σ_c E_c λ_c = τ_req,  |u_j| ≤ τ_lim,j + s_j,  λ, s ≥ 0.
   const int L = K * check.contacts;
   const int nvar = n + n + L;  // u, s, λ
   ConvexQp qp;
@@ -108,7 +108,7 @@ BracingTorqueCheck BraceRequiredTorque(const Scenario& scenario, mjData& data, c
     qp.lower[n + j] = 0.0;
   }
   for (int l = 0; l < L; ++l) {
-    qp.hessian_diagonal[2 * n + l] = 1e-8;
+    qp.hessian_diagonal[2 * n + l] = 2.0 * options.force_weight;
     qp.lower[2 * n + l] = 0.0;
   }
   std::vector<double> lo, hi;

@@ -50,6 +50,7 @@ int main(int argc, char** argv) {
   int intervals = 0, iterations = 50, hold = 5;
   double state_trust = 0.0, computed_torque = 0.0;
   bool first_feasible = false;
+  double seed_force_weight = -1.0;
   std::string target_text;
   app.add_option("scenario", file, "scenario MJCF file")->required()->check(CLI::ExistingFile);
   app.add_option("--intervals", intervals, "control intervals before the hold (0: automatic)")->capture_default_str();
@@ -60,6 +61,7 @@ int main(int argc, char** argv) {
   app.add_option("--start", start_text, "start configuration, space-separated (default: the keyframe)");
   app.add_option("--computed-torque", computed_torque, "instead of SCvx: a computed-torque descent over this many seconds");
   app.add_option("--target", target_text, "end at this configuration with free velocity and no hold (a planner edge)");
+  app.add_option("--seed-force-weight", seed_force_weight, "ScvxOptions::seed_force_weight (default: the option's)");
   app.add_flag("--first-feasible", first_feasible, "stop at the first validated iterate (as the planner does)");
   CLI11_PARSE(app, argc, argv);
 
@@ -81,6 +83,7 @@ int main(int argc, char** argv) {
   options.intervals = intervals;
   options.max_iterations = iterations;
   options.stop_at_first_feasible = first_feasible;
+  if (seed_force_weight >= 0) options.seed_force_weight = seed_force_weight;
   options.qp_backend = backend == "ipm" ? ScvxOptions::QpBackend::kInteriorPoint : ScvxOptions::QpBackend::kIpopt;
   options.state_trust_position = state_trust;
   options.state_trust_velocity = 10.0 * state_trust;
