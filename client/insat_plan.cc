@@ -57,10 +57,17 @@ int main(int argc, char** argv) {
   app.add_option("--segment-iterations", options.segment.max_iterations, "SCvx iteration budget of one segment O")->check(CLI::NonNegativeNumber)->capture_default_str();
   app.add_option("--whole-iterations", options.whole.max_iterations, "SCvx iteration budget of the warm-started O_w")->check(CLI::NonNegativeNumber)->capture_default_str();
   app.add_option("--max-segment", options.max_segment_distance, "skip ancestors farther than this from a successor [rad, max-norm] (0: 2.5 x resolution)")->check(CLI::NonNegativeNumber)->capture_default_str();
+  std::string heuristic = "euclidean";
+  app.add_option("--heuristic", heuristic, "euclidean (the paper's) or static-path (a static lattice search first; experience-graph heuristic)")
+      ->check(CLI::IsMember({"euclidean", "static-path"}))->capture_default_str();
+  app.add_option("--static-eps", options.static_path_epsilon, "epsilon of the static path search")->check(CLI::Range(1.0, 1e6))->capture_default_str();
+  app.add_option("--static-expansions", options.static_path_max_expansions, "budget of the static path search")->check(CLI::PositiveNumber)->capture_default_str();
+  app.add_option("--static-inflation", options.static_path_inflation, "experience-graph inflation: cost per rad off the static path")->check(CLI::Range(1.0, 1e6))->capture_default_str();
   app.add_option("--out", out, "write plan.json here (docs/plan-format.md)");
   app.add_option("--start", start_text, "start configuration q (space-separated, at rest) instead of the 'start' keyframe");
   app.add_flag("--quiet", quiet, "no progress line");
   CLI11_PARSE(app, argc, argv);
+  if (heuristic == "static-path") options.heuristic = InsatOptions::Heuristic::kStaticPath;
 
   std::shared_ptr<const Scenario> scenario;
   try {
@@ -120,6 +127,10 @@ int main(int argc, char** argv) {
              "{} expansions, {} successors ({} pruned, {} projected onto a surface), {} optimizations ({} succeeded)\n",
              s.wall_seconds, s.optimization_seconds, s.lattice_seconds, s.threads, s.search_seconds, s.expansions, s.generated, s.pruned,
              s.projected, s.optimizations, s.optimizations_succeeded);
+  if (options.heuristic == InsatOptions::Heuristic::kStaticPath) {
+    fmt::print(stderr, "  static path search: {} expansions in {:.1f} s, {}\n", s.static_path_expansions, s.static_path_seconds,
+               s.static_path_nodes > 0 ? fmt::format("path of {} nodes", s.static_path_nodes) : std::string("no path (Euclidean heuristic used)"));
+  }
   if (result.solved()) {
     fmt::print(stderr, "  plan: {:.2f} s, {} intervals, max |u|/u_lim {:.3f}, goal error {:.4f} rad, in contact {:.0f}% of the time\n",
                result.trajectory.duration(), result.trajectory.intervals(), result.validation.max_torque_ratio,

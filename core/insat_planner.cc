@@ -59,6 +59,9 @@ InsatOptions InsatOptions::Defaults() {
 
 void InsatOptions::Validate() const {
   if (!(epsilon >= 0.0) || !std::isfinite(epsilon)) throw std::invalid_argument("InsatOptions: epsilon must be >= 0");
+  if (!(static_path_epsilon >= 1.0) || !(static_path_inflation >= 1.0) || static_path_max_expansions < 1) {
+    throw std::invalid_argument("InsatOptions: static_path_epsilon and static_path_inflation must be >= 1, max expansions >= 1");
+  }
   lattice.Validate();
   if (!(max_segment_distance >= 0.0)) throw std::invalid_argument("InsatOptions: max_segment_distance must be >= 0");
   if (!(reopen_margin >= 0.0 && reopen_margin < 1.0)) throw std::invalid_argument("InsatOptions: reopen_margin must be in [0, 1)");
@@ -209,6 +212,32 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
                   fmt::format("goal: {}", goal_cfg.projected ? "penetrates a contact surface deeper than beta" : goal_cfg.reason));
   }
 
+  // The heuristic: the paper's straight line, or the experience-graph heuristic of a static path.
+  StaticPath static_path;
+  if (options_.heuristic == InsatOptions::Heuristic::kStaticPath) {
+    static_path = FindStaticPath(lattice_, scratch, options_.static_path_epsilon, options_.static_path_max_expansions,
+                                 [&] { return stop.ShouldStop(); });
+    stats.static_path_expansions = static_path.expansions;
+    stats.static_path_seconds = static_path.seconds;
+    switch (static_path.outcome) {
+      case StaticPath::Outcome::kFound:
+        stats.static_path_nodes = static_cast<int>(static_path.q.size());
+        break;
+      case StaticPath::Outcome::kExhausted:
+        return finish(PlanStatus::kNoPath,
+                      fmt::format("no statically feasible lattice path from start to goal ({} nodes searched)", static_path.expansions));
+      case StaticPath::Outcome::kStopped:
+        if (stop.cancelled()) return finish(PlanStatus::kCancelled, "cancelled during the static path search");
+        return finish(PlanStatus::kTimeout, "time limit reached during the static path search");
+      case StaticPath::Outcome::kBudget:
+        break;  // the Euclidean heuristic
+    }
+  }
+  auto heuristic = [&](const Eigen::VectorXd& q) {
+    return static_path.outcome == StaticPath::Outcome::kFound ? static_path.Heuristic(q, options_.static_path_inflation)
+                                                              : lattice_.Heuristic(q);
+  };
+
   // OPEN: (key, insertion order, node); the insertion order breaks ties deterministically.
   using Entry = std::tuple<double, std::int64_t, int>;
   std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> open;
@@ -224,7 +253,7 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
     start.cell = lattice_.CellOf(xs.q);
     start.q = xs.q;
     start.g = 0.0;
-    start.h = lattice_.Heuristic(xs.q);
+    start.h = heuristic(xs.q);
     nodes_.push_back(std::move(start));
     cells[nodes_[0].cell].push_back(0);
     push(0);
@@ -366,7 +395,7 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
       node.q = cfg.q;
       node.parent = s;
       node.g = cost;
-      node.h = lattice_.Heuristic(cfg.q);
+      node.h = heuristic(cfg.q);
       node.trajectory = std::make_shared<const Trajectory>(std::move(edge.trajectory));
       stats.best_heuristic = std::min(stats.best_heuristic, node.h);
       push(id);

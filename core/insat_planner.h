@@ -55,6 +55,15 @@ struct InsatOptions {
   ScvxOptions segment;                ///< O (one segment)
   ScvxOptions whole;                  ///< O_w (the whole trajectory, warm-started)
   int max_expansions = 0;             ///< 0: unlimited
+  /// h(s): kEuclidean is the paper's ‖q − q_goal‖. kStaticPath first searches the lattice with the
+  /// static checks alone (FindStaticPath, no dynamics) and uses the experience-graph heuristic of
+  /// that path, min_k (inflation·‖q − p_k‖ + cost-to-go_k): it leads the search around obstacles that
+  /// the straight line to the goal runs into. If no static path is found within the budget, kEuclidean.
+  enum class Heuristic { kEuclidean, kStaticPath };
+  Heuristic heuristic = Heuristic::kEuclidean;
+  double static_path_epsilon = 2.0;        ///< ε of the static search
+  int static_path_max_expansions = 500000; ///< its budget
+  double static_path_inflation = 10.0;     ///< ≥ 1: cost per rad off the path (how strongly it attracts)
   /// Defaults for planning: the interior-point QP backend (thread-safe), first-feasible stops, short
   /// iteration budgets, no horizon retries for O_w.
   static InsatOptions Defaults();
@@ -74,6 +83,9 @@ struct PlanStats {
   int reopened = 0;            ///< fresh copies of CLOSED cells
   int open_size = 0;           ///< |OPEN| at the end
   double best_heuristic = 0.0; ///< smallest h of any node with a trajectory [rad]
+  int static_path_expansions = 0;     ///< kStaticPath: expansions of the static search
+  int static_path_nodes = 0;          ///< kStaticPath: nodes of the path found (0: none, Euclidean used)
+  double static_path_seconds = 0.0;
   double optimization_seconds = 0.0;  ///< in GenerateTrajectory, summed over workers
   double lattice_seconds = 0.0;       ///< in successor checks (projection, static torque), summed over workers
   double search_seconds = 0.0;        ///< coordinator time outside the workers

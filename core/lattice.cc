@@ -1,6 +1,12 @@
 #include "core/lattice.h"
 
 #include <algorithm>
+#include <chrono>
+#include <cstdint>
+#include <limits>
+#include <map>
+#include <queue>
+#include <tuple>
 #include <cmath>
 #include <stdexcept>
 
@@ -198,6 +204,81 @@ LatticeConfiguration Lattice::Evaluate(const Eigen::VectorXd& q_in, mjData& scra
     }
   }
   return c;
+}
+
+double StaticPath::Heuristic(const Eigen::VectorXd& x, double inflation) const {
+  double best = std::numeric_limits<double>::infinity();
+  for (size_t k = 0; k < q.size(); ++k) best = std::min(best, inflation * (x - q[k]).norm() + cost_to_go[k]);
+  return best;
+}
+
+StaticPath FindStaticPath(const Lattice& lattice, mjData& scratch, double epsilon, int max_expansions,
+                          const std::function<bool()>& stop) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const Scenario& scenario = lattice.scenario();
+  StaticPath path;
+  struct Node {
+    Eigen::VectorXd q;
+    double g;
+    int parent;
+    bool closed;
+  };
+  std::vector<Node> nodes;
+  std::map<Lattice::Cell, int> index;
+  using Entry = std::tuple<double, std::int64_t, int>;
+  std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> open;
+  std::int64_t order = 0;
+  nodes.push_back({scenario.start().q, 0.0, -1, false});
+  index[lattice.CellOf(scenario.start().q)] = 0;
+  open.emplace(epsilon * lattice.Heuristic(scenario.start().q), order++, 0);
+  int goal_node = -1;
+  while (!open.empty()) {
+    if (path.expansions >= max_expansions) break;
+    if (stop && path.expansions % 256 == 0 && stop()) {
+      path.outcome = StaticPath::Outcome::kStopped;
+      break;
+    }
+    const auto [key, o, s] = open.top();
+    open.pop();
+    if (nodes[static_cast<size_t>(s)].closed) continue;
+    nodes[static_cast<size_t>(s)].closed = true;
+    ++path.expansions;
+    if (lattice.NearGoal(nodes[static_cast<size_t>(s)].q)) {
+      goal_node = s;
+      break;
+    }
+    for (const Eigen::VectorXd& succ : lattice.Successors(nodes[static_cast<size_t>(s)].q)) {
+      const LatticeConfiguration c = lattice.Evaluate(succ, scratch);
+      if (!c.valid()) continue;
+      const double g = nodes[static_cast<size_t>(s)].g + (c.q - nodes[static_cast<size_t>(s)].q).norm();
+      const Lattice::Cell cell = lattice.CellOf(c.q);
+      auto it = index.find(cell);
+      int id;
+      if (it == index.end()) {
+        id = static_cast<int>(nodes.size());
+        nodes.push_back({c.q, g, s, false});
+        index.emplace(cell, id);
+      } else {
+        id = it->second;
+        Node& n = nodes[static_cast<size_t>(id)];
+        if (n.closed || n.g <= g) continue;
+        n = {c.q, g, s, false};
+      }
+      open.emplace(g + epsilon * lattice.Heuristic(c.q), order++, id);
+    }
+  }
+  if (goal_node >= 0) {
+    path.outcome = StaticPath::Outcome::kFound;
+    for (int a = goal_node; a >= 0; a = nodes[static_cast<size_t>(a)].parent) path.q.push_back(nodes[static_cast<size_t>(a)].q);
+    std::reverse(path.q.begin(), path.q.end());
+    path.q.push_back(scenario.goal().q);
+    path.cost_to_go.assign(path.q.size(), 0.0);
+    for (size_t k = path.q.size() - 1; k-- > 0;) path.cost_to_go[k] = path.cost_to_go[k + 1] + (path.q[k + 1] - path.q[k]).norm();
+  } else if (open.empty() && path.outcome != StaticPath::Outcome::kStopped) {
+    path.outcome = StaticPath::Outcome::kExhausted;
+  }
+  path.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return path;
 }
 
 }  // namespace insat

@@ -12,6 +12,7 @@
 // Thread-safety: a Lattice is immutable after construction and may be shared; every call takes the
 // caller's mjData as scratch (one per thread).
 
+#include <functional>
 #include <memory>
 #include <string>
 #include <string_view>
@@ -82,5 +83,23 @@ class Lattice {
   std::shared_ptr<const Scenario> scenario_;
   LatticeOptions options_;
 };
+
+/// A path over the lattice between statically feasible nodes (no dynamics), found by weighted A*
+/// with g = joint-space path length and h = ‖q − q_goal‖ (FindStaticPath).
+struct StaticPath {
+  enum class Outcome { kFound, kExhausted, kBudget, kStopped } outcome = Outcome::kBudget;
+  std::vector<Eigen::VectorXd> q;  ///< start … a node within one step of the goal, then q_goal
+  std::vector<double> cost_to_go;  ///< path length from q[k] to the goal [rad]
+  int expansions = 0;
+  double seconds = 0.0;
+  /// Experience-graph heuristic (Phillips et al., RSS 2012): min_k (inflation·‖q − q_k‖ + cost_to_go_k).
+  double Heuristic(const Eigen::VectorXd& q, double inflation) const;
+};
+
+/// Weighted A* over the lattice with Lattice::Evaluate as the only check (limits, collision,
+/// projection, static torque): whether, and how, the goal is connected to the start by statically
+/// feasible configurations. Stops after max_expansions or when `stop` says so (checked every 256).
+StaticPath FindStaticPath(const Lattice& lattice, mjData& scratch, double epsilon, int max_expansions,
+                          const std::function<bool()>& stop = {});
 
 }  // namespace insat

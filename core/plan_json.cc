@@ -38,7 +38,8 @@ nlohmann::json PlanToJson(const PlanResult& result, const Scenario& scenario, co
   j["options"] = {{"epsilon", options.epsilon},
                   {"resolution", options.lattice.resolution},
                   {"beta", options.lattice.surface_band},
-                  {"max_segment_distance", options.max_segment_distance}};
+                  {"max_segment_distance", options.max_segment_distance},
+                  {"heuristic", options.heuristic == InsatOptions::Heuristic::kStaticPath ? "static-path" : "euclidean"}};
   j["stats"] = {{"expansions", s.expansions},
                 {"generated", s.generated},
                 {"pruned", s.pruned},
@@ -52,6 +53,9 @@ nlohmann::json PlanToJson(const PlanResult& result, const Scenario& scenario, co
                 {"reopened", s.reopened},
                 {"open_size", s.open_size},
                 {"best_heuristic", s.best_heuristic},
+                {"static_path_expansions", s.static_path_expansions},
+                {"static_path_nodes", s.static_path_nodes},
+                {"static_path_seconds", s.static_path_seconds},
                 {"optimization_seconds", s.optimization_seconds},
                 {"lattice_seconds", s.lattice_seconds},
                 {"search_seconds", s.search_seconds},

@@ -223,3 +223,34 @@ TEST_CASE("an invalid start or goal is reported as such") {
   CHECK(result.status == PlanStatus::kInvalidStart);
   CHECK_THAT(result.message, Catch::Contains("wall"));
 }
+
+TEST_CASE("the static path search connects start and goal through valid lattice nodes, or says it cannot") {
+  auto scenario = LedgeInstance();
+  Lattice lattice(scenario, {});
+  MjDataPtr d = MakeData(scenario->model());
+  const StaticPath path = FindStaticPath(lattice, *d, 2.0, 10000);
+  REQUIRE(path.outcome == StaticPath::Outcome::kFound);
+  REQUIRE(path.q.size() >= 2);
+  CHECK((path.q.front() - scenario->start().q).norm() == 0.0);
+  CHECK((path.q.back() - scenario->goal().q).norm() == 0.0);
+  for (size_t k = 0; k + 1 < path.q.size(); ++k) {
+    CHECK(lattice.Evaluate(path.q[k], *d).valid());
+    CHECK((path.q[k + 1] - path.q[k]).cwiseAbs().maxCoeff() <= lattice.options().resolution + 1e-9);
+    CHECK(path.cost_to_go[k] > path.cost_to_go[k + 1]);
+  }
+  CHECK(path.cost_to_go.back() == 0.0);
+  // On the path the heuristic is the cost to go; off it, never below the cheapest detour.
+  CHECK(path.Heuristic(path.q.front(), 100.0) == Approx(path.cost_to_go.front()));
+
+  // The torque-limited pendulum: the lattice between hanging and upright is empty.
+  auto pendulum = Load(test::TestModelPath("pendulum"));
+  Lattice pendulum_lattice(pendulum, {});
+  MjDataPtr dp = MakeData(pendulum->model());
+  CHECK(FindStaticPath(pendulum_lattice, *dp, 2.0, 10000).outcome == StaticPath::Outcome::kExhausted);
+  InsatOptions options = InsatOptions::Defaults();
+  options.heuristic = InsatOptions::Heuristic::kStaticPath;
+  InsatPlanner planner(pendulum, options);
+  const PlanResult result = planner.Plan(StopCondition::AfterSeconds(30));
+  CHECK(result.status == PlanStatus::kNoPath);
+  CHECK_THAT(result.message, Catch::Contains("no statically feasible lattice path"));
+}
