@@ -204,13 +204,16 @@ OptimizationResult ScvxOptimizer::DoOptimize(const State& from, const WarmStart*
   // cold seed needs no more torque than the limits allow, braced where the surfaces can help: a
   // seed that must be clamped cannot be tracked and wastes a whole solve.
   double factor = 1.0, best_factor = 1.0, best_peak = std::numeric_limits<double>::infinity();
+  Seed best_seed;
   const int longest = std::min(static_cast<int>(std::ceil(options_.torque_horizon_max_factor * automatic)),
                                std::max(automatic, static_cast<int>(std::ceil(options_.max_duration / dynamics_.control_interval()))));
   for (int intervals = automatic; intervals <= longest; intervals = static_cast<int>(std::ceil(factor * automatic - 1e-9))) {
-    const double peak = ColdSeed(from, to, intervals + to.hold_intervals).peak_torque_ratio;
+    Seed candidate = ColdSeed(from, to, intervals + to.hold_intervals);
+    const double peak = candidate.peak_torque_ratio;
     if (peak < best_peak) {
       best_peak = peak;
       best_factor = factor;
+      best_seed = std::move(candidate);
     }
     if (peak <= options_.seed_torque_fraction) break;
     factor *= options_.torque_horizon_growth;
@@ -218,7 +221,7 @@ OptimizationResult ScvxOptimizer::DoOptimize(const State& from, const WarmStart*
   factor = best_factor;
   for (int attempt = 0; attempt <= options_.horizon_retries; ++attempt, factor *= options_.horizon_growth) {
     const int intervals = std::max(1, static_cast<int>(std::ceil(factor * automatic - 1e-9)));
-    result = SolveWithHorizon(from, nullptr, to, stop, intervals);
+    result = SolveWithHorizon(from, nullptr, to, stop, intervals, attempt == 0 ? &best_seed : nullptr);
     const OptimizerStats& s = result.stats;
     total.iterations += s.iterations;
     total.accepted += s.accepted;
@@ -244,7 +247,7 @@ OptimizationResult ScvxOptimizer::DoOptimize(const State& from, const WarmStart*
 }
 
 OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const WarmStart* seed, const SegmentTarget& to,
-                                                   const StopCondition& stop, int move_intervals) {
+                                                   const StopCondition& stop, int move_intervals, Seed* precomputed) {
   const auto t_start = Clock::now();
   OptimizationResult result;
   OptimizerStats& stats = result.stats;
@@ -270,7 +273,11 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
     for (auto& ui : cur.u) ui = ui.cwiseMax(-lim.torque).cwiseMin(lim.torque);
   } else {
     const int T = move_intervals + to.hold_intervals;
-    cold_seed = ColdSeed(from, to, T);
+    if (precomputed != nullptr && static_cast<int>(precomputed->u.size()) == T) {
+      cold_seed = std::move(*precomputed);  // DoOptimize built it while choosing the horizon
+    } else {
+      cold_seed = ColdSeed(from, to, T);
+    }
     cur.u = cold_seed.u;
     cur.theta.assign(T, std::vector<VirtualContactParameters>(P, opt.initial_virtual));
   }
@@ -342,8 +349,7 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
     double violation = 0.0;
     for (int i = 1; i <= T; ++i) {
       const auto q = it.rollout.x[i].head(n), qd = it.rollout.x[i].tail(n);
-      const int back = std::min(i, pb.acceleration_window);  // windowed mean q̈ (ValidationOptions)
-      const Eigen::VectorXd qdd = (qd - it.rollout.x[i - back].tail(n)) / (back * pb.dt);
+      const Eigen::VectorXd qdd = WindowedAcceleration(it.rollout.x, i, pb.acceleration_window, pb.dt);
       violation += (qd.cwiseAbs().cwiseQuotient(lim.velocity).array() - 1.0).max(0.0).sum();
       violation += (qdd.cwiseAbs().cwiseQuotient(lim.acceleration).array() - 1.0).max(0.0).sum();
       violation += (q - lim.q_max).array().max(0.0).sum() + (lim.q_min - q).array().max(0.0).sum();

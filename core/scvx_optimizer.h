@@ -90,7 +90,7 @@ struct ScvxOptions {
   double seed_friction_scale = 0.5;
   /// ... and a cost on contact force (BracingOptions::force_weight), so that the surfaces carry only
   /// what the torques cannot: forces pressed harder than needed lock a sliding or pivoting motion.
-  double seed_force_weight = 1e-8;
+  double seed_force_weight = 5e-9;
 
   /// Solver of the convex subproblems. Ipopt (MUMPS) serializes on a process-wide lock; the
   /// interior-point solver of core/interior_point_qp_solver.h is thread-safe (a QP it fails on is
@@ -137,7 +137,7 @@ class ScvxOptimizer final : public TrajectoryOptimizer {
   OptimizationResult DoOptimize(const State& from, const WarmStart* seed, const SegmentTarget& to,
                                 const StopCondition& stop) override;
   OptimizationResult SolveWithHorizon(const State& from, const WarmStart* seed, const SegmentTarget& to,
-                                      const StopCondition& stop, int move_intervals);
+                                      const StopCondition& stop, int move_intervals, Seed* precomputed = nullptr);
   struct Problem;
   ContactDynamics dynamics_;
   ScvxOptions options_;

@@ -32,7 +32,7 @@ struct BracingOptions {
   int pyramid_edges = 4;          ///< edges of the linearized friction cone (inscribed), 4 or more, even
   double violation_weight = 1e4;  ///< cost per N·m of torque beyond a limit (the check's exact penalty)
   double friction_scale = 1.0;    ///< cone half-width μ·scale: < 1 keeps a margin from slipping
-  double force_weight = 1e-8;     ///< w_f [1/N²] on the squared edge forces: larger lets the contacts carry
+  double force_weight = 5e-9;     ///< w_f [1/N²] on the squared edge forces (default: a 1e-8 regularizing Hessian): larger lets the contacts carry
                                   ///< only what the torques cannot (a feed-forward for motion, not a check)
 };
 

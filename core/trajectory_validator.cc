@@ -11,6 +11,12 @@ int ValidationOptions::AccelerationWindowIntervals(double dt) const {
   return std::max(1, static_cast<int>(std::lround(acceleration_window / dt)));
 }
 
+Eigen::VectorXd WindowedAcceleration(const std::vector<Eigen::VectorXd>& x, int i, int window, double dt) {
+  const int n = static_cast<int>(x[static_cast<size_t>(i)].size() / 2);
+  const int back = std::min(i, window);
+  return (x[static_cast<size_t>(i)].tail(n) - x[static_cast<size_t>(i - back)].tail(n)) / (back * dt);
+}
+
 ValidationReport ValidateTrajectory(ContactDynamics& dynamics, const State& from, const std::vector<Eigen::VectorXd>& u,
                                     const SegmentTarget& target, const ValidationOptions& options) {
   const Scenario& scenario = dynamics.scenario();
@@ -50,8 +56,7 @@ ValidationReport ValidateTrajectory(ContactDynamics& dynamics, const State& from
   for (size_t i = 1; i < r.replay.x.size(); ++i) {
     const auto q = r.replay.x[i].head(n), qd = r.replay.x[i].tail(n);
     r.max_velocity_ratio = std::max(r.max_velocity_ratio, qd.cwiseAbs().cwiseQuotient(lim.velocity).maxCoeff());
-    const size_t back = std::min<size_t>(i, static_cast<size_t>(window));
-    const Eigen::VectorXd qdd = (qd - r.replay.x[i - back].tail(n)) / (static_cast<double>(back) * dt);
+    const Eigen::VectorXd qdd = WindowedAcceleration(r.replay.x, static_cast<int>(i), window, dt);
     r.max_acceleration_ratio = std::max(r.max_acceleration_ratio, qdd.cwiseAbs().cwiseQuotient(lim.acceleration).maxCoeff());
     range_violated |= ((q - lim.q_max).array() > 1e-9).any() || ((lim.q_min - q).array() > 1e-9).any();
   }

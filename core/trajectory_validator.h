@@ -54,6 +54,10 @@ struct ValidationReport {
   Trajectory replay;                     ///< plain-MuJoCo states, θ all zero
 };
 
+/// Mean acceleration over the window ending at state i of states x = [q; q̇]:
+/// (q̇_i − q̇_{i−k}) / (k·dt) with k = min(i, window) (the validator's and SCvx's q̈, i ≥ 1).
+Eigen::VectorXd WindowedAcceleration(const std::vector<Eigen::VectorXd>& x, int i, int window, double dt);
+
 /// Replays `u` from `from` with the virtual contact model off and checks the limits.
 ValidationReport ValidateTrajectory(ContactDynamics& dynamics, const State& from, const std::vector<Eigen::VectorXd>& u,
                                     const SegmentTarget& target, const ValidationOptions& options = {});
