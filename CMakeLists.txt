@@ -54,13 +54,25 @@ insat_require(IPOPT_FOUND coinor-libipopt-dev)
 
 find_package(Threads REQUIRED)
 
+# LCM 1.3.1 (Debian): no CMake package; pkg-config needs libglib2.0-dev.
+pkg_check_modules(LCM QUIET lcm)
+insat_require(LCM_FOUND "liblcm-dev and libglib2.0-dev")
+find_program(LCM_GEN lcm-gen)
+insat_require(LCM_GEN liblcm-bin)
+find_file(LCM_JAR lcm.jar PATHS /usr/share/java NO_DEFAULT_PATH)
+insat_require(LCM_JAR liblcm-java)
+find_package(Java 11 QUIET COMPONENTS Development)
+insat_require(Java_FOUND default-jdk-headless)
+
 if(INSAT_BUILD_TESTS)
   find_package(Catch2 2 QUIET)
   insat_require(Catch2_FOUND catch2)
 endif()
 
+add_subdirectory(lcmtypes)
 add_subdirectory(core)
 add_subdirectory(workers)
+add_subdirectory(server)
 add_subdirectory(client)
 
 if(INSAT_BUILD_TESTS)
