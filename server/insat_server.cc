@@ -1,0 +1,61 @@
+// insat-server: the long-running planning service. LCM tasks in, a bounded FIFO queue, the
+// multithreaded INSAT planner, progress (≥ 2 Hz), final plans and a 1 Hz heartbeat out.
+// Channels and fields: docs/messages.md. SIGINT/SIGTERM stop it within 2 s: the running task is
+// cancelled and every queued task is answered with a cancelled plan.
+
+#include <atomic>
+#include <csignal>
+#include <cstdio>
+
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+
+#include "server/planning_service.h"
+
+using namespace insat;
+using namespace insat::service;
+
+namespace {
+std::atomic<bool> g_stop{false};
+void OnSignal(int) { g_stop.store(true); }
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"insat-server: plan tasks received over LCM with multithreaded INSAT (docs/messages.md).\n"
+               "Stops on SIGINT/SIGTERM within 2 s, answering every queued task with a cancelled plan."};
+  ServiceOptions options;
+  options.defaults.scenario_dir = std::filesystem::path(INSAT_SOURCE_DIR) / "configs" / "scenarios";
+  std::string prefix;
+  std::vector<std::string> overrides;
+  int threads = 2;
+  bool quiet = false;
+  app.add_option("--lcm-url", options.lcm_url, "LCM URL (keep ttl=0: traffic stays on this host)")->capture_default_str();
+  app.add_option("--threads", threads, "planner worker threads K (a task may ask for fewer)")->check(CLI::Range(1, 256))->capture_default_str();
+  app.add_option("--queue-capacity", options.queue_capacity, "queued tasks beyond the running one; more are refused")->check(CLI::Range(1, 100000))->capture_default_str();
+  app.add_option("--keep-plans", options.keep_plans, "final plans kept for plan requests and resubmissions")->check(CLI::Range(1, 1000000))->capture_default_str();
+  app.add_option("--time-limit", options.defaults.time_limit, "default planning time limit of a task [s]")->check(CLI::PositiveNumber)->capture_default_str();
+  app.add_option("--scenario-dir", options.defaults.scenario_dir, "relative scenario paths and inline <include>s resolve here")->capture_default_str();
+  app.add_option("--channel-prefix", prefix, "prefix of every channel name (e.g. TEST1_)");
+  app.add_option("--channel", overrides, "rename one channel: KEY=NAME (KEY a default name, e.g. INSAT_TASK=MY_TASKS)");
+  app.add_option("--progress-period", options.progress_period, "progress publishing period [s]")->check(CLI::Range(0.01, 0.5))->capture_default_str();
+  app.add_option("--drop-incoming", options.drop_incoming, "testing: drop this fraction of received requests")->check(CLI::Range(0.0, 0.95));
+  app.add_option("--drop-outgoing", options.drop_outgoing, "testing: drop this fraction of published acks and plans")->check(CLI::Range(0.0, 0.95));
+  app.add_option("--drop-seed", options.drop_seed, "testing: seed of the message dropping");
+  app.add_flag("--quiet", quiet, "no log lines");
+  CLI11_PARSE(app, argc, argv);
+  options.defaults.max_threads = threads;
+  options.verbose = !quiet;
+
+  std::signal(SIGINT, OnSignal);
+  std::signal(SIGTERM, OnSignal);
+  std::signal(SIGPIPE, SIG_IGN);
+  try {
+    options.channels = Channels::Make(prefix, overrides);
+    PlanningService service(options);
+    service.Run(g_stop);
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "insat-server: {}\n", e.what());
+    return 1;
+  }
+  return 0;
+}

@@ -1,0 +1,308 @@
+#include "server/messages.h"
+
+#include <cmath>
+#include <system_error>
+
+#include <fmt/format.h>
+
+#include "core/plan_json.h"
+#include "server/channels.h"
+
+namespace insat::service {
+namespace {
+
+bool AllFinite(const std::vector<double>& v) {
+  for (double x : v) {
+    if (!std::isfinite(x)) return false;
+  }
+  return true;
+}
+
+Eigen::VectorXd ToVector(const std::vector<double>& v) {
+  return Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size()));
+}
+
+// A relative path is tried as given (the server's working directory), then in the scenario
+// directory, then there with ".xml" appended.
+std::filesystem::path ResolveScenario(const std::string& path, const std::filesystem::path& scenario_dir) {
+  namespace fs = std::filesystem;
+  std::vector<fs::path> candidates{fs::path(path)};
+  if (fs::path(path).is_relative() && !scenario_dir.empty()) {
+    candidates.push_back(scenario_dir / path);
+    candidates.push_back(scenario_dir / (path + ".xml"));
+  }
+  std::error_code ec;
+  for (const auto& c : candidates) {
+    if (fs::is_regular_file(c, ec)) return fs::weakly_canonical(c, ec);
+  }
+  std::string tried;
+  for (const auto& c : candidates) tried += (tried.empty() ? "" : ", ") + c.string();
+  throw TaskRejected(insat::plan_t::INVALID_REQUEST, fmt::format("scenario '{}' not found (tried {})", path, tried));
+}
+
+double Positive(double value, double fallback, const char* field) {
+  if (!std::isfinite(value) || value < 0.0) {
+    throw TaskRejected(insat::plan_t::INVALID_REQUEST, fmt::format("{} must be finite and >= 0 (got {})", field, value));
+  }
+  return value > 0.0 ? value : fallback;
+}
+
+nlohmann::json Row(const std::vector<double>& v) { return nlohmann::json(v); }
+
+}  // namespace
+
+std::int8_t StatusCode(PlanStatus status) {
+  switch (status) {
+    case PlanStatus::kSolved: return insat::plan_t::SOLVED;
+    case PlanStatus::kTimeout: return insat::plan_t::TIMEOUT;
+    case PlanStatus::kCancelled: return insat::plan_t::CANCELLED;
+    case PlanStatus::kInvalidStart: return insat::plan_t::INVALID_START;
+    case PlanStatus::kInvalidGoal: return insat::plan_t::INVALID_GOAL;
+    case PlanStatus::kNoPath: return insat::plan_t::NO_PATH;
+    case PlanStatus::kInternalError: return insat::plan_t::INTERNAL_ERROR;
+  }
+  return insat::plan_t::INTERNAL_ERROR;
+}
+
+std::string StatusName(std::int8_t code) {
+  switch (code) {
+    case insat::plan_t::SOLVED: return "solved";
+    case insat::plan_t::TIMEOUT: return "timeout";
+    case insat::plan_t::CANCELLED: return "cancelled";
+    case insat::plan_t::INVALID_START: return "invalid_start";
+    case insat::plan_t::INVALID_GOAL: return "invalid_goal";
+    case insat::plan_t::NO_PATH: return "no_path";
+    case insat::plan_t::INTERNAL_ERROR: return "internal_error";
+    case insat::plan_t::INVALID_REQUEST: return "invalid_request";
+  }
+  return fmt::format("unknown_status_{}", code);
+}
+
+std::shared_ptr<const Scenario> ScenarioCache::Load(const std::filesystem::path& file) {
+  std::error_code ec;
+  const auto mtime = std::filesystem::last_write_time(file, ec);
+  std::lock_guard lock(mutex_);
+  auto it = entries_.find(file.string());
+  if (it != entries_.end() && !ec && it->second.mtime == mtime) return it->second.scenario;
+  auto scenario = std::make_shared<const Scenario>(Scenario::Load(file));
+  if (entries_.size() >= 32) entries_.clear();  // a handful of scenarios in practice
+  entries_[file.string()] = {mtime, scenario};
+  return scenario;
+}
+
+PreparedTask PrepareTask(const insat::task_t& task, const ServiceDefaults& defaults, ScenarioCache& cache) {
+  using insat::plan_t;
+  PreparedTask p;
+  p.task_id = task.task_id;
+  if (task.task_id.empty()) throw TaskRejected(plan_t::INVALID_REQUEST, "task_id is empty");
+  if (task.task_id.size() > 200) throw TaskRejected(plan_t::INVALID_REQUEST, "task_id is longer than 200 characters");
+  for (unsigned char c : task.task_id) {
+    if (c < 0x20 || c == 0x7f) throw TaskRejected(plan_t::INVALID_REQUEST, "task_id contains control characters");
+  }
+
+  // The scenario: a file, or inline MJCF.
+  try {
+    if (!task.scenario_xml.empty()) {
+      p.scenario = std::make_shared<const Scenario>(
+          Scenario::LoadFromString(task.scenario_xml, "inline scenario of task " + task.task_id, defaults.scenario_dir));
+      p.scenario_xml = task.scenario_xml;
+    } else if (!task.scenario_path.empty()) {
+      const auto file = ResolveScenario(task.scenario_path, defaults.scenario_dir);
+      p.scenario = cache.Load(file);
+      p.scenario_path = file.string();
+    } else {
+      throw TaskRejected(plan_t::INVALID_REQUEST, "the task names no scenario (scenario_path and scenario_xml are empty)");
+    }
+  } catch (const ScenarioError& e) {
+    throw TaskRejected(plan_t::INVALID_REQUEST, fmt::format("scenario: {}", e.what()));
+  }
+  Scenario scenario = *p.scenario;
+  const int n = scenario.dof();
+
+  // Overrides.
+  if (task.payload_mass >= 0.0 || !std::isfinite(task.payload_mass)) {
+    if (!std::isfinite(task.payload_mass)) {
+      throw TaskRejected(plan_t::INVALID_REQUEST, fmt::format("payload_mass is not finite ({})", task.payload_mass));
+    }
+    try {
+      scenario = scenario.WithPayloadMass(task.payload_mass);
+    } catch (const ScenarioError& e) {
+      throw TaskRejected(plan_t::INVALID_REQUEST, fmt::format("payload_mass {}: {}", task.payload_mass, e.what()));
+    }
+  }
+  if (task.has_start || task.has_goal) {
+    if (task.num_joints != n) {
+      throw TaskRejected(plan_t::INVALID_REQUEST,
+                         fmt::format("start/goal overrides have num_joints = {}, the scenario '{}' has {} joints",
+                                     task.num_joints, scenario.name(), n));
+    }
+  }
+  std::optional<State> start, goal;
+  if (task.has_start) {
+    if (!AllFinite(task.start_q) || !AllFinite(task.start_qd)) {
+      throw TaskRejected(plan_t::INVALID_START, "start_q/start_qd contain NaN or infinite values");
+    }
+    start = State{ToVector(task.start_q), ToVector(task.start_qd)};
+    try {
+      scenario.ValidateState(*start, "start");
+    } catch (const ScenarioError& e) {
+      throw TaskRejected(plan_t::INVALID_START, e.what());
+    }
+  }
+  if (task.has_goal) {
+    if (!AllFinite(task.goal_q) || !AllFinite(task.goal_qd)) {
+      throw TaskRejected(plan_t::INVALID_GOAL, "goal_q/goal_qd contain NaN or infinite values");
+    }
+    goal = State{ToVector(task.goal_q), ToVector(task.goal_qd)};
+    try {
+      scenario.ValidateState(*goal, "goal");
+    } catch (const ScenarioError& e) {
+      throw TaskRejected(plan_t::INVALID_GOAL, e.what());
+    }
+  }
+  if (start || goal) {
+    try {
+      scenario = scenario.WithStartGoal(start, goal);
+    } catch (const ScenarioError& e) {
+      throw TaskRejected(plan_t::INVALID_REQUEST, e.what());
+    }
+  }
+  p.payload_mass = scenario.payload_mass();
+  p.scenario = std::make_shared<const Scenario>(std::move(scenario));
+
+  // Planner options.
+  if (task.threads < 0) throw TaskRejected(plan_t::INVALID_REQUEST, fmt::format("threads must be >= 0 (got {})", task.threads));
+  if (task.max_expansions < 0) {
+    throw TaskRejected(plan_t::INVALID_REQUEST, fmt::format("max_expansions must be >= 0 (got {})", task.max_expansions));
+  }
+  p.threads = task.threads == 0 ? defaults.max_threads : std::min(task.threads, defaults.max_threads);
+  p.options = defaults.options;
+  p.options.epsilon = Positive(task.epsilon, defaults.options.epsilon, "epsilon");
+  p.options.lattice.resolution = Positive(task.resolution, defaults.options.lattice.resolution, "resolution");
+  p.time_limit = Positive(task.time_limit, defaults.time_limit, "time_limit");
+  if (task.max_expansions > 0) p.options.max_expansions = task.max_expansions;
+  try {
+    p.options.Validate();
+  } catch (const std::exception& e) {
+    throw TaskRejected(plan_t::INVALID_REQUEST, fmt::format("planner options: {}", e.what()));
+  }
+  return p;
+}
+
+insat::plan_t ErrorPlanMessage(const std::string& task_id, std::int8_t status, const std::string& message) {
+  insat::plan_t m{};
+  m.utime = NowMicros();
+  m.task_id = task_id;
+  m.status = status;
+  m.message = message;
+  m.payload_mass = 0.0;
+  m.threads = 0;
+  m.num_joints = m.num_states = m.num_intervals = m.num_surfaces = 0;
+  return m;
+}
+
+insat::plan_t PlanMessage(const PlanResult& result, const PreparedTask& task, double queue_seconds) {
+  const Scenario& scenario = *task.scenario;
+  insat::plan_t m = ErrorPlanMessage(task.task_id, StatusCode(result.status), result.message);
+  m.scenario = scenario.name();
+  m.scenario_path = task.scenario_path;
+  m.scenario_xml = task.scenario_xml;
+  m.payload_mass = task.payload_mass;
+  m.epsilon = task.options.epsilon;
+  m.resolution = task.options.lattice.resolution;
+  m.time_limit = task.time_limit;
+  const PlanStats& s = result.stats;
+  m.threads = s.threads;
+  m.planning_time = s.wall_seconds;
+  m.queue_time = queue_seconds;
+  m.expansions = s.expansions;
+  m.generated = s.generated;
+  m.pruned = s.pruned;
+  m.optimizations = s.optimizations;
+  m.optimizations_succeeded = s.optimizations_succeeded;
+  m.optimization_time = s.optimization_seconds;
+  m.search_time = s.search_seconds;
+  m.best_heuristic = s.best_heuristic;
+
+  const int n = scenario.dof();
+  m.num_joints = n;
+  m.joint_names = scenario.joint_names();
+  m.torque_limit.assign(scenario.limits().torque.data(), scenario.limits().torque.data() + n);
+  const auto& surfaces = scenario.contact_surface_geoms();
+  for (size_t k = 0; k < surfaces.size() && k < 64; ++k) {
+    const auto names = SurfaceNames(scenario, std::uint64_t{1} << k);
+    m.surface_names.push_back(names.empty() ? std::string() : names.front());
+  }
+  m.num_surfaces = static_cast<int>(m.surface_names.size());
+  if (!result.solved()) return m;
+
+  const Trajectory& traj = result.trajectory;
+  m.max_torque_ratio = result.validation.max_torque_ratio;
+  m.goal_error = result.validation.goal_error;
+  m.contact_fraction = traj.contact_fraction();
+  m.effort = EffortCost(traj, scenario.limits());
+  m.dt = traj.dt;
+  m.num_states = static_cast<int>(traj.x.size());
+  m.num_intervals = traj.intervals();
+  for (int i = 0; i < m.num_states; ++i) {
+    m.t.push_back(i * traj.dt);
+    m.q.emplace_back(traj.x[i].data(), traj.x[i].data() + n);
+    m.qd.emplace_back(traj.x[i].data() + n, traj.x[i].data() + 2 * n);
+  }
+  for (int i = 0; i < m.num_intervals; ++i) {
+    m.u.emplace_back(traj.u[i].data(), traj.u[i].data() + n);
+    m.contact.push_back(static_cast<std::int64_t>(i < static_cast<int>(traj.contact.size()) ? traj.contact[i] : 0));
+  }
+  return m;
+}
+
+nlohmann::json PlanMessageToJson(const insat::plan_t& m) {
+  nlohmann::json j;
+  j["format"] = "insat-plan/1";
+  j["status"] = StatusName(m.status);
+  j["message"] = m.message;
+  j["task_id"] = m.task_id;
+  j["scenario"] = m.scenario;
+  j["scenario_file"] = m.scenario_path;
+  j["threads"] = m.threads;
+  j["planning_time_s"] = m.planning_time;
+  j["queue_time_s"] = m.queue_time;
+  j["payload_mass"] = m.payload_mass;
+  j["options"] = {{"epsilon", m.epsilon}, {"resolution", m.resolution}, {"time_limit", m.time_limit}};
+  j["stats"] = {{"expansions", m.expansions},
+                {"generated", m.generated},
+                {"pruned", m.pruned},
+                {"optimizations", m.optimizations},
+                {"optimizations_succeeded", m.optimizations_succeeded},
+                {"best_heuristic", m.best_heuristic},
+                {"optimization_seconds", m.optimization_time},
+                {"search_seconds", m.search_time},
+                {"wall_seconds", m.planning_time}};
+  j["joint_names"] = m.joint_names;
+  j["torque_limit"] = m.torque_limit;
+  j["dt"] = m.dt;
+  nlohmann::json q = nlohmann::json::array(), qd = nlohmann::json::array(), u = nlohmann::json::array(),
+                 contact = nlohmann::json::array();
+  for (const auto& row : m.q) q.push_back(Row(row));
+  for (const auto& row : m.qd) qd.push_back(Row(row));
+  for (const auto& row : m.u) u.push_back(Row(row));
+  for (const auto mask : m.contact) {
+    nlohmann::json names = nlohmann::json::array();
+    for (int s = 0; s < m.num_surfaces && s < 64; ++s) {
+      if (static_cast<std::uint64_t>(mask) & (std::uint64_t{1} << s)) names.push_back(m.surface_names[s]);
+    }
+    contact.push_back(names);
+  }
+  j["t"] = m.t;
+  j["q"] = q;
+  j["qd"] = qd;
+  j["u"] = u;
+  j["contact"] = contact;
+  j["max_torque_ratio"] = m.max_torque_ratio;
+  j["goal_error"] = m.goal_error;
+  j["contact_fraction"] = m.contact_fraction;
+  j["effort"] = m.effort;
+  return j;
+}
+
+}  // namespace insat::service
