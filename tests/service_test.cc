@@ -1,0 +1,393 @@
+// Integration tests of the planning service: real insat-server / insat-client / lcm-logger
+// processes talking over LCM on this host (udpm, ttl=0), each test on its own port and channel
+// prefix so that tests can run in parallel. Every process a test starts is stopped by ChildProcess.
+#include <catch2/catch.hpp>
+
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <memory>
+#include <set>
+
+#include <fmt/format.h>
+#include <lcm/lcm-cpp.hpp>
+#include <nlohmann/json.hpp>
+
+#include "child_process.h"
+#include "client/task_client.h"
+#include "core/insat_planner.h"
+#include "core/plan_json.h"
+#include "insat/cancel_t.hpp"
+#include "insat/progress_t.hpp"
+#include "insat/server_status_t.hpp"
+#include "server/messages.h"
+#include "test_paths.h"
+
+using namespace insat;
+using namespace insat::service;
+
+namespace {
+
+std::string Binary(const std::string& relative) { return std::string(INSAT_BINARY_DIR) + "/" + relative; }
+
+std::filesystem::path ScratchDir() {
+  auto dir = std::filesystem::path(INSAT_BINARY_DIR) / "test-scratch" / fmt::format("service-{}", getpid());
+  std::filesystem::create_directories(dir);
+  return dir;
+}
+
+// A test's own LCM network: port and channel prefix derived from the process id.
+struct Network {
+  int port = 17000 + static_cast<int>(getpid() % 20000);
+  std::string url = fmt::format("udpm://239.255.76.67:{}?ttl=0", port);
+  std::string prefix = fmt::format("T{}_", getpid());
+  Channels channels = Channels::Make(prefix);
+};
+
+// The planar_ledge goal with the last joint raised 0.1 rad: one goal segment, ~0.1 s to plan.
+task_t TrivialTask(const std::string& id) {
+  task_t t{};
+  t.task_id = id;
+  t.scenario_path = test::ScenarioPath("planar_ledge");
+  t.num_joints = 5;
+  t.has_start = true;
+  t.start_q = {-1.5707963, 0, 0, 0, -0.1};
+  t.start_qd = {0, 0, 0, 0, 0};
+  t.goal_q = t.start_qd;
+  t.goal_qd = t.start_qd;
+  t.payload_mass = -1.0;
+  return t;
+}
+
+// The whole planar_ledge from hanging: runs far longer than any of these tests.
+task_t LongTask(const std::string& id) {
+  task_t t{};
+  t.task_id = id;
+  t.scenario_path = test::ScenarioPath("planar_ledge");
+  t.payload_mass = -1.0;
+  t.time_limit = 120.0;
+  return t;
+}
+
+struct Server {
+  Network net;
+  std::unique_ptr<test::ChildProcess> process;
+  explicit Server(const std::vector<std::string>& extra = {}) {
+    std::vector<std::string> args{"--lcm-url", net.url, "--channel-prefix", net.prefix, "--threads", "2"};
+    args.insert(args.end(), extra.begin(), extra.end());
+    process = std::make_unique<test::ChildProcess>(Binary("server/insat-server"), args,
+                                                   (ScratchDir() / "server.log").string());
+  }
+  ClientOptions client_options() const {
+    ClientOptions o;
+    o.lcm_url = net.url;
+    o.channels = net.channels;
+    return o;
+  }
+};
+
+// Waits until the server's heartbeat is heard (it is up and subscribed).
+void WaitForServer(TaskClient& client, Server& server) {
+  INFO(server.process->log());
+  REQUIRE(client.WaitForStatus(10.0).has_value());
+}
+
+}  // namespace
+
+TEST_CASE("submit -> plan: the server plans a task and the plan is the in-process planner's") {
+  Server server;
+  TaskClient client(server.client_options());
+  WaitForServer(client, server);
+  client.Submit(TrivialTask("round-trip"));
+  REQUIRE(client.WaitForPlan("round-trip", 60.0));
+  const TrackedTask& t = client.tracked("round-trip");
+  INFO(server.process->log());
+  REQUIRE(t.ack);
+  CHECK(t.ack->accepted);
+  REQUIRE(t.plan->status == int(plan_t::SOLVED));
+  CHECK(t.plans_received == 1);
+  CHECK(t.plan->num_states == t.plan->num_intervals + 1);
+  CHECK(t.plan->threads == 2);
+
+  // The same request planned in this process (1 thread): bit-identical trajectory.
+  Scenario scenario = Scenario::Load(test::ScenarioPath("planar_ledge"));
+  scenario = scenario.WithStartGoal(State{Eigen::Map<const Eigen::VectorXd>(t.plan->q[0].data(), 5), Eigen::VectorXd::Zero(5)},
+                                    std::nullopt);
+  auto shared = std::make_shared<const Scenario>(scenario);
+  InsatPlanner planner(shared);
+  const PlanResult local = planner.Plan();
+  REQUIRE(local.solved());
+  const nlohmann::json a = PlanToJson(local, *shared, InsatOptions::Defaults());
+  const nlohmann::json b = PlanMessageToJson(*t.plan);
+  for (const char* key : {"status", "scenario", "dt", "t", "q", "qd", "u", "contact", "max_torque_ratio", "goal_error",
+                          "contact_fraction", "joint_names", "torque_limit"}) {
+    INFO(key);
+    CHECK(a[key] == b[key]);
+  }
+
+  // insat-client as a process writes the same plan.json.
+  const auto out = ScratchDir() / "client-plan.json";
+  const int rc = test::RunProgram(Binary("client/insat-client"),
+                                  {"--lcm-url", server.net.url, "--channel-prefix", server.net.prefix, "submit", "planar_ledge",
+                                   "--start", "-1.5707963 0 0 0 -0.1", "--wait", "--out", out.string()},
+                                  (ScratchDir() / "client.log").string(), 60.0);
+  CHECK(rc == 0);
+  std::ifstream f(out);
+  REQUIRE(f);
+  const nlohmann::json c = nlohmann::json::parse(f);
+  CHECK(c["status"] == "solved");
+  CHECK(c["q"] == a["q"]);
+  CHECK(c["u"] == a["u"]);
+}
+
+TEST_CASE("a queue of 20 tasks is answered exactly once each, in order") {
+  Server server;
+  TaskClient client(server.client_options());
+  WaitForServer(client, server);
+  std::vector<std::string> ids;
+  for (int i = 0; i < 20; ++i) {
+    ids.push_back(fmt::format("burst-{:02d}", i));
+    client.Submit(TrivialTask(ids.back()));
+  }
+  REQUIRE(client.WaitForAll(120.0));
+  client.Pump(0.5);  // any extra answer would arrive now
+  INFO(server.process->log());
+  CHECK(client.plan_order() == ids);
+  for (const auto& id : ids) {
+    const TrackedTask& t = client.tracked(id);
+    INFO(id);
+    CHECK(t.plans_received == 1);
+    CHECK(t.plan->status == int(plan_t::SOLVED));
+    CHECK(t.submissions == 1);
+  }
+  auto status = client.WaitForStatus(3.0);
+  REQUIRE(status);
+  CHECK(status->tasks_planned == 20);
+  CHECK(status->plans_published == 20);
+  CHECK(status->duplicates == 0);
+}
+
+TEST_CASE("cancel a queued and a running task") {
+  Server server;
+  TaskClient client(server.client_options());
+  WaitForServer(client, server);
+  client.Submit(LongTask("long"));
+  client.Submit(TrivialTask("queued"));
+  REQUIRE(client.WaitForAck("long", 5.0));
+  REQUIRE(client.WaitForAck("queued", 5.0));
+  CHECK(client.tracked("queued").ack->queue_position >= 1);
+  // Running: its progress arrives.
+  client.Pump(0.0);
+  const auto t0 = std::chrono::steady_clock::now();
+  while (!client.tracked("long").progress && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(10)) {
+    client.Pump(0.05);
+  }
+  REQUIRE(client.tracked("long").progress);
+
+  auto ack = client.Cancel("queued", 5.0);
+  REQUIRE(ack);
+  CHECK(ack->accepted);
+  REQUIRE(client.WaitForPlan("queued", 5.0));
+  CHECK(client.tracked("queued").plan->status == int(plan_t::CANCELLED));
+  CHECK_FALSE(client.tracked("long").plan);
+
+  const auto cancel_sent = std::chrono::steady_clock::now();
+  ack = client.Cancel("long", 5.0);
+  REQUIRE(ack);
+  CHECK(ack->accepted);
+  REQUIRE(client.WaitForPlan("long", 5.0));
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - cancel_sent).count();
+  CHECK(client.tracked("long").plan->status == int(plan_t::CANCELLED));
+  CHECK(seconds < 2.0);
+
+  // Cancelling a finished task is refused; the server goes on serving.
+  ack = client.Cancel("queued", 5.0);
+  REQUIRE(ack);
+  CHECK_FALSE(ack->accepted);
+  client.Submit(TrivialTask("after"));
+  REQUIRE(client.WaitForPlan("after", 60.0));
+  CHECK(client.tracked("after").plan->status == int(plan_t::SOLVED));
+}
+
+TEST_CASE("bad input is answered with what is wrong, and the server keeps serving") {
+  Server server;
+  TaskClient client(server.client_options());
+  WaitForServer(client, server);
+
+  struct Case {
+    std::string id;
+    task_t task;
+    std::int8_t status;
+    std::string says;
+  };
+  std::vector<Case> cases;
+  auto add = [&](const std::string& id, task_t t, std::int8_t status, const std::string& says) {
+    t.task_id = id;
+    cases.push_back({id, std::move(t), status, says});
+  };
+  task_t t = TrivialTask("");
+  t.scenario_path = "no_such_scenario";
+  add("unknown-scenario", t, plan_t::INVALID_REQUEST, "not found");
+  t = TrivialTask("");
+  t.scenario_path.clear();
+  t.scenario_xml = "<mujoco><worldbody><body></mujoco>";
+  add("broken-scenario", t, plan_t::INVALID_REQUEST, "scenario");
+  t = TrivialTask("");
+  t.num_joints = 3;
+  t.start_q.resize(3);
+  t.start_qd.resize(3);
+  t.goal_q.resize(3);
+  t.goal_qd.resize(3);
+  add("wrong-sizes", t, plan_t::INVALID_REQUEST, "num_joints = 3");
+  t = TrivialTask("");
+  t.start_q[2] = std::numeric_limits<double>::quiet_NaN();
+  add("nan-start", t, plan_t::INVALID_START, "NaN");
+  t = TrivialTask("");
+  t.start_q[0] = 10.0;
+  add("out-of-limit-start", t, plan_t::INVALID_START, "start");
+  t = TrivialTask("");
+  t.time_limit = -1.0;
+  add("negative-time-limit", t, plan_t::INVALID_REQUEST, "time_limit");
+  t = TrivialTask("");
+  t.payload_mass = std::numeric_limits<double>::infinity();
+  add("infinite-payload", t, plan_t::INVALID_REQUEST, "payload_mass");
+  for (auto& c : cases) client.Submit(c.task);
+
+  // A message of another type on the task channel, and garbage bytes.
+  cancel_t wrong{};
+  wrong.task_id = "not-a-task";
+  client.lcm().publish(server.net.channels.task, &wrong);
+  const std::string garbage = "\x01\x02garbage\xff\xfe not an lcm message";
+  client.lcm().publish(server.net.channels.task, garbage.data(), static_cast<unsigned>(garbage.size()));
+
+  client.Submit(TrivialTask("valid-after-bad"));
+  REQUIRE(client.WaitForAll(60.0));
+  client.Pump(0.3);
+  INFO(server.process->log());
+  for (const auto& c : cases) {
+    INFO(c.id);
+    const TrackedTask& tr = client.tracked(c.id);
+    REQUIRE(tr.plan);
+    CHECK(tr.plan->status == c.status);
+    CHECK_THAT(tr.plan->message, Catch::Contains(c.says));
+    CHECK(tr.plans_received == 1);
+    REQUIRE(tr.ack);
+    CHECK_FALSE(tr.ack->accepted);
+  }
+  REQUIRE(client.anonymous_plans().size() == 2);
+  for (const auto& p : client.anonymous_plans()) {
+    CHECK(p.status == int(plan_t::INVALID_REQUEST));
+    CHECK_THAT(p.message, Catch::Contains("not an insat.task_t"));
+  }
+  CHECK(client.tracked("valid-after-bad").plan->status == int(plan_t::SOLVED));
+  auto status = client.WaitForStatus(3.0);
+  REQUIRE(status);
+  CHECK(status->bad_messages == 2);
+  CHECK(status->tasks_planned == 1);
+  CHECK(server.process->running());
+}
+
+TEST_CASE("with messages lost on the wire, every task gets its plan and none is planned twice") {
+  // The server drops 30 % of the requests it receives and of the acks and plans it sends.
+  Server server({"--drop-incoming", "0.3", "--drop-outgoing", "0.3", "--drop-seed", "7"});
+  ClientOptions options = server.client_options();
+  options.resend_period = 0.1;
+  options.plan_request_period = 0.5;
+  TaskClient client(options);
+  WaitForServer(client, server);
+  std::vector<std::string> ids;
+  for (int i = 0; i < 10; ++i) {
+    ids.push_back(fmt::format("lossy-{}", i));
+    client.Submit(TrivialTask(ids.back()));
+  }
+  REQUIRE(client.WaitForAll(120.0));
+  INFO(server.process->log());
+  int resubmissions = 0, plan_requests = 0;
+  for (const auto& id : ids) {
+    const TrackedTask& t = client.tracked(id);
+    CHECK(t.plan->status == int(plan_t::SOLVED));
+    resubmissions += t.submissions - 1;
+    plan_requests += t.plan_requests;
+  }
+  CHECK(resubmissions + plan_requests > 0);  // the protocol had work to do
+  std::optional<server_status_t> status;
+  for (int i = 0; i < 3 && !status; ++i) status = client.WaitForStatus(2.0);
+  REQUIRE(status);
+  CHECK(status->tasks_received == 10);
+  CHECK(status->tasks_planned == 10);  // never planned twice
+  CHECK(status->plans_published == 10);
+}
+
+TEST_CASE("SIGTERM with a non-empty queue stops within 2 s and answers every task") {
+  Server server;
+  TaskClient client(server.client_options());
+  WaitForServer(client, server);
+  client.Submit(LongTask("running"));
+  for (int i = 0; i < 3; ++i) client.Submit(TrivialTask(fmt::format("waiting-{}", i)));
+  for (const auto& [id, t] : client.tasks()) REQUIRE(client.WaitForAck(id, 5.0));
+  const auto t0 = std::chrono::steady_clock::now();
+  while (!client.tracked("running").progress && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(10)) {
+    client.Pump(0.05);
+  }
+  REQUIRE(client.tracked("running").progress);
+  const auto sent = std::chrono::steady_clock::now();
+  server.process->Signal(SIGTERM);
+  REQUIRE(server.process->WaitExit(5.0));
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - sent).count();
+  CHECK(seconds < 2.0);
+  CHECK(server.process->exit_code() == 0);
+  client.Pump(0.3);
+  INFO(server.process->log());
+  for (const auto& [id, t] : client.tasks()) {
+    INFO(id);
+    REQUIRE(t.plan);
+    CHECK(t.plan->status == int(plan_t::CANCELLED));
+    CHECK(t.plans_received == 1);
+  }
+  REQUIRE(client.last_status());
+  CHECK(client.last_status()->state == int(server_status_t::STOPPED));
+}
+
+TEST_CASE("a session recorded with lcm-logger decodes with the generated types") {
+  Server server;
+  const auto log_file = ScratchDir() / "session.lcmlog";
+  std::filesystem::remove(log_file);
+  TaskClient client(server.client_options());
+  WaitForServer(client, server);
+  {
+    test::ChildProcess logger("/usr/bin/lcm-logger", {"--lcm-url=" + server.net.url, "-f", log_file.string()},
+                              (ScratchDir() / "logger.log").string());
+    client.Pump(0.5);  // the logger subscribes
+    client.Submit(TrivialTask("logged"));
+    REQUIRE(client.WaitForPlan("logged", 60.0));
+    client.WaitForStatus(3.0);
+    client.Pump(0.3);
+    logger.Signal(SIGINT);
+    REQUIRE(logger.WaitExit(5.0));
+  }
+  lcm::LogFile log(log_file.string(), "r");
+  REQUIRE(log.good());
+  std::map<std::string, int> decoded;
+  int events = 0, failures = 0;
+  const Channels& ch = server.net.channels;
+  for (const lcm::LogEvent* e = log.readNextEvent(); e; e = log.readNextEvent()) {
+    ++events;
+    auto decode = [&](auto message) {
+      if (message.decode(e->data, 0, e->datalen) < 0) ++failures;
+      else ++decoded[e->channel];
+    };
+    if (e->channel == ch.task) decode(task_t{});
+    else if (e->channel == ch.ack) decode(ack_t{});
+    else if (e->channel == ch.plan) decode(plan_t{});
+    else if (e->channel == ch.progress) decode(progress_t{});
+    else if (e->channel == ch.server_status) decode(server_status_t{});
+  }
+  CHECK(failures == 0);
+  CHECK(decoded[ch.task] >= 1);
+  CHECK(decoded[ch.ack] >= 1);
+  CHECK(decoded[ch.plan] >= 1);
+  CHECK(decoded[ch.server_status] >= 1);
+}
