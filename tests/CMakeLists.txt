@@ -33,3 +33,16 @@ add_dependencies(service_test insat-server insat-client)
 target_link_libraries(robot_bridge_test PRIVATE insat_lcmtypes nlohmann_json::nlohmann_json)
 target_compile_definitions(robot_bridge_test PRIVATE INSAT_BRIDGE_EXE="$<TARGET_FILE:insat-bridge>")
 add_dependencies(robot_bridge_test insat-bridge)
+
+# The Java types jar, checked by decoding the recorded session in Java too (what lcm-spy does).
+set(_decoder_dir ${CMAKE_CURRENT_BINARY_DIR}/java)
+add_custom_command(
+  OUTPUT ${_decoder_dir}/DecodeLcmLog.class
+  COMMAND ${CMAKE_COMMAND} -E make_directory ${_decoder_dir}
+  COMMAND ${Java_JAVAC_EXECUTABLE} -nowarn -cp ${LCM_JAR} -d ${_decoder_dir} ${CMAKE_CURRENT_SOURCE_DIR}/java/DecodeLcmLog.java
+  DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/java/DecodeLcmLog.java
+  COMMENT "javac DecodeLcmLog (tests)")
+add_custom_target(insat_java_log_decoder DEPENDS ${_decoder_dir}/DecodeLcmLog.class)
+add_dependencies(service_test insat_java_log_decoder insat_lcmtypes_java)
+target_compile_definitions(service_test PRIVATE INSAT_JAVA="${Java_JAVA_EXECUTABLE}"
+  INSAT_JAVA_CLASSPATH="${LCM_JAR}:${INSAT_LCMTYPES_JAR}:${_decoder_dir}")

@@ -11,6 +11,7 @@
 #include <limits>
 #include <memory>
 #include <set>
+#include <sstream>
 
 #include <fmt/format.h>
 #include <lcm/lcm-cpp.hpp>
@@ -390,4 +391,19 @@ TEST_CASE("a session recorded with lcm-logger decodes with the generated types")
   CHECK(decoded[ch.ack] >= 1);
   CHECK(decoded[ch.plan] >= 1);
   CHECK(decoded[ch.server_status] >= 1);
+
+  // The Java types jar decodes the same session (lcm-spy's view of it).
+  const auto java_log = ScratchDir() / "java-decode.log";
+  const int rc = test::RunProgram(INSAT_JAVA,
+                                  {"-cp", INSAT_JAVA_CLASSPATH, "DecodeLcmLog", log_file.string(), ch.task + "=insat.task_t",
+                                   ch.ack + "=insat.ack_t", ch.plan + "=insat.plan_t", ch.progress + "=insat.progress_t",
+                                   ch.server_status + "=insat.server_status_t"},
+                                  java_log.string(), 60.0);
+  std::ifstream jf(java_log);
+  std::stringstream java_out;
+  java_out << jf.rdbuf();
+  INFO(java_out.str());
+  CHECK(rc == 0);
+  CHECK_THAT(java_out.str(), Catch::Contains(ch.plan + " insat.plan_t decoded " + std::to_string(decoded[ch.plan])));
+  CHECK_THAT(java_out.str(), Catch::Contains(ch.task + " insat.task_t decoded " + std::to_string(decoded[ch.task])));
 }
