@@ -1,0 +1,512 @@
+// insat-bridge: executes received plans on a robot backend (client/robot/README.md).
+//
+//   INSAT_PLAN (plan_t, SOLVED) ─▶ load scenario ─▶ CheckPlanLimits ─▶ queue ─▶ servo thread:
+//     SimRobot reset to the plan's first state ─▶ ExecutePlan (JointTorqueServo at --rate)
+//       ─▶ ROBOT_STATUS (robot_status_t) and ROBOT_COMMAND (robot_command_t) at --status-rate
+//       ─▶ ROBOT_EXECUTION (execution_t) + execution log JSON (--log-dir) + a summary line.
+//   A refused plan gets an execution_t with FAULT_PLAN_REFUSED and the reason at once.
+//
+// Threads: main handles LCM (handleTimeout, 50 ms) and signals; the servo thread owns the robot,
+// executes the queued plans one after the other and publishes status (also when idle: a heartbeat
+// at the status rate). LCM publish is thread-safe. Status, command and execution times are robot
+// time: utime = the wall clock at the execution's start + robot time (with --realtime-factor 0 the
+// status rate holds in robot time, so faster than that in wall time).
+
+#include <atomic>
+#include <condition_variable>
+#include <csignal>
+#include <cstdio>
+#include <deque>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+#include <fmt/ranges.h>
+#include <lcm/lcm-cpp.hpp>
+#include <nlohmann/json.hpp>
+
+#include "client/robot/joint_torque_servo.h"
+#include "client/robot/plan_execution.h"
+#include "client/robot/sim_robot.h"
+#include "core/mujoco_support.h"
+#include "core/scenario.h"
+#include "insat/execution_t.hpp"
+#include "insat/plan_t.hpp"
+#include "insat/robot_command_t.hpp"
+#include "insat/robot_status_t.hpp"
+#include "server/channels.h"
+
+namespace fs = std::filesystem;
+using namespace insat;
+using namespace insat::robot;
+
+namespace {
+
+std::atomic<bool> g_signal{false};
+extern "C" void OnSignal(int) { g_signal.store(true); }
+
+constexpr const char* kRealBackendNeeds =
+    "A real Kinova Gen3 backend (a RobotInterface, client/robot/robot_interface.h) needs: the Kortex API "
+    "with low-level servoing in torque mode through the BaseCyclic 1 kHz UDP loop (real-time thread), the "
+    "actuator torque limits the plan was made with, the joint order and sign conventions checked against "
+    "the scenario's model, a gravity/payload model matching the real arm (torque sensors zeroed), and the "
+    "e-stop and Kortex protections enabled with a fallback to position mode on any fault. It is not built "
+    "here; see client/robot/README.md.";
+
+struct BridgeOptions {
+  std::string lcm_url = service::kDefaultLcmUrl;
+  std::string prefix;
+  std::vector<std::string> channel_overrides;
+  std::string backend = "sim";
+  double rate = 1000.0;
+  double realtime_factor = 1.0;
+  double status_rate = 250.0;
+  double settle = 0.5;
+  std::string log_dir;
+  bool once = false;
+  double tracking_error_limit = 0.2;
+  double stale_timeout = 0.05;
+  std::string scenario_dir = (fs::path(INSAT_SOURCE_DIR) / "configs" / "scenarios").string();
+};
+
+struct Job {
+  ExecutablePlan plan;
+  std::shared_ptr<const Scenario> scenario;
+  std::string scenario_label;
+  double payload_mass = 0.0;
+};
+
+std::string Now() {
+  const auto t = std::time(nullptr);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%H:%M:%S", std::localtime(&t));
+  return buf;
+}
+
+template <typename... Args>
+void Log(fmt::format_string<Args...> f, Args&&... args) {
+  fmt::print(stderr, "[insat-bridge {}] {}\n", Now(), fmt::format(f, std::forward<Args>(args)...));
+  std::fflush(stderr);
+}
+
+std::vector<double> ToStd(const Eigen::VectorXd& v) { return std::vector<double>(v.data(), v.data() + v.size()); }
+
+std::string Format(const Eigen::VectorXd& v, int precision = 3) {
+  std::string s;
+  for (int i = 0; i < v.size(); ++i) s += fmt::format("{}{:.{}f}", i ? " " : "", v[i], precision);
+  return s;
+}
+
+class Bridge {
+ public:
+  Bridge(lcm::LCM& lcm, service::Channels channels, BridgeOptions options)
+      : lcm_(lcm), channels_(std::move(channels)), options_(std::move(options)) {}
+
+  void Start() { thread_ = std::thread([this] { ServoLoop(); }); }
+
+  void Stop() {
+    {
+      std::lock_guard lock(mutex_);
+      shutdown_ = true;
+    }
+    stop_.Cancel();
+    cv_.notify_all();
+    if (thread_.joinable()) thread_.join();
+  }
+
+  /// --once: one plan executed or refused.
+  bool done() const { return options_.once && handled_.load() >= 1; }
+  int executions() const { return handled_.load(); }
+
+  // ---- main thread: INSAT_PLAN ---------------------------------------------------------------
+  void OnPlan(const lcm::ReceiveBuffer* rbuf, const std::string& channel) {
+    plan_t msg;
+    if (msg.decode(rbuf->data, 0, rbuf->data_size) < 0) {
+      Log("malformed message on {} ({} bytes): not a plan_t, ignored", channel, rbuf->data_size);
+      return;
+    }
+    if (msg.status != plan_t::SOLVED) {
+      Log("plan for task '{}' has status {} ({}): nothing to execute", msg.task_id, static_cast<int>(msg.status), msg.message);
+      return;
+    }
+    if (options_.once && (handled_.load() > 0 || queued_once_)) {
+      Log("plan for task '{}' ignored: --once and a plan was already taken", msg.task_id);
+      return;
+    }
+    Job job;
+    std::string problem;
+    try {
+      problem = Prepare(msg, job);
+    } catch (const std::exception& e) {
+      problem = e.what();
+    }
+    if (!problem.empty()) {
+      Refuse(msg, problem);
+      return;
+    }
+    Log("plan for task '{}' accepted: {} ({} intervals of {:.3f} s = {:.2f} s, payload {:.2f} kg){}", msg.task_id,
+        job.scenario_label, job.plan.intervals(), job.plan.dt, job.plan.duration(), job.payload_mass,
+        busy_.load() ? "; queued behind the running execution" : "");
+    {
+      std::lock_guard lock(mutex_);
+      queue_.push_back(std::move(job));
+      queued_once_ = true;
+    }
+    cv_.notify_all();
+  }
+
+ private:
+  std::shared_ptr<const Scenario> LoadScenario(const plan_t& msg, std::string& label) const {
+    std::optional<Scenario> scenario;
+    if (!msg.scenario_path.empty()) {
+      fs::path path = msg.scenario_path;
+      if (path.is_relative() && !fs::exists(path) && fs::exists(fs::path(INSAT_SOURCE_DIR) / path)) {
+        path = fs::path(INSAT_SOURCE_DIR) / path;
+      }
+      scenario = Scenario::Load(path);
+      label = path.string();
+    } else if (!msg.scenario_xml.empty()) {
+      scenario = Scenario::LoadFromString(msg.scenario_xml, msg.scenario.empty() ? "inline" : msg.scenario, options_.scenario_dir);
+      label = fmt::format("inline scenario '{}'", msg.scenario);
+    } else {
+      throw std::runtime_error("the plan names no scenario (scenario_path and scenario_xml are empty)");
+    }
+    if (scenario->payload_body()) {
+      if (!(msg.payload_mass >= 0.0)) throw std::runtime_error(fmt::format("payload mass {} kg is invalid", msg.payload_mass));
+      if (msg.payload_mass != scenario->payload_mass()) scenario = scenario->WithPayloadMass(msg.payload_mass);
+    } else if (msg.payload_mass > 0.0) {
+      throw std::runtime_error(fmt::format("the plan carries a {} kg payload but scenario '{}' has no payload body",
+                                           msg.payload_mass, scenario->name()));
+    }
+    return std::make_shared<const Scenario>(std::move(*scenario));
+  }
+
+  // "" when the job is ready, else why the plan is refused.
+  std::string Prepare(const plan_t& msg, Job& job) const {
+    job.scenario = LoadScenario(msg, job.scenario_label);
+    job.payload_mass = msg.payload_mass;
+    const Scenario& s = *job.scenario;
+    if (msg.num_joints != s.dof()) {
+      return fmt::format("the plan has {} joints, the robot ({}) {}", msg.num_joints, s.name(), s.dof());
+    }
+    if (!msg.joint_names.empty() && msg.joint_names != s.joint_names()) {
+      return fmt::format("joint names [{}] differ from the robot's [{}]", fmt::join(msg.joint_names, " "),
+                         fmt::join(s.joint_names(), " "));
+    }
+    ExecutablePlan& p = job.plan;
+    p.task_id = msg.task_id;
+    p.dt = msg.dt;
+    auto vec = [](const std::vector<double>& v) { return Eigen::Map<const Eigen::VectorXd>(v.data(), v.size()).eval(); };
+    for (const auto& row : msg.q) p.q.push_back(vec(row));
+    for (const auto& row : msg.qd) p.qd.push_back(vec(row));
+    for (const auto& row : msg.u) p.u.push_back(vec(row));
+    return CheckPlanLimits(p, s);
+  }
+
+  void Refuse(const plan_t& msg, const std::string& reason) {
+    Log("plan for task '{}' REFUSED: {}", msg.task_id, reason);
+    execution_t e{};
+    e.utime = service::NowMicros();
+    e.task_id = msg.task_id;
+    e.completed = false;
+    e.fault_flags = robot_status_t::FAULT_PLAN_REFUSED;
+    e.message = "plan refused: " + reason;
+    e.num_joints = 0;
+    lcm_.publish(channels_.robot_execution, &e);
+    fmt::print("task {}: REFUSED ({})\n", msg.task_id, reason);
+    std::fflush(stdout);
+    ++handled_;
+  }
+
+  // ---- servo thread ----------------------------------------------------------------------------
+  void PublishStatus(std::int64_t utime, const std::string& task, double plan_time, const RobotState& s,
+                     const Eigen::VectorXd& tau_ff, ServoMode mode, int faults) {
+    robot_status_t m{};
+    m.utime = utime;
+    m.task_id = task;
+    m.plan_time = plan_time;
+    m.num_joints = static_cast<int32_t>(s.q.size());
+    m.q = ToStd(s.q);
+    m.qd = ToStd(s.qd);
+    m.tau_measured = s.tau_measured.size() == s.q.size() ? ToStd(s.tau_measured) : std::vector<double>(s.q.size(), 0.0);
+    m.tau_commanded = tau_ff.size() == s.q.size() ? ToStd(tau_ff) : std::vector<double>(s.q.size(), 0.0);
+    m.mode = static_cast<int8_t>(mode);
+    m.fault_flags = faults;
+    lcm_.publish(channels_.robot_status, &m);
+  }
+
+  void ServoLoop() {
+    const auto status_period = std::chrono::duration<double>(1.0 / options_.status_rate);
+    while (true) {
+      std::optional<Job> job;
+      {
+        std::unique_lock lock(mutex_);
+        cv_.wait_for(lock, status_period, [&] { return shutdown_ || !queue_.empty(); });
+        if (shutdown_) return;
+        if (!queue_.empty()) {
+          job = std::move(queue_.front());
+          queue_.pop_front();
+        }
+      }
+      if (!job) {  // idle heartbeat: the last state, the last mode (a fault stays until the next plan)
+        PublishStatus(service::NowMicros(), "", 0.0, idle_state_, Eigen::VectorXd(), idle_mode_, idle_faults_);
+        continue;
+      }
+      busy_ = true;
+      try {
+        Execute(*job);
+      } catch (const std::exception& e) {
+        Log("execution of task '{}' failed: {}", job->plan.task_id, e.what());
+        execution_t x{};
+        x.utime = service::NowMicros();
+        x.task_id = job->plan.task_id;
+        x.fault_flags = robot_status_t::FAULT_INVALID_STATE;
+        x.message = std::string("execution failed: ") + e.what();
+        lcm_.publish(channels_.robot_execution, &x);
+        ++handled_;
+      }
+      busy_ = false;
+      if (options_.once) {
+        std::lock_guard lock(mutex_);
+        if (!queue_.empty()) Log("--once: {} queued plan(s) not executed", queue_.size());
+        queue_.clear();
+      }
+    }
+  }
+
+  void Execute(const Job& job) {
+    const ExecutablePlan& plan = job.plan;
+    SimRobotOptions ro;
+    ro.rate = options_.rate;
+    ro.realtime_factor = options_.realtime_factor;
+    SimRobot robot(job.scenario, ro);
+    robot.Reset({plan.q.front(), plan.qd.front()});
+    ServoOptions so;
+    so.tracking_error_limit = options_.tracking_error_limit;
+    so.stale_timeout = options_.stale_timeout;
+    JointTorqueServo servo(robot.limits(), so);
+
+    const std::int64_t epoch = service::NowMicros();
+    const double t0 = robot.ReadState().time;
+    const double status_dt = 1.0 / options_.status_rate;
+    double next_status = 0.0;
+    nlohmann::json series = nlohmann::json::array();
+    int published = 0;
+    Log("executing task '{}' on {}", plan.task_id, robot.name());
+    const auto wall0 = std::chrono::steady_clock::now();
+    auto on_tick = [&](const RobotState& s, const JointCommand& c, ServoMode mode, int faults) {
+      const double t = s.time - t0;
+      if (t + 1e-9 < next_status) return;
+      next_status += status_dt;
+      const std::int64_t utime = epoch + static_cast<std::int64_t>(std::llround(t * 1e6));
+      PublishStatus(utime, plan.task_id, t, s, c.tau_ff, mode, faults);
+      robot_command_t cmd{};
+      cmd.utime = utime;
+      cmd.num_joints = static_cast<int32_t>(c.q_des.size());
+      cmd.q_des = ToStd(c.q_des);
+      cmd.qd_des = ToStd(c.qd_des);
+      cmd.tau_ff = ToStd(c.tau_ff);
+      lcm_.publish(channels_.robot_command, &cmd);
+      ++published;
+      if (!options_.log_dir.empty()) {
+        series.push_back({{"t", t}, {"mode", ToString(mode)}, {"faults", faults}, {"q", ToStd(s.q)}, {"qd", ToStd(s.qd)},
+                          {"q_des", ToStd(c.q_des)}, {"qd_des", ToStd(c.qd_des)}, {"tau", ToStd(s.tau_measured)},
+                          {"tau_ff", ToStd(c.tau_ff)}});
+      }
+      idle_state_ = s;
+      idle_mode_ = mode;
+      idle_faults_ = faults;
+    };
+    ExecutionOptions eo;
+    eo.settle_seconds = options_.settle;
+    const ExecutionReport r = ExecutePlan(robot, servo, plan, eo, on_tick, stop_);
+    const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+
+    // The final state, then IDLE (or the fault's mode, kept until the next plan).
+    RobotState last = robot.ReadState();
+    const std::int64_t end_utime = epoch + static_cast<std::int64_t>(std::llround((last.time - t0) * 1e6));
+    idle_state_ = last;
+    idle_mode_ = r.fault_flags ? servo.mode() : ServoMode::kIdle;
+    idle_faults_ = r.fault_flags;
+    PublishStatus(end_utime, plan.task_id, last.time - t0, last, servo.active_command().tau_ff, idle_mode_, idle_faults_);
+
+    execution_t x{};
+    x.utime = end_utime;
+    x.task_id = plan.task_id;
+    x.completed = r.completed;
+    x.fault_flags = r.fault_flags;
+    x.message = r.message;
+    x.duration = r.duration;
+    x.num_joints = static_cast<int32_t>(r.rms_torque.size());
+    x.rms_torque = ToStd(r.rms_torque);
+    x.max_torque_ratio = r.max_torque_ratio;
+    x.max_tracking_error = r.max_tracking_error;
+    x.final_error = r.final_error;
+    lcm_.publish(channels_.robot_execution, &x);
+
+    const Eigen::VectorXd plan_rms = plan.RmsTorque();
+    std::string log_path;
+    if (!options_.log_dir.empty()) log_path = WriteLog(job, robot, servo, r, plan_rms, wall, std::move(series));
+    fmt::print("task {}: {} | RMS τ [N·m] {} (plan {}) | max |τ|/τ_lim {:.3f} | max tracking error {:.4f} rad | final error "
+               "{:.4f} rad | {:.2f} s robot, {:.2f} s wall, {} status msgs{}\n",
+               plan.task_id,
+               r.completed ? "completed"
+                           : fmt::format("NOT completed ({})", r.stopped && !r.fault_flags ? "stopped" : FaultNames(r.fault_flags)),
+               Format(r.rms_torque), Format(plan_rms), r.max_torque_ratio, r.max_tracking_error, r.final_error, r.duration,
+               wall, published + 1, log_path.empty() ? "" : " | log " + log_path);
+    std::fflush(stdout);
+    if (!r.completed) Log("task '{}': {}", plan.task_id, r.message);
+    if (robot.overruns() > 0) Log("the sim fell behind real time {} time(s)", robot.overruns());
+    ++handled_;
+  }
+
+  std::string WriteLog(const Job& job, const SimRobot& robot, const JointTorqueServo& servo, const ExecutionReport& r,
+                       const Eigen::VectorXd& plan_rms, double wall, nlohmann::json series) const {
+    std::string stem;
+    for (char c : job.plan.task_id) stem += (std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_') ? c : '_';
+    if (stem.empty()) stem = "task";
+    fs::create_directories(options_.log_dir);
+    fs::path path = fs::path(options_.log_dir) / (stem + ".execution.json");
+    for (int k = 2; fs::exists(path); ++k) path = fs::path(options_.log_dir) / fmt::format("{}-{}.execution.json", stem, k);
+    const Scenario& s = *job.scenario;
+    nlohmann::json j = {
+        {"task_id", job.plan.task_id},
+        {"scenario", s.name()},
+        {"scenario_source", job.scenario_label},
+        {"payload_mass", job.payload_mass},
+        {"backend", robot.name()},
+        {"rate", options_.rate},
+        {"realtime_factor", options_.realtime_factor},
+        {"status_rate", options_.status_rate},
+        {"kp", ToStd(servo.kp())},
+        {"kd", ToStd(servo.kd())},
+        {"stale_timeout", servo.options().stale_timeout},
+        {"tracking_error_limit", servo.options().tracking_error_limit},
+        {"completed", r.completed},
+        {"fault_flags", r.fault_flags},
+        {"faults", FaultNames(r.fault_flags)},
+        {"message", r.message},
+        {"plan_duration", job.plan.duration()},
+        {"duration", r.duration},
+        {"wall_time", wall},
+        {"joint_names", s.joint_names()},
+        {"torque_limit", ToStd(s.limits().torque)},
+        {"rms_torque", ToStd(r.rms_torque)},
+        {"plan_rms_torque", ToStd(plan_rms)},
+        {"rms_torque_total", r.rms_torque.norm()},
+        {"plan_rms_torque_total", plan_rms.norm()},
+        {"max_torque_ratio", r.max_torque_ratio},
+        {"max_tracking_error", r.max_tracking_error},
+        {"final_error", r.final_error},
+        {"series", std::move(series)},
+    };
+    std::ofstream out(path);
+    out << j.dump(1) << "\n";
+    if (!out) throw std::runtime_error("cannot write " + path.string());
+    return path.string();
+  }
+
+  lcm::LCM& lcm_;
+  service::Channels channels_;
+  BridgeOptions options_;
+  StopCondition stop_;
+  std::thread thread_;
+  std::mutex mutex_;
+  std::condition_variable cv_;
+  std::deque<Job> queue_;
+  bool shutdown_ = false;
+  bool queued_once_ = false;  // main thread only
+  std::atomic<bool> busy_{false};
+  std::atomic<int> handled_{0};
+  // Servo thread only: what the idle heartbeat reports.
+  RobotState idle_state_;
+  ServoMode idle_mode_ = ServoMode::kIdle;
+  int idle_faults_ = 0;
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  BridgeOptions o;
+  CLI::App app{
+      "insat-bridge: executes INSAT plans (INSAT_PLAN) on a robot backend under joint torque control "
+      "(τ = u_plan + Kp(q_plan − q) + Kd(q̇_plan − q̇)), publishes ROBOT_STATUS / ROBOT_COMMAND at the status rate "
+      "and ROBOT_EXECUTION per plan. Refuses plans beyond the robot's limits; holds position on stale commands "
+      "(> 50 ms) or tracking errors."};
+  app.add_option("--lcm-url", o.lcm_url, "LCM URL (keep traffic on this host: udpm://239.255.76.67:PORT?ttl=0 or memq://)")
+      ->capture_default_str();
+  app.add_option("--channel-prefix", o.prefix, "prefix for every channel name (e.g. TEST_)");
+  app.add_option("--channel", o.channel_overrides, "rename one channel, KEY=NAME (KEY: default name, e.g. ROBOT_STATUS=ARM_STATUS); repeatable");
+  app.add_option("--backend", o.backend, "robot backend: sim (the scenario's MuJoCo model)")->capture_default_str();
+  app.add_option("--rate", o.rate, "servo rate [Hz] (the sim's timestep is 1/rate)")->capture_default_str();
+  app.add_option("--realtime-factor", o.realtime_factor, "sim pacing: 1 real time, 2 twice as fast, 0 as fast as possible")
+      ->capture_default_str();
+  app.add_option("--status-rate", o.status_rate, "ROBOT_STATUS / ROBOT_COMMAND rate [Hz] in robot time")->capture_default_str();
+  app.add_option("--settle", o.settle, "hold the final state (or a fault's hold) this long after the plan [s]")->capture_default_str();
+  app.add_option("--tracking-error-limit", o.tracking_error_limit, "hold on a tracking error beyond this [rad]")->capture_default_str();
+  app.add_option("--stale-timeout", o.stale_timeout, "hold when the setpoint is older than this [s]")->capture_default_str();
+  app.add_option("--scenario-dir", o.scenario_dir, "include directory for inline scenarios (plan_t.scenario_xml)")->capture_default_str();
+  app.add_option("--log-dir", o.log_dir, "write an execution log DIR/<task>.execution.json per plan");
+  app.add_flag("--once", o.once, "exit after one plan has been executed or refused");
+  CLI11_PARSE(app, argc, argv);
+
+  if (o.backend != "sim") {
+    fmt::print(stderr, "insat-bridge: backend '{}' is not available; the only backend built is 'sim'.\n{}\n", o.backend,
+               kRealBackendNeeds);
+    return 2;
+  }
+  service::Channels channels;
+  try {
+    SimRobotOptions{o.rate, o.realtime_factor}.Validate();
+    if (!(o.status_rate > 0 && o.status_rate <= o.rate)) {
+      throw std::invalid_argument(fmt::format("--status-rate {} Hz: must be in (0, --rate = {}]", o.status_rate, o.rate));
+    }
+    if (!(o.settle >= 0)) throw std::invalid_argument("--settle must be >= 0");
+    ServoOptions so;
+    so.tracking_error_limit = o.tracking_error_limit;
+    so.stale_timeout = o.stale_timeout;
+    so.Validate(1);
+    channels = service::Channels::Make(o.prefix, o.channel_overrides);
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "insat-bridge: {}\n", e.what());
+    return 2;
+  }
+  if (o.status_rate < 200) Log("warning: --status-rate {} Hz is below the 200 Hz that ROBOT_STATUS promises", o.status_rate);
+  InstallMujocoErrorHandlers();
+
+  lcm::LCM lcm(o.lcm_url);
+  if (!lcm.good()) {
+    fmt::print(stderr, "insat-bridge: cannot open LCM at '{}'\n", o.lcm_url);
+    return 1;
+  }
+  struct sigaction sa {};
+  sa.sa_handler = OnSignal;
+  sigemptyset(&sa.sa_mask);
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
+
+  Bridge bridge(lcm, channels, o);
+  lcm.subscribe(channels.plan, &Bridge::OnPlan, &bridge);
+  bridge.Start();
+  Log("ready: backend sim at {:g} Hz (realtime factor {:g}), plans on {}, status on {} at {:g} Hz, LCM {}", o.rate,
+      o.realtime_factor, channels.plan, channels.robot_status, o.status_rate, o.lcm_url);
+
+  while (!g_signal.load() && !bridge.done()) {
+    const int rc = lcm.handleTimeout(50);
+    if (rc < 0 && !g_signal.load()) {
+      Log("LCM handle error; continuing");
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+  }
+  if (g_signal.load()) Log("signal received: stopping");
+  bridge.Stop();
+  Log("stopped after {} plan(s)", bridge.executions());
+  return 0;
+}

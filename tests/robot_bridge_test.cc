@@ -1,0 +1,533 @@
+// The robot side of insat-bridge (client/robot/): SimRobot, JointTorqueServo and plan execution.
+// A real plan (INSAT on planar_ledge) is tracked in simulation with torques close to the plan's;
+// stale commands and tracking errors hold the robot and report the fault; plans beyond the limits
+// are refused with the reason.
+
+#include <fcntl.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <thread>
+
+#include <catch2/catch.hpp>
+
+#include "client/robot/joint_torque_servo.h"
+#include "client/robot/plan_execution.h"
+#include "client/robot/sim_robot.h"
+#include "core/insat_planner.h"
+#include "insat/execution_t.hpp"
+#include "insat/plan_t.hpp"
+#include "insat/robot_command_t.hpp"
+#include "insat/robot_status_t.hpp"
+#include <lcm/lcm-cpp.hpp>
+#include <nlohmann/json.hpp>
+#include "test_paths.h"
+
+extern char** environ;
+
+using namespace insat;
+using namespace insat::robot;
+
+namespace {
+
+// planar_ledge from the arm lying on the ledge with joint 5 raised 0.1 rad: a CI-sized real plan.
+std::shared_ptr<const Scenario> LedgeScenario() {
+  Scenario s = Scenario::Load(test::ScenarioPath("planar_ledge"));
+  Eigen::VectorXd q(5);
+  q << -1.5707963, 0, 0, 0, -0.1;
+  return std::make_shared<const Scenario>(s.WithStartGoal(State{q, Eigen::VectorXd::Zero(5)}, std::nullopt));
+}
+
+const ExecutablePlan& LedgePlan() {
+  static const ExecutablePlan plan = [] {
+    InsatPlanner planner(LedgeScenario());
+    const PlanResult result = planner.Plan(StopCondition::AfterSeconds(30));
+    INFO(result.message);
+    REQUIRE(result.solved());
+    return FromTrajectory(result.trajectory, "ledge-test");
+  }();
+  return plan;
+}
+
+SimRobotOptions Fast() {
+  SimRobotOptions o;
+  o.realtime_factor = 0.0;
+  return o;
+}
+
+}  // namespace
+
+TEST_CASE("CommandAt interpolates q, q̇ inside an interval, holds u, and holds the end") {
+  ExecutablePlan p;
+  p.dt = 0.1;
+  p.q = {Eigen::Vector2d(0, 0), Eigen::Vector2d(1, -1), Eigen::Vector2d(2, 0)};
+  p.qd = {Eigen::Vector2d(0, 0), Eigen::Vector2d(10, 0), Eigen::Vector2d(0, 0)};
+  p.u = {Eigen::Vector2d(3, 4), Eigen::Vector2d(5, 6)};
+  JointCommand c = CommandAt(p, 0.025);
+  CHECK(c.q_des[0] == Approx(0.25));
+  CHECK(c.q_des[1] == Approx(-0.25));
+  CHECK(c.qd_des[0] == Approx(2.5));
+  CHECK(c.tau_ff == Eigen::VectorXd(Eigen::Vector2d(3, 4)));
+  c = CommandAt(p, 0.15);
+  CHECK(c.q_des[0] == Approx(1.5));
+  CHECK(c.tau_ff == Eigen::VectorXd(Eigen::Vector2d(5, 6)));
+  c = CommandAt(p, 7.0);
+  CHECK(c.q_des == p.q.back());
+  CHECK(c.qd_des == p.qd.back());
+  CHECK(c.tau_ff == p.u.back());
+  CHECK(p.RmsTorque()[0] == Approx(std::sqrt((9.0 + 25.0) / 2)));
+}
+
+TEST_CASE("a real INSAT plan on planar_ledge is tracked in simulation with the plan's torques") {
+  auto scenario = LedgeScenario();
+  const ExecutablePlan& plan = LedgePlan();
+  REQUIRE(CheckPlanLimits(plan, *scenario) == "");
+  SimRobot robot(scenario, Fast());
+  robot.Reset({plan.q.front(), plan.qd.front()});
+  JointTorqueServo servo(scenario->limits());
+  int ticks = 0, executing = 0;
+  const auto wall0 = std::chrono::steady_clock::now();
+  const ExecutionReport r = ExecutePlan(robot, servo, plan, 0.5, [&](const RobotState&, const JointCommand&, ServoMode m, int) {
+    ++ticks;
+    executing += m == ServoMode::kExecuting;
+  });
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+  const Eigen::VectorXd plan_rms = plan.RmsTorque();
+  INFO(r.message);
+  INFO("plan " << plan.intervals() << " intervals of " << plan.dt << " s; wall " << wall << " s");
+  INFO("rms executed " << r.rms_torque.transpose() << " | plan " << plan_rms.transpose());
+  INFO("max tracking error " << r.max_tracking_error << " rad, final error " << r.final_error
+                             << " rad, max torque ratio " << r.max_torque_ratio);
+  REQUIRE(r.completed);
+  CHECK(r.fault_flags == 0);
+  CHECK(ticks == r.ticks);
+  CHECK(executing == ticks);
+  CHECK(r.duration == Approx(plan.duration() + 0.5).margin(2e-3));
+  // The plan was validated in the same physics: the feed-forward does nearly all the work and the
+  // PD only corrects the 1 ms vs 2 ms integration and the linear interpolation of q inside an
+  // interval. Measured: see the report (tracking error ~1e-3 rad).
+  CHECK(r.max_tracking_error < 0.01);   // measured 0.0033 rad
+  CHECK(r.final_error < 0.005);         // measured 3e-5 rad
+  CHECK(r.max_torque_ratio <= 1.0 + 1e-12);
+  REQUIRE(r.rms_torque.size() == plan_rms.size());
+  for (int j = 0; j < plan_rms.size(); ++j) {
+    CHECK(std::abs(r.rms_torque[j] - plan_rms[j]) <= 0.05 * plan_rms[j] + 0.02);
+  }
+}
+
+TEST_CASE("stale commands hold the position where they went stale and report FAULT_STALE_COMMAND") {
+  auto scenario = LedgeScenario();
+  const ExecutablePlan& plan = LedgePlan();
+  SECTION("in the servo: one setpoint, then silence") {
+    SimRobot robot(scenario, Fast());
+    robot.Reset({plan.q.front(), plan.qd.front()});
+    JointTorqueServo servo(scenario->limits());
+    JointCommand c = CommandAt(plan, 0.0);
+    c.time = robot.ReadState().time;
+    servo.SetCommand(c);
+    double stale_at = -1;
+    Eigen::VectorXd q_stale;
+    for (int k = 0; k < 400; ++k) {
+      const RobotState s = robot.ReadState();
+      robot.ApplyTorque(servo.Compute(s));
+      if (stale_at < 0 && servo.mode() == ServoMode::kHolding) {
+        stale_at = s.time;
+        q_stale = s.q;
+      }
+      if (stale_at < 0) CHECK(servo.mode() == ServoMode::kExecuting);
+    }
+    REQUIRE(stale_at > 0);
+    CHECK(stale_at > 0.050);
+    CHECK(stale_at < 0.052);
+    CHECK(servo.faults() == fault::kStaleCommand);
+    CHECK_THAT(servo.fault_message(), Catch::Contains("stale"));
+    CHECK(servo.active_command().q_des == q_stale);
+    // 0.35 s later the arm still holds there (it lies on the ledge with its last feed-forward).
+    CHECK((robot.ReadState().q - q_stale).cwiseAbs().maxCoeff() < 0.01);
+    CHECK(robot.ReadState().qd.cwiseAbs().maxCoeff() < 0.05);
+    // Later commands are ignored: the fault latches.
+    servo.SetCommand(CommandAt(plan, plan.duration()));
+    CHECK(servo.mode() == ServoMode::kHolding);
+  }
+  SECTION("in an execution: the setpoint stream stalls for 80 ms") {
+    SimRobot robot(scenario, Fast());
+    robot.Reset({plan.q.front(), plan.qd.front()});
+    JointTorqueServo servo(scenario->limits());
+    ExecutionOptions options;
+    options.settle_seconds = 0.3;
+    options.dropout_start = 0.2;
+    options.dropout_duration = 0.08;
+    double hold_at = -1;
+    Eigen::VectorXd q_hold;
+    const ExecutionReport r = ExecutePlan(robot, servo, plan, options, [&](const RobotState& s, const JointCommand& c, ServoMode m, int) {
+      if (hold_at < 0 && m == ServoMode::kHolding) {
+        hold_at = s.time;
+        q_hold = c.q_des;
+      }
+    });
+    INFO(r.message);
+    CHECK_FALSE(r.completed);
+    CHECK(r.fault_flags == fault::kStaleCommand);
+    CHECK(hold_at == Approx(0.2 + 0.05).margin(2.5e-3));
+    CHECK(r.duration == Approx(hold_at + 0.3).margin(2.5e-3));
+    CHECK((robot.ReadState().q - q_hold).cwiseAbs().maxCoeff() < 0.01);
+  }
+  SECTION("a stream that never stalls longer than the timeout is fine") {
+    SimRobot robot(scenario, Fast());
+    robot.Reset({plan.q.front(), plan.qd.front()});
+    JointTorqueServo servo(scenario->limits());
+    ExecutionOptions options;
+    options.settle_seconds = 0.1;
+    options.dropout_start = 0.2;
+    options.dropout_duration = 0.04;
+    const ExecutionReport r = ExecutePlan(robot, servo, plan, options);
+    INFO(r.message);
+    CHECK(r.completed);
+  }
+}
+
+TEST_CASE("a tracking error beyond the threshold holds the robot and reports FAULT_TRACKING_ERROR") {
+  auto scenario = LedgeScenario();
+  const ExecutablePlan& plan = LedgePlan();
+  SECTION("a setpoint far from the robot") {
+    SimRobot robot(scenario, Fast());
+    robot.Reset({plan.q.front(), plan.qd.front()});
+    JointTorqueServo servo(scenario->limits());
+    JointCommand c = CommandAt(plan, 0.0);
+    c.q_des[1] += 0.3;  // 0.3 rad > 0.2 rad
+    const RobotState s0 = robot.ReadState();
+    c.time = s0.time;
+    servo.SetCommand(c);
+    const Eigen::VectorXd tau = servo.Compute(s0);
+    CHECK(servo.mode() == ServoMode::kHolding);
+    CHECK(servo.faults() == fault::kTrackingError);
+    CHECK_THAT(servo.fault_message(), Catch::Contains("joint 2"));
+    CHECK(servo.active_command().q_des == s0.q);  // holds where it is, not where it was sent
+    CHECK((tau - c.tau_ff.cwiseMax(-scenario->limits().torque).cwiseMin(scenario->limits().torque)).norm() < 1e-12);
+  }
+  SECTION("a push on the arm during an execution") {
+    SimRobot robot(scenario, Fast());
+    robot.Reset({plan.q.front(), plan.qd.front()});
+    JointTorqueServo servo(scenario->limits());
+    // Joint 5 (limit 2 N·m) pushed up off the ledge by 6 N·m: more than the servo can resist.
+    Eigen::VectorXd push = Eigen::VectorXd::Zero(5);
+    push[4] = -6.0;
+    robot.SetDisturbance(push);
+    double hold_at = -1;
+    const ExecutionReport r = ExecutePlan(robot, servo, plan, 0.2, [&](const RobotState& s, const JointCommand&, ServoMode m, int) {
+      if (hold_at < 0 && m == ServoMode::kHolding) hold_at = s.time;
+    });
+    INFO(r.message);
+    CHECK_FALSE(r.completed);
+    CHECK(r.fault_flags == fault::kTrackingError);
+    CHECK_THAT(r.message, Catch::Contains("tracking error") && Catch::Contains("joint 5"));
+    CHECK(hold_at > 0);
+    CHECK(hold_at < plan.duration());
+    CHECK(r.max_tracking_error <= servo.options().tracking_error_limit + 0.01);
+    CHECK(r.duration == Approx(hold_at + 0.2).margin(2.5e-3));
+  }
+  SECTION("a robot not at the plan's first state is refused") {
+    SimRobot robot(scenario, Fast());
+    Eigen::VectorXd q = plan.q.front();
+    q[0] += 0.5;
+    robot.Reset({q, Eigen::VectorXd::Zero(5)});
+    JointTorqueServo servo(scenario->limits());
+    const ExecutionReport r = ExecutePlan(robot, servo, plan, 0.1);
+    CHECK_FALSE(r.completed);
+    CHECK(r.fault_flags == fault::kPlanRefused);
+    CHECK(r.ticks == 0);
+    CHECK_THAT(r.message, Catch::Contains("first state"));
+  }
+}
+
+TEST_CASE("CheckPlanLimits refuses plans beyond the robot's limits and names the problem") {
+  auto scenario = LedgeScenario();
+  const ExecutablePlan& good = LedgePlan();
+  REQUIRE(CheckPlanLimits(good, *scenario) == "");
+  const JointLimits& lim = scenario->limits();
+  const int mid = good.intervals() / 2;
+  SECTION("torque") {
+    ExecutablePlan p = good;
+    p.u[mid][2] = lim.torque[2] * 1.01;
+    const std::string m = CheckPlanLimits(p, *scenario);
+    CHECK_THAT(m, Catch::Contains("torque limit") && Catch::Contains("joint3") && Catch::Contains("u[" + std::to_string(mid) + "]"));
+  }
+  SECTION("velocity") {
+    ExecutablePlan p = good;
+    p.qd[mid][0] = -lim.velocity[0] - 0.1;
+    p.qd[mid + 1][0] = -lim.velocity[0] - 0.1;
+    const std::string m = CheckPlanLimits(p, *scenario);
+    CHECK_THAT(m, Catch::Contains("velocity limit") && Catch::Contains("joint1") && Catch::Contains("1 more"));
+  }
+  SECTION("joint range") {
+    ExecutablePlan p = good;
+    p.q.back()[3] = lim.q_max[3] + 0.01;
+    CHECK_THAT(CheckPlanLimits(p, *scenario), Catch::Contains("joint range") && Catch::Contains("joint4"));
+  }
+  SECTION("NaN") {
+    ExecutablePlan p = good;
+    p.u[0][1] = std::numeric_limits<double>::quiet_NaN();
+    CHECK_THAT(CheckPlanLimits(p, *scenario), Catch::Contains("u[0] is not finite"));
+  }
+  SECTION("wrong sizes") {
+    ExecutablePlan p = good;
+    p.q.pop_back();
+    CHECK_THAT(CheckPlanLimits(p, *scenario), Catch::Contains("sizes"));
+    ExecutablePlan w = good;
+    w.u[3] = Eigen::VectorXd::Zero(4);
+    CHECK_THAT(CheckPlanLimits(w, *scenario), Catch::Contains("u[3] has 4 entries"));
+    ExecutablePlan e = good;
+    e.u.clear();
+    e.q.resize(1);
+    e.qd.resize(1);
+    CHECK_THAT(CheckPlanLimits(e, *scenario), Catch::Contains("no intervals"));
+    ExecutablePlan d = good;
+    d.dt = 0;
+    CHECK_THAT(CheckPlanLimits(d, *scenario), Catch::Contains("dt"));
+  }
+  SECTION("a commanded feed-forward beyond the limits is refused by the servo too") {
+    SimRobot robot(scenario, Fast());
+    robot.Reset({good.q.front(), good.qd.front()});
+    JointTorqueServo servo(lim);
+    JointCommand c = CommandAt(good, 0.0);
+    c.tau_ff[4] = lim.torque[4] * 2;
+    const RobotState s = robot.ReadState();
+    c.time = s.time;
+    servo.SetCommand(c);
+    const Eigen::VectorXd tau = servo.Compute(s);
+    CHECK(servo.faults() == fault::kTorqueLimit);
+    CHECK(servo.mode() == ServoMode::kHolding);
+    CHECK((tau.cwiseAbs().array() <= lim.torque.array()).all());
+  }
+}
+
+TEST_CASE("SimRobot clamps torques to the actuator limits and paces to wall time") {
+  auto scenario = LedgeScenario();
+  SimRobotOptions o;
+  o.rate = 1000;
+  o.realtime_factor = 1.0;
+  SimRobot robot(scenario, o);
+  CHECK(robot.period() == Approx(1e-3));
+  Eigen::VectorXd tau = Eigen::VectorXd::Constant(5, 100.0);
+  const auto wall0 = std::chrono::steady_clock::now();
+  for (int k = 0; k < 100; ++k) robot.ApplyTorque(tau);
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+  CHECK(robot.ReadState().tau_measured == scenario->limits().torque);
+  CHECK(robot.ReadState().time == Approx(0.1));
+  CHECK(wall > 0.095);
+  CHECK(wall < 0.3);
+  CHECK_THROWS(SimRobot(scenario, SimRobotOptions{0.0, 1.0}));
+}
+
+namespace {
+
+insat::plan_t ToPlanMessage(const ExecutablePlan& p, const Scenario& s, const std::string& task_id) {
+  insat::plan_t m{};
+  m.utime = 1;
+  m.task_id = task_id;
+  m.status = insat::plan_t::SOLVED;
+  m.message = "test plan";
+  m.scenario = s.name();
+  m.scenario_path = test::ScenarioPath("planar_ledge");
+  m.payload_mass = s.payload_mass();
+  m.num_joints = s.dof();
+  m.joint_names = s.joint_names();
+  m.torque_limit.assign(s.limits().torque.data(), s.limits().torque.data() + s.dof());
+  m.dt = p.dt;
+  m.num_states = static_cast<int>(p.q.size());
+  m.num_intervals = p.intervals();
+  auto row = [](const Eigen::VectorXd& v) { return std::vector<double>(v.data(), v.data() + v.size()); };
+  for (int i = 0; i < m.num_states; ++i) {
+    m.t.push_back(i * p.dt);
+    m.q.push_back(row(p.q[i]));
+    m.qd.push_back(row(p.qd[i]));
+  }
+  for (const auto& u : p.u) m.u.push_back(row(u));
+  m.contact.assign(m.num_intervals, 0);
+  m.num_surfaces = 0;
+  return m;
+}
+
+// What the test hears from the bridge.
+struct Listener {
+  struct Status {
+    double wall;
+    insat::robot_status_t msg;
+  };
+  std::vector<Status> status;
+  std::vector<insat::execution_t> executions;
+  int commands = 0;
+  std::chrono::steady_clock::time_point start = std::chrono::steady_clock::now();
+  void OnStatus(const lcm::ReceiveBuffer*, const std::string&, const insat::robot_status_t* m) {
+    status.push_back({std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), *m});
+  }
+  void OnExecution(const lcm::ReceiveBuffer*, const std::string&, const insat::execution_t* m) { executions.push_back(*m); }
+  void OnCommand(const lcm::ReceiveBuffer*, const std::string&, const insat::robot_command_t*) { ++commands; }
+};
+
+template <typename Pred>
+bool HandleUntil(lcm::LCM& lcm, Pred done, double seconds) {
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+  while (!done()) {
+    if (std::chrono::steady_clock::now() > deadline) return false;
+    lcm.handleTimeout(20);
+  }
+  return true;
+}
+
+}  // namespace
+
+TEST_CASE("insat-bridge over LCM: refuses, queues, executes, reports at >= 200 Hz, stops on SIGTERM", "[lcm]") {
+  auto scenario = LedgeScenario();
+  const ExecutablePlan& plan = LedgePlan();
+  const int pid = static_cast<int>(getpid());
+  const std::string url = "udpm://239.255.76.67:" + std::to_string(7700 + pid % 250) + "?ttl=0";  // this host only
+  const std::string prefix = "RBT" + std::to_string(pid) + "_";
+  const std::filesystem::path dir = std::filesystem::temp_directory_path() / ("robot_bridge_test_" + std::to_string(pid));
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+
+  lcm::LCM lcm(url);
+  REQUIRE(lcm.good());
+  Listener heard;
+  lcm.subscribe(prefix + "ROBOT_STATUS", &Listener::OnStatus, &heard);
+  lcm.subscribe(prefix + "ROBOT_EXECUTION", &Listener::OnExecution, &heard);
+  lcm.subscribe(prefix + "ROBOT_COMMAND", &Listener::OnCommand, &heard);
+
+  const std::string log_dir = (dir / "logs").string(), out = (dir / "bridge.out").string();
+  std::vector<std::string> args = {INSAT_BRIDGE_EXE, "--lcm-url", url, "--channel-prefix", prefix, "--log-dir", log_dir,
+                                   "--settle", "0.3"};
+  std::vector<char*> argv;
+  for (auto& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_addopen(&actions, 1, out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  posix_spawn_file_actions_adddup2(&actions, 1, 2);
+  pid_t child = 0;
+  REQUIRE(posix_spawn(&child, INSAT_BRIDGE_EXE, &actions, nullptr, argv.data(), environ) == 0);
+  posix_spawn_file_actions_destroy(&actions);
+  auto bridge_output = [&] {
+    std::ifstream in(out);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  };
+  struct Reaper {
+    pid_t pid;
+    ~Reaper() {
+      if (pid > 0 && waitpid(pid, nullptr, WNOHANG) == 0) {
+        kill(pid, SIGKILL);
+        waitpid(pid, nullptr, 0);
+      }
+    }
+  } reaper{child};
+
+  // Ready: the idle heartbeat.
+  REQUIRE(HandleUntil(lcm, [&] { return !heard.status.empty(); }, 10.0));
+  CHECK(heard.status.back().msg.mode == +insat::robot_status_t::IDLE);
+
+  // Garbage and an unsolved plan on the plan channel: logged, ignored.
+  const std::string garbage = "not an lcm message";
+  lcm.publish(prefix + "INSAT_PLAN", garbage.data(), garbage.size());
+  insat::plan_t unsolved{};
+  unsolved.task_id = "unsolved";
+  unsolved.status = insat::plan_t::TIMEOUT;
+  lcm.publish(prefix + "INSAT_PLAN", &unsolved);
+  // A plan beyond joint 3's torque limit: refused with the reason.
+  ExecutablePlan bad = plan;
+  bad.u[3][2] = scenario->limits().torque[2] * 1.5;
+  const insat::plan_t bad_msg = ToPlanMessage(bad, *scenario, "too-strong");
+  lcm.publish(prefix + "INSAT_PLAN", &bad_msg);
+  // Two good plans back to back: the second is queued behind the first.
+  const insat::plan_t a = ToPlanMessage(plan, *scenario, "plan-a"), b = ToPlanMessage(plan, *scenario, "plan-b");
+  lcm.publish(prefix + "INSAT_PLAN", &a);
+  lcm.publish(prefix + "INSAT_PLAN", &b);
+  INFO(bridge_output());
+  REQUIRE(HandleUntil(lcm, [&] { return heard.executions.size() >= 3; }, 15.0));
+  REQUIRE(heard.executions.size() == 3);
+  CHECK(heard.executions[0].task_id == "too-strong");
+  CHECK_FALSE(heard.executions[0].completed);
+  CHECK(heard.executions[0].fault_flags == +insat::robot_status_t::FAULT_PLAN_REFUSED);
+  CHECK_THAT(heard.executions[0].message, Catch::Contains("torque limit") && Catch::Contains("joint3"));
+  const Eigen::VectorXd plan_rms = plan.RmsTorque();
+  for (int k = 1; k <= 2; ++k) {
+    const insat::execution_t& e = heard.executions[k];
+    INFO(e.task_id << ": " << e.message);
+    CHECK(e.task_id == (k == 1 ? "plan-a" : "plan-b"));
+    CHECK(e.completed);
+    CHECK(e.fault_flags == 0);
+    CHECK(e.duration == Approx(plan.duration() + 0.3).margin(2e-3));
+    CHECK(e.max_tracking_error < 0.01);
+    REQUIRE(e.num_joints == 5);
+    for (int j = 0; j < 5; ++j) CHECK(std::abs(e.rms_torque[j] - plan_rms[j]) <= 0.05 * plan_rms[j] + 0.02);
+    // ROBOT_STATUS during the execution, real time: >= 200 Hz in wall time, executed torques within the limits.
+    std::vector<const Listener::Status*> mine;
+    for (const auto& s : heard.status) {
+      if (s.msg.task_id == e.task_id) mine.push_back(&s);
+    }
+    REQUIRE(mine.size() > 10);
+    const double span = mine.back()->wall - mine.front()->wall;
+    const double rate = (mine.size() - 1) / span;
+    INFO("status messages " << mine.size() << " over " << span << " s wall: " << rate << " Hz");
+    CHECK(rate >= 200.0);
+    CHECK(span == Approx(plan.duration() + 0.3).margin(0.15));
+    bool executing = false;
+    for (const auto* s : mine) {
+      executing |= s->msg.mode == insat::robot_status_t::EXECUTING;
+      REQUIRE(s->msg.num_joints == 5);
+      for (int j = 0; j < 5; ++j) CHECK(std::abs(s->msg.tau_measured[j]) <= scenario->limits().torque[j] + 1e-12);
+    }
+    CHECK(executing);
+    // The log.
+    std::ifstream log(std::filesystem::path(log_dir) / (e.task_id + ".execution.json"));
+    REQUIRE(log.good());
+    const nlohmann::json j = nlohmann::json::parse(log);
+    CHECK(j["completed"] == true);
+    CHECK(j["rms_torque"].size() == 5);
+    CHECK(j["rms_torque"][0].get<double>() == Approx(e.rms_torque[0]));
+    CHECK(j["series"].size() >= mine.size() - 2);
+  }
+  CHECK(heard.commands >= 200);
+  // plan-b started after plan-a had ended (queued, not dropped, not overlapping).
+  {
+    double a_last = 0, b_first = 1e9;
+    for (const auto& s : heard.status) {
+      if (s.msg.task_id == "plan-a") a_last = std::max(a_last, s.wall);
+      if (s.msg.task_id == "plan-b") b_first = std::min(b_first, s.wall);
+    }
+    CHECK(b_first >= a_last);
+  }
+
+  // SIGTERM during an execution: it stops within 2 s and reports the stopped execution.
+  const insat::plan_t c = ToPlanMessage(plan, *scenario, "plan-c");
+  lcm.publish(prefix + "INSAT_PLAN", &c);
+  REQUIRE(HandleUntil(lcm, [&] { return !heard.status.empty() && heard.status.back().msg.task_id == "plan-c"; }, 10.0));
+  const auto t_kill = std::chrono::steady_clock::now();
+  REQUIRE(kill(child, SIGTERM) == 0);
+  int wstatus = 0;
+  pid_t done = 0;
+  while ((done = waitpid(child, &wstatus, WNOHANG)) == 0 && std::chrono::steady_clock::now() - t_kill < std::chrono::seconds(3)) {
+    lcm.handleTimeout(10);
+  }
+  const double stop_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_kill).count();
+  REQUIRE(done == child);
+  reaper.pid = 0;
+  CHECK(stop_seconds < 2.0);
+  CHECK(WIFEXITED(wstatus));
+  CHECK(WEXITSTATUS(wstatus) == 0);
+  HandleUntil(lcm, [&] { return heard.executions.size() >= 4; }, 0.5);
+  REQUIRE(heard.executions.size() == 4);
+  CHECK(heard.executions[3].task_id == "plan-c");
+  CHECK_FALSE(heard.executions[3].completed);
+  CHECK_THAT(heard.executions[3].message, Catch::Contains("stopped"));
+  const std::string output = bridge_output();
+  CHECK_THAT(output, Catch::Contains("malformed message"));
+  CHECK_THAT(output, Catch::Contains("unsolved"));
+  CHECK_THAT(output, Catch::Contains("task plan-a: completed"));
+  std::filesystem::remove_all(dir);
+}
