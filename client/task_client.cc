@@ -82,6 +82,7 @@ void TaskClient::OnProgress(const lcm::ReceiveBuffer*, const std::string&, const
   auto it = tasks_.find(progress->task_id);
   if (it == tasks_.end()) return;
   it->second.progress = *progress;
+  ++it->second.progress_received;
   it->second.last_heard = Clock::now();
   if (on_progress_) on_progress_(*progress);
 }

@@ -37,6 +37,7 @@ struct TrackedTask {
   std::optional<insat::plan_t> plan;          ///< the first final plan received
   std::optional<insat::progress_t> progress;  ///< the latest progress
   int plans_received = 0;                     ///< final plans received for this id (resends count)
+  int progress_received = 0;                  ///< progress messages received
   int submissions = 0;                        ///< times the task was sent
   int plan_requests = 0;                      ///< plan requests sent
   std::chrono::steady_clock::time_point last_sent, last_heard;

@@ -187,6 +187,19 @@ TEST_CASE("cancel a queued and a running task") {
     client.Pump(0.05);
   }
   REQUIRE(client.tracked("long").progress);
+  // Progress at >= 2 Hz and the heartbeat at 1 Hz while planning.
+  const int progress_before = client.tracked("long").progress_received;
+  const auto hb1 = client.WaitForStatus(2.0);
+  const auto hb2 = client.WaitForStatus(2.0);
+  REQUIRE(hb1);
+  REQUIRE(hb2);
+  const double heartbeat_period = (hb2->utime - hb1->utime) * 1e-6;
+  CHECK(heartbeat_period == Approx(1.0).margin(0.2));
+  CHECK(hb2->state == int(server_status_t::PLANNING));
+  CHECK(hb2->running_task_id == "long");
+  CHECK(hb2->queue_length == 1);
+  CHECK(client.tracked("long").progress_received - progress_before >= 2);  // during ~1 s
+  CHECK(client.tracked("long").progress->elapsed > 0.5);
 
   auto ack = client.Cancel("queued", 5.0);
   REQUIRE(ack);
