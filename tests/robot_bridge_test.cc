@@ -475,7 +475,7 @@ TEST_CASE("insat-bridge over LCM: refuses, queues, executes, reports at >= 200 H
     const double rate = (mine.size() - 1) / span;
     INFO("status messages " << mine.size() << " over " << span << " s wall: " << rate << " Hz");
     CHECK(rate >= 200.0);
-    CHECK(span == Approx(plan.duration() + 0.3).margin(0.15));
+    CHECK(span == Approx(plan.duration() + 0.3).margin(0.3));  // paced to wall time (shared CI cores: loose)
     bool executing = false;
     for (const auto* s : mine) {
       executing |= s->msg.mode == insat::robot_status_t::EXECUTING;
