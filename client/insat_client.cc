@@ -89,6 +89,7 @@ int main(int argc, char** argv) {
                "Exit codes: 0 validated plan (submit without --wait: accepted), 1 bad input, 2 no path, 3 time limit,\n"
                "4 cancelled, 5 invalid start/goal, 6 internal error, 7 invalid request, 8 no answer, 9 refused."};
   app.require_subcommand(1);
+  app.fallthrough();  // --lcm-url etc. may also follow the subcommand
   ClientOptions options;
   std::string prefix;
   std::vector<std::string> overrides;
