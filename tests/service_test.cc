@@ -22,6 +22,8 @@
 #include "core/insat_planner.h"
 #include "core/plan_json.h"
 #include "insat/cancel_t.hpp"
+#include "insat/execution_t.hpp"
+#include "insat/robot_status_t.hpp"
 #include "insat/progress_t.hpp"
 #include "insat/server_status_t.hpp"
 #include "server/messages.h"
@@ -142,6 +144,60 @@ TEST_CASE("submit -> plan: the server plans a task and the plan is the in-proces
   CHECK(c["status"] == "solved");
   CHECK(c["q"] == a["q"]);
   CHECK(c["u"] == a["u"]);
+}
+
+namespace {
+struct RobotListener {
+  std::vector<execution_t> executions;
+  int statuses = 0;
+  double max_status_torque = 0.0;
+  void OnExecution(const lcm::ReceiveBuffer*, const std::string&, const execution_t* e) { executions.push_back(*e); }
+  void OnStatus(const lcm::ReceiveBuffer*, const std::string&, const robot_status_t* s) {
+    ++statuses;
+    for (double tau : s->tau_measured) max_status_torque = std::max(max_status_torque, std::abs(tau));
+  }
+};
+}  // namespace
+
+TEST_CASE("submit -> plan -> execute: the bridge runs the server's plan and reports the torques it used") {
+  Server server;
+  test::ChildProcess bridge(Binary("client/insat-bridge"),
+                            {"--lcm-url", server.net.url, "--channel-prefix", server.net.prefix, "--realtime-factor", "0",
+                             "--once", "--log-dir", (ScratchDir() / "executions").string()},
+                            (ScratchDir() / "bridge.log").string());
+  TaskClient client(server.client_options());
+  RobotListener robot;
+  client.lcm().subscribe(server.net.channels.robot_execution, &RobotListener::OnExecution, &robot);
+  client.lcm().subscribe(server.net.channels.robot_status, &RobotListener::OnStatus, &robot);
+  WaitForServer(client, server);
+  client.Pump(0.5);  // the bridge subscribes
+  client.Submit(TrivialTask("execute-me"));
+  REQUIRE(client.WaitForPlan("execute-me", 60.0));
+  const plan_t& plan = *client.tracked("execute-me").plan;
+  REQUIRE(plan.status == int(plan_t::SOLVED));
+  const auto t0 = std::chrono::steady_clock::now();
+  while (robot.executions.empty() && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(20)) client.Pump(0.05);
+  INFO(bridge.log());
+  REQUIRE(robot.executions.size() == 1);
+  const execution_t& e = robot.executions.front();
+  CHECK(e.task_id == "execute-me");
+  CHECK(e.completed);
+  CHECK(e.fault_flags == 0);
+  CHECK(e.duration >= plan.dt * plan.num_intervals);
+  REQUIRE(e.num_joints == 5);
+  // The executed torques are the plan's: RMS within 5 % (+0.02 N·m) of the plan's own u, every joint.
+  for (int j = 0; j < 5; ++j) {
+    double sum = 0.0;
+    for (const auto& u : plan.u) sum += u[j] * u[j];
+    const double planned = std::sqrt(sum / plan.num_intervals);
+    INFO("joint " << j + 1 << " planned " << planned << " executed " << e.rms_torque[j]);
+    CHECK(std::abs(e.rms_torque[j] - planned) <= 0.05 * planned + 0.02);
+  }
+  CHECK(e.max_torque_ratio <= 1.0);
+  CHECK(e.max_tracking_error < 0.01);
+  CHECK(robot.statuses > 100);  // ROBOT_STATUS streamed during the execution
+  CHECK(bridge.WaitExit(5.0));   // --once
+  CHECK(bridge.exit_code() == 0);
 }
 
 TEST_CASE("a queue of 20 tasks is answered exactly once each, in order") {
