@@ -104,8 +104,12 @@ int main(int argc, char** argv) {
     return 1;
   }
   const double burst_seconds = Since(b0);
-  int solved = 0;
-  for (const auto& id : ids) solved += client.tracked(id).plan && client.tracked(id).plan->status == plan_t::SOLVED;
+  int solved = 0, refused = 0;
+  for (const auto& id : ids) {
+    solved += client.tracked(id).plan && client.tracked(id).plan->status == plan_t::SOLVED;
+    refused += client.tracked(id).refused();
+  }
+  if (refused > 0) fmt::print("burst: {} tasks refused (queue full: start insat-server with a larger --queue-capacity)\n", refused);
   for (int i = burst / 2; i < burst; ++i) serial_seconds += plan_here();
   fmt::print("burst of {} tasks: {} solved in {:.2f} s through insat-server = {:.1f} tasks/s; in process one after another "
              "{:.2f} s = {:.1f} tasks/s; ratio {:.2f}\n",
