@@ -334,6 +334,20 @@ TEST_CASE("bad input is answered with what is wrong, and the server keeps servin
   client.lcm().publish(server.net.channels.task, garbage.data(), static_cast<unsigned>(garbage.size()));
 
   client.Submit(TrivialTask("valid-after-bad"));
+  // Valid overrides: the scenario inline (its <include> resolved in the server's scenario dir) and a
+  // lighter payload.
+  task_t inline_task = TrivialTask("valid-inline");
+  {
+    std::ifstream f(test::ScenarioPath("planar_ledge"));
+    std::stringstream text;
+    text << f.rdbuf();
+    inline_task.scenario_xml = text.str();
+    inline_task.scenario_path.clear();
+  }
+  client.Submit(inline_task);
+  task_t light = TrivialTask("valid-light-payload");
+  light.payload_mass = 0.2;
+  client.Submit(light);
   REQUIRE(client.WaitForAll(60.0));
   client.Pump(0.3);
   INFO(server.process->log());
@@ -353,10 +367,18 @@ TEST_CASE("bad input is answered with what is wrong, and the server keeps servin
     CHECK_THAT(p.message, Catch::Contains("not an insat.task_t"));
   }
   CHECK(client.tracked("valid-after-bad").plan->status == int(plan_t::SOLVED));
+  const plan_t& inline_plan = *client.tracked("valid-inline").plan;
+  CHECK(inline_plan.status == int(plan_t::SOLVED));
+  CHECK(inline_plan.scenario_xml == inline_task.scenario_xml);  // a bridge can load it
+  CHECK(inline_plan.u == client.tracked("valid-after-bad").plan->u);
+  const plan_t& light_plan = *client.tracked("valid-light-payload").plan;
+  CHECK(light_plan.status == int(plan_t::SOLVED));
+  CHECK(light_plan.payload_mass == Approx(0.2));
+  CHECK(client.tracked("valid-after-bad").plan->payload_mass == Approx(0.5));
   auto status = client.WaitForStatus(3.0);
   REQUIRE(status);
   CHECK(status->bad_messages == 2);
-  CHECK(status->tasks_planned == 1);
+  CHECK(status->tasks_planned == 3);
   CHECK(server.process->running());
 }
 
