@@ -27,6 +27,7 @@
 #include "insat/robot_status_t.hpp"
 #include <lcm/lcm-cpp.hpp>
 #include <nlohmann/json.hpp>
+#include "child_process.h"
 #include "test_paths.h"
 
 extern char** environ;
@@ -401,31 +402,9 @@ TEST_CASE("insat-bridge over LCM: refuses, queues, executes, reports at >= 200 H
   lcm.subscribe(prefix + "ROBOT_COMMAND", &Listener::OnCommand, &heard);
 
   const std::string log_dir = (dir / "logs").string(), out = (dir / "bridge.out").string();
-  std::vector<std::string> args = {INSAT_BRIDGE_EXE, "--lcm-url", url, "--channel-prefix", prefix, "--log-dir", log_dir,
-                                   "--settle", "0.3"};
-  std::vector<char*> argv;
-  for (auto& a : args) argv.push_back(a.data());
-  argv.push_back(nullptr);
-  posix_spawn_file_actions_t actions;
-  posix_spawn_file_actions_init(&actions);
-  posix_spawn_file_actions_addopen(&actions, 1, out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  posix_spawn_file_actions_adddup2(&actions, 1, 2);
-  pid_t child = 0;
-  REQUIRE(posix_spawn(&child, INSAT_BRIDGE_EXE, &actions, nullptr, argv.data(), environ) == 0);
-  posix_spawn_file_actions_destroy(&actions);
-  auto bridge_output = [&] {
-    std::ifstream in(out);
-    return std::string(std::istreambuf_iterator<char>(in), {});
-  };
-  struct Reaper {
-    pid_t pid;
-    ~Reaper() {
-      if (pid > 0 && waitpid(pid, nullptr, WNOHANG) == 0) {
-        kill(pid, SIGKILL);
-        waitpid(pid, nullptr, 0);
-      }
-    }
-  } reaper{child};
+  test::ChildProcess bridge(INSAT_BRIDGE_EXE, {"--lcm-url", url, "--channel-prefix", prefix, "--log-dir", log_dir, "--settle", "0.3"},
+                            out);
+  auto bridge_output = [&] { return bridge.log(); };
 
   // Ready: the idle heartbeat.
   REQUIRE(HandleUntil(lcm, [&] { return !heard.status.empty(); }, 10.0));
@@ -508,18 +487,14 @@ TEST_CASE("insat-bridge over LCM: refuses, queues, executes, reports at >= 200 H
   lcm.publish(prefix + "INSAT_PLAN", &c);
   REQUIRE(HandleUntil(lcm, [&] { return !heard.status.empty() && heard.status.back().msg.task_id == "plan-c"; }, 10.0));
   const auto t_kill = std::chrono::steady_clock::now();
-  REQUIRE(kill(child, SIGTERM) == 0);
-  int wstatus = 0;
-  pid_t done = 0;
-  while ((done = waitpid(child, &wstatus, WNOHANG)) == 0 && std::chrono::steady_clock::now() - t_kill < std::chrono::seconds(3)) {
+  bridge.Signal(SIGTERM);
+  while (!bridge.WaitExit(0.0) && std::chrono::steady_clock::now() - t_kill < std::chrono::seconds(3)) {
     lcm.handleTimeout(10);
   }
   const double stop_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_kill).count();
-  REQUIRE(done == child);
-  reaper.pid = 0;
+  REQUIRE(bridge.WaitExit(0.0));
   CHECK(stop_seconds < 2.0);
-  CHECK(WIFEXITED(wstatus));
-  CHECK(WEXITSTATUS(wstatus) == 0);
+  CHECK(bridge.exit_code() == 0);
   HandleUntil(lcm, [&] { return heard.executions.size() >= 4; }, 0.5);
   REQUIRE(heard.executions.size() == 4);
   CHECK(heard.executions[3].task_id == "plan-c");

@@ -98,6 +98,15 @@ void WaitForServer(TaskClient& client, Server& server) {
   REQUIRE(client.WaitForStatus(10.0).has_value());
 }
 
+// Pumps until the task's progress arrives (it is running).
+bool WaitForProgress(TaskClient& client, const std::string& id, double seconds) {
+  const auto t0 = std::chrono::steady_clock::now();
+  while (!client.tracked(id).progress && std::chrono::steady_clock::now() - t0 < std::chrono::duration<double>(seconds)) {
+    client.Pump(0.05);
+  }
+  return client.tracked(id).progress.has_value();
+}
+
 }  // namespace
 
 TEST_CASE("submit -> plan: the server plans a task and the plan is the in-process planner's") {
@@ -237,12 +246,7 @@ TEST_CASE("cancel a queued and a running task") {
   REQUIRE(client.WaitForAck("queued", 5.0));
   CHECK(client.tracked("queued").ack->queue_position >= 1);
   // Running: its progress arrives.
-  client.Pump(0.0);
-  const auto t0 = std::chrono::steady_clock::now();
-  while (!client.tracked("long").progress && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(10)) {
-    client.Pump(0.05);
-  }
-  REQUIRE(client.tracked("long").progress);
+  REQUIRE(WaitForProgress(client, "long", 10.0));
   // Progress at >= 2 Hz and the heartbeat at 1 Hz while planning.
   const int progress_before = client.tracked("long").progress_received;
   const auto hb1 = client.WaitForStatus(2.0);
@@ -420,11 +424,7 @@ TEST_CASE("SIGTERM with a non-empty queue stops within 2 s and answers every tas
   client.Submit(LongTask("running"));
   for (int i = 0; i < 3; ++i) client.Submit(TrivialTask(fmt::format("waiting-{}", i)));
   for (const auto& [id, t] : client.tasks()) REQUIRE(client.WaitForAck(id, 5.0));
-  const auto t0 = std::chrono::steady_clock::now();
-  while (!client.tracked("running").progress && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(10)) {
-    client.Pump(0.05);
-  }
-  REQUIRE(client.tracked("running").progress);
+  REQUIRE(WaitForProgress(client, "running", 10.0));
   const auto sent = std::chrono::steady_clock::now();
   server.process->Signal(SIGTERM);
   REQUIRE(server.process->WaitExit(5.0));
