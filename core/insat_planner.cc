@@ -89,17 +89,30 @@ struct InsatPlanner::Node {
   bool closed = false;
 };
 
-// One successor's outcome, computed on a worker.
+// One successor's outcome: its lattice check, then its ancestor walk's result.
 struct InsatPlanner::Edge {
   LatticeConfiguration configuration;
   bool goal = false;
   bool found = false;
+  SegmentTarget target;
+  std::vector<int> walk;         // the ancestors to try, farthest first
   Trajectory trajectory;         // the whole validated trajectory start → s'
   ValidationReport validation;
   int segment_runs = 0, whole_runs = 0, succeeded = 0;
-  double seconds = 0.0;          // in GenerateTrajectory
+  double seconds = 0.0;          // in the walk's attempts (speculative ones included)
   double lattice_seconds = 0.0;  // in Lattice::Evaluate
-  std::string error;             // an exception caught on the worker
+  std::string error;             // an exception caught on a worker
+};
+
+// One attempt of a walk, computed on a worker.
+struct InsatPlanner::Attempt {
+  int successor = 0, rank = 0;   // the edge and the ancestor's place in its walk
+  bool ran = false, found = false;
+  Trajectory trajectory;
+  ValidationReport validation;
+  int segment_runs = 0, whole_runs = 0, succeeded = 0;
+  double seconds = 0.0;
+  std::string error;
 };
 
 InsatPlanner::InsatPlanner(std::shared_ptr<const Scenario> scenario, const InsatOptions& options,
@@ -126,46 +139,34 @@ InsatPlanner::~InsatPlanner() = default;
 
 int InsatPlanner::threads() const { return runner_->workers(); }
 
-InsatPlanner::Edge InsatPlanner::GenerateTrajectory(Worker& worker, const std::vector<int>& ancestors,
-                                                    const Eigen::VectorXd& q_successor, bool goal,
-                                                    const StopCondition& stop) {
+InsatPlanner::Attempt InsatPlanner::TryAncestor(Worker& worker, int a, const SegmentTarget& target,
+                                                const StopCondition& stop) {
   const auto t0 = Clock::now();
-  Edge edge;
-  edge.goal = goal;
-  SegmentTarget target;
-  if (goal) {
-    target = {scenario_->goal().q, scenario_->goal().qd, options_.goal_hold_intervals};
-  } else {
-    target = {q_successor, std::nullopt, 0};
-  }
-  // Ancestors from the start towards s: the farthest first (Alg. 1).
-  for (const int a : ancestors) {
-    if (stop.ShouldStop()) break;
-    const Node& ancestor = nodes_[static_cast<size_t>(a)];
-    if ((ancestor.q - target.q).cwiseAbs().maxCoeff() > options_.max_segment_distance) continue;
-    const State from = ancestor.trajectory ? ancestor.trajectory->final_state() : scenario_->start();
-    ++edge.segment_runs;
-    const OptimizationResult phi = worker.segment->Optimize(from, target, stop);  // φ = O(x_a, x_s')
-    if (!phi.feasible()) continue;
-    ++edge.succeeded;
+  Attempt attempt;
+  attempt.ran = true;
+  const Node& ancestor = nodes_[static_cast<size_t>(a)];
+  const State from = ancestor.trajectory ? ancestor.trajectory->final_state() : scenario_->start();
+  ++attempt.segment_runs;
+  const OptimizationResult phi = worker.segment->Optimize(from, target, stop);  // φ = O(x_a, x_s')
+  if (phi.feasible()) {
+    ++attempt.succeeded;
     if (!ancestor.trajectory) {  // a is the start: φ is the whole trajectory
-      edge.found = true;
-      edge.trajectory = phi.trajectory;
-      edge.validation = phi.validation;
-      break;
-    }
-    ++edge.whole_runs;
-    const OptimizationResult whole = worker.whole->OptimizeWarm(*ancestor.trajectory, phi.trajectory, target, stop);
-    if (whole.feasible()) {
-      ++edge.succeeded;
-      edge.found = true;
-      edge.trajectory = whole.trajectory;
-      edge.validation = whole.validation;
-      break;
+      attempt.found = true;
+      attempt.trajectory = phi.trajectory;
+      attempt.validation = phi.validation;
+    } else {
+      ++attempt.whole_runs;
+      const OptimizationResult whole = worker.whole->OptimizeWarm(*ancestor.trajectory, phi.trajectory, target, stop);
+      if (whole.feasible()) {
+        ++attempt.succeeded;
+        attempt.found = true;
+        attempt.trajectory = whole.trajectory;
+        attempt.validation = whole.validation;
+      }
     }
   }
-  edge.seconds = Since(t0);
-  return edge;
+  attempt.seconds = Since(t0);
+  return attempt;
 }
 
 PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback& progress) {
@@ -303,36 +304,106 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
     for (int a = s; a >= 0; a = nodes_[static_cast<size_t>(a)].parent) ancestors.push_back(a);
     std::reverse(ancestors.begin(), ancestors.end());
     const std::vector<Eigen::VectorXd> successors = lattice_.Successors(nodes_[static_cast<size_t>(s)].q);
+    const int n_successors = static_cast<int>(successors.size());
     std::vector<Edge> edges(successors.size());
     const auto t_run = Clock::now();
-    // The fold stops at the first successor (in order) that reaches the goal: successors after it
-    // cannot change the result, so they are skipped once it is known (any thread count alike).
-    std::atomic<int> first_goal{std::numeric_limits<int>::max()};
-    runner_->Run(static_cast<int>(successors.size()), [&](int j, int w) {
+    // (1) The successors' lattice checks (projection, static torque).
+    runner_->Run(n_successors, [&](int j, int w) {
       Edge& edge = edges[static_cast<size_t>(j)];
-      if (j > first_goal.load()) return;
       try {
-        Worker& worker = *workers_[static_cast<size_t>(w)];
         const auto t_lattice = Clock::now();
-        LatticeConfiguration cfg = lattice_.Evaluate(successors[static_cast<size_t>(j)], *worker.scratch);
-        const double lattice_seconds = Since(t_lattice);
-        if (cfg.valid()) {
-          edge = GenerateTrajectory(worker, ancestors, cfg.q, lattice_.NearGoal(cfg.q), stop);
-        }
-        edge.configuration = std::move(cfg);
-        edge.lattice_seconds = lattice_seconds;
-        if (edge.goal && edge.found) {
-          int current = first_goal.load();
-          while (j < current && !first_goal.compare_exchange_weak(current, j)) {
-          }
-        }
+        edge.configuration = lattice_.Evaluate(successors[static_cast<size_t>(j)], *workers_[static_cast<size_t>(w)]->scratch);
+        edge.lattice_seconds = Since(t_lattice);
       } catch (const std::exception& e) {
         edge.error = e.what();
       } catch (...) {
         edge.error = "unknown exception";
       }
     });
+    // (2) GenerateTrajectory's ancestor walks: the ancestors from the start towards s, farthest
+    // first (Alg. 1), skipping those farther than max_segment_distance from s'. One task per
+    // attempt, handed out rank by rank.
+    size_t longest_walk = 0;
+    for (Edge& edge : edges) {
+      const LatticeConfiguration& cfg = edge.configuration;
+      if (!edge.error.empty() || !cfg.valid()) continue;
+      edge.goal = lattice_.NearGoal(cfg.q);
+      edge.target = edge.goal ? SegmentTarget{xg.q, xg.qd, options_.goal_hold_intervals} : SegmentTarget{cfg.q, std::nullopt, 0};
+      for (const int a : ancestors) {
+        if ((nodes_[static_cast<size_t>(a)].q - edge.target.q).cwiseAbs().maxCoeff() <= options_.max_segment_distance) {
+          edge.walk.push_back(a);
+        }
+      }
+      longest_walk = std::max(longest_walk, edge.walk.size());
+    }
+    std::vector<Attempt> attempts;
+    for (size_t rank = 0; rank < longest_walk; ++rank) {
+      for (int j = 0; j < n_successors; ++j) {
+        if (rank < edges[static_cast<size_t>(j)].walk.size()) {
+          Attempt a;
+          a.successor = j;
+          a.rank = static_cast<int>(rank);
+          attempts.push_back(std::move(a));
+        }
+      }
+    }
+    // Per successor, the rank of the farthest ancestor that succeeded so far; the first successor
+    // (in order) that reached the goal. Successors after it cannot change the result.
+    std::vector<std::atomic<int>> first_success(successors.size());
+    for (auto& f : first_success) f.store(std::numeric_limits<int>::max());
+    std::atomic<int> first_goal{std::numeric_limits<int>::max()};
+    auto lower_to = [](std::atomic<int>& value, int v) {
+      int current = value.load();
+      while (v < current && !value.compare_exchange_weak(current, v)) {
+      }
+    };
+    runner_->Run(static_cast<int>(attempts.size()), [&](int t, int w) {
+      Attempt& attempt = attempts[static_cast<size_t>(t)];
+      const int j = attempt.successor;
+      if (j > first_goal.load() || first_success[static_cast<size_t>(j)].load() < attempt.rank || stop.ShouldStop()) return;
+      const Edge& edge = edges[static_cast<size_t>(j)];
+      try {
+        Attempt done = TryAncestor(*workers_[static_cast<size_t>(w)], edge.walk[static_cast<size_t>(attempt.rank)], edge.target, stop);
+        done.successor = j;
+        done.rank = attempt.rank;
+        attempt = std::move(done);
+        if (attempt.found) {
+          lower_to(first_success[static_cast<size_t>(j)], attempt.rank);
+          if (edge.goal) lower_to(first_goal, j);
+        }
+      } catch (const std::exception& e) {
+        attempt.ran = true;
+        attempt.error = e.what();
+      } catch (...) {
+        attempt.ran = true;
+        attempt.error = "unknown exception";
+      }
+    });
     worker_wall += Since(t_run);
+    // Each walk's result: its farthest successful ancestor. The attempts up to it are the sequential
+    // walk's; those beyond it that ran anyway are speculative.
+    for (Attempt& attempt : attempts) {
+      if (!attempt.ran) continue;
+      Edge& edge = edges[static_cast<size_t>(attempt.successor)];
+      const int best = first_success[static_cast<size_t>(attempt.successor)].load();
+      edge.seconds += attempt.seconds;
+      if (!attempt.error.empty()) {
+        if (edge.error.empty()) edge.error = attempt.error;
+        continue;
+      }
+      if (attempt.rank > best) {
+        stats.speculative_optimizations += attempt.segment_runs + attempt.whole_runs;
+        continue;
+      }
+      edge.segment_runs += attempt.segment_runs;
+      edge.whole_runs += attempt.whole_runs;
+      edge.succeeded += attempt.succeeded;
+      if (attempt.rank == best) {
+        edge.found = true;
+        edge.trajectory = std::move(attempt.trajectory);
+        edge.validation = std::move(attempt.validation);
+      }
+    }
 
     // Fold the results back in the fixed successor order.
     for (Edge& edge : edges) {

@@ -21,10 +21,17 @@
 //    search needs feasibility; effort is what the weighted-A* key then compares.
 //
 // Parallelism (multithreaded INSAT, PINSAT): the coordinator (the thread calling Plan) alone owns
-// OPEN/CLOSED. The GenerateTrajectory calls of one expansion's successors run on a TaskRunner's
-// workers, each with its own mjModel copy, mjData and optimizer; the results are folded back in the
-// fixed successor order, so the plan is bit-identical for any number of threads. No exception leaves
-// a worker: a task that throws reports kInternalError.
+// OPEN/CLOSED. An expansion's work runs on a TaskRunner's workers, each with its own mjModel copy,
+// mjData and optimizers: first the lattice checks of the 2N successors, then the attempts of their
+// ancestor walks, one task per (successor, ancestor) — beyond the paper, the ancestors of one walk
+// are tried speculatively in parallel. The attempts are handed out rank by rank (every successor's
+// farthest ancestor, then every successor's next one, ...); an attempt is skipped once a farther
+// ancestor of the same successor succeeded, and the fold keeps, per successor, the farthest ancestor
+// that succeeded — exactly what the sequential walk finds, since every attempt depends only on the
+// ancestor's stored trajectory and the target. The results are folded in the fixed successor order,
+// so the plan is bit-identical for any number of threads; attempts that a sequential walk would not
+// have made are counted apart (PlanStats::speculative_optimizations). No exception leaves a worker:
+// a task that throws reports kInternalError.
 
 #include <cstdint>
 #include <functional>
@@ -78,6 +85,7 @@ struct PlanStats {
   int contact_nodes = 0;       ///< valid successors in contact
   int optimizations = 0;       ///< O and O_w runs
   int optimizations_succeeded = 0;
+  int speculative_optimizations = 0;  ///< run in parallel beyond a farther ancestor's success (not in the counts above)
   int segment_optimizations = 0, whole_optimizations = 0;
   int edges_without_trajectory = 0;  ///< successors for which GenerateTrajectory found nothing
   int reopened = 0;            ///< fresh copies of CLOSED cells
@@ -134,8 +142,10 @@ class InsatPlanner {
   struct Worker;
   struct Node;
   struct Edge;
-  Edge GenerateTrajectory(Worker& worker, const std::vector<int>& ancestors, const Eigen::VectorXd& q_successor,
-                          bool goal, const StopCondition& stop);
+  struct Attempt;
+  /// One step of GenerateTrajectory's ancestor walk: φ = O(x_a, x_s') from ancestor a, then, unless a
+  /// is the start, O_w(φ_{S→a}, φ) over the whole trajectory.
+  Attempt TryAncestor(Worker& worker, int ancestor, const SegmentTarget& target, const StopCondition& stop);
 
   std::shared_ptr<const Scenario> scenario_;
   InsatOptions options_;

@@ -47,6 +47,7 @@ nlohmann::json PlanToJson(const PlanResult& result, const Scenario& scenario, co
                 {"contact_nodes", s.contact_nodes},
                 {"optimizations", s.optimizations},
                 {"optimizations_succeeded", s.optimizations_succeeded},
+                {"speculative_optimizations", s.speculative_optimizations},
                 {"segment_optimizations", s.segment_optimizations},
                 {"whole_optimizations", s.whole_optimizations},
                 {"edges_without_trajectory", s.edges_without_trajectory},
