@@ -417,6 +417,39 @@ TEST_CASE("with messages lost on the wire, every task gets its plan and none is 
   CHECK(status->plans_published == 10);
 }
 
+TEST_CASE("a full queue refuses a task clearly, and takes it again once there is room") {
+  Server server({"--queue-capacity", "2"});
+  TaskClient client(server.client_options());
+  WaitForServer(client, server);
+  client.Submit(LongTask("busy"));
+  REQUIRE(WaitForProgress(client, "busy", 10.0));  // running: the queue is empty again
+  client.Submit(TrivialTask("q1"));
+  client.Submit(TrivialTask("q2"));
+  client.Submit(TrivialTask("q3"));
+  for (const char* id : {"q1", "q2", "q3"}) REQUIRE(client.WaitForAck(id, 5.0));
+  CHECK(client.tracked("q1").ack->accepted);
+  CHECK(client.tracked("q2").ack->queue_position == 2);
+  const ack_t& refused = *client.tracked("q3").ack;
+  CHECK_FALSE(refused.accepted);
+  CHECK(refused.state == int(ack_t::REFUSED));
+  CHECK_THAT(refused.reason, Catch::Contains("queue full"));
+  CHECK(client.tracked("q3").done());  // no plan will come for it
+  client.Pump(0.3);
+  CHECK_FALSE(client.tracked("q3").plan);
+  REQUIRE(client.Cancel("busy", 5.0));
+  REQUIRE(client.WaitForPlan("q2", 60.0));
+  CHECK(client.tracked("q2").plan->status == int(plan_t::SOLVED));
+  // Room again: the same task, resubmitted under a new id, is taken.
+  task_t again = TrivialTask("q3-again");
+  client.Submit(again);
+  REQUIRE(client.WaitForPlan("q3-again", 60.0));
+  CHECK(client.tracked("q3-again").plan->status == int(plan_t::SOLVED));
+  auto status = client.WaitForStatus(3.0);
+  REQUIRE(status);
+  CHECK(status->refused == 1);
+  CHECK(status->queue_capacity == 2);
+}
+
 TEST_CASE("SIGTERM with a non-empty queue stops within 2 s and answers every task") {
   Server server;
   TaskClient client(server.client_options());
