@@ -349,11 +349,11 @@ class Bridge {
     x.max_torque_ratio = r.max_torque_ratio;
     x.max_tracking_error = r.max_tracking_error;
     x.final_error = r.final_error;
-    lcm_.publish(channels_.robot_execution, &x);
-
+    // The log first: whoever hears ROBOT_EXECUTION may read it at once.
     const Eigen::VectorXd plan_rms = plan.RmsTorque();
     std::string log_path;
     if (!options_.log_dir.empty()) log_path = WriteLog(job, robot, servo, r, plan_rms, wall, std::move(series));
+    lcm_.publish(channels_.robot_execution, &x);
     fmt::print("task {}: {} | RMS τ [N·m] {} (plan {}) | max |τ|/τ_lim {:.3f} | max tracking error {:.4f} rad | final error "
                "{:.4f} rad | {:.2f} s robot, {:.2f} s wall, {} status msgs{}\n",
                plan.task_id,
