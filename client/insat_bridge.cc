@@ -352,7 +352,13 @@ class Bridge {
     // The log first: whoever hears ROBOT_EXECUTION may read it at once.
     const Eigen::VectorXd plan_rms = plan.RmsTorque();
     std::string log_path;
-    if (!options_.log_dir.empty()) log_path = WriteLog(job, robot, servo, r, plan_rms, wall, std::move(series));
+    if (!options_.log_dir.empty()) {
+      try {
+        log_path = WriteLog(job, robot, servo, r, plan_rms, wall, std::move(series));
+      } catch (const std::exception& e) {
+        Log("task '{}': no execution log: {}", plan.task_id, e.what());
+      }
+    }
     lcm_.publish(channels_.robot_execution, &x);
     fmt::print("task {}: {} | RMS τ [N·m] {} (plan {}) | max |τ|/τ_lim {:.3f} | max tracking error {:.4f} rad | final error "
                "{:.4f} rad | {:.2f} s robot, {:.2f} s wall, {} status msgs{}\n",
