@@ -52,6 +52,14 @@ insat_require(nlohmann_json_FOUND nlohmann-json3-dev)
 pkg_check_modules(IPOPT QUIET IMPORTED_TARGET ipopt)
 insat_require(IPOPT_FOUND coinor-libipopt-dev)
 
+# OMPL 1.5 (Debian): RRT-Connect of the baseline planner.
+# Only libompl itself is linked: OMPL_LIBRARIES also names boost's unversioned .so files, which
+# Debian ships only in the boost -dev packages (libompl.so records its boost runtime libraries).
+find_package(ompl QUIET)
+insat_require(OMPL_FOUND libompl-dev)
+find_library(INSAT_OMPL_LIBRARY NAMES ompl PATHS ${OMPL_LIBRARY_DIRS} NO_DEFAULT_PATH)
+insat_require(INSAT_OMPL_LIBRARY libompl-dev)
+
 find_package(Threads REQUIRED)
 
 # LCM 1.3.1 (Debian): no CMake package; pkg-config needs libglib2.0-dev.

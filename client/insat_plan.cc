@@ -1,8 +1,10 @@
-// insat-plan: plan one scenario with INSAT (paper Alg. 1) and write plan.json.
+// insat-plan: plan one scenario with INSAT (paper Alg. 1), or with the paper's baseline
+// (--planner baseline: RRT-Connect + direct collocation, core/baseline_planner.h), and write plan.json.
 // Exit code 0 only for a validated plan (plain MuJoCo, virtual forces off); otherwise non-zero
 // with the reason on stderr.
 
 #include <atomic>
+#include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <fstream>
@@ -15,6 +17,7 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include "core/baseline_planner.h"
 #include "core/insat_planner.h"
 #include "core/plan_json.h"
 #include "workers/thread_pool.h"
@@ -66,7 +69,20 @@ int main(int argc, char** argv) {
   app.add_option("--out", out, "write plan.json here (docs/plan-format.md)");
   app.add_option("--start", start_text, "start configuration q (space-separated, at rest) instead of the 'start' keyframe");
   app.add_flag("--quiet", quiet, "no progress line");
+  std::string planner_name = "insat", endpoint_contact = "refuse";
+  BaselineOptions baseline;
+  app.add_option("--planner", planner_name, "insat, or baseline (the paper's RRT-Connect + direct collocation, contact as collision)")
+      ->check(CLI::IsMember({"insat", "baseline"}))->capture_default_str();
+  app.add_option("--baseline-torque-scale", baseline.torque_limit_scale, "baseline: scale the torque limits (1: real; inf: none); the result reports max |u|/u_lim against the real ones")
+      ->capture_default_str();  // > 0 or inf (BaselineOptions::Validate checks it)
+  app.add_option("--baseline-rrt-time", baseline.rrt_time, "baseline: RRT-Connect time [s]")->check(CLI::PositiveNumber)->capture_default_str();
+  app.add_option("--baseline-endpoint-contact", endpoint_contact, "baseline: refuse a start/goal in contact, or allow it to rest on a contact surface")
+      ->check(CLI::IsMember({"refuse", "allow"}))->capture_default_str();
+  app.add_option("--baseline-rrt-range", baseline.rrt_range, "baseline: RRT-Connect range [rad] (0: OMPL's default)")->check(CLI::NonNegativeNumber)->capture_default_str();
+  app.add_option("--baseline-seed", baseline.seed, "baseline: random seed of RRT-Connect")->capture_default_str();
   CLI11_PARSE(app, argc, argv);
+  const bool use_baseline = planner_name == "baseline";
+  if (endpoint_contact == "allow") baseline.endpoint_contact = BaselineOptions::EndpointContact::kAllowResting;
   if (heuristic == "static-path") options.heuristic = InsatOptions::Heuristic::kStaticPath;
 
   std::shared_ptr<const Scenario> scenario;
@@ -85,11 +101,16 @@ int main(int argc, char** argv) {
     fmt::print(stderr, "insat-plan: {}\n", e.what());
     return 1;
   }
-  std::unique_ptr<InsatPlanner> planner;
+  std::unique_ptr<Planner> planner;
   try {
-    std::shared_ptr<TaskRunner> runner;
-    if (threads > 1) runner = std::make_shared<ThreadPool>(threads);
-    planner = std::make_unique<InsatPlanner>(scenario, options, runner);
+    if (use_baseline) {
+      threads = 1;
+      planner = std::make_unique<BaselinePlanner>(scenario, baseline);
+    } else {
+      std::shared_ptr<TaskRunner> runner;
+      if (threads > 1) runner = std::make_shared<ThreadPool>(threads);
+      planner = std::make_unique<InsatPlanner>(scenario, options, runner);
+    }
   } catch (const std::exception& e) {
     fmt::print(stderr, "insat-plan: {}\n", e.what());
     return 1;
@@ -112,9 +133,14 @@ int main(int argc, char** argv) {
                p.elapsed_seconds, p.expansions, p.open_size, p.best_heuristic, p.optimizations);
     std::fflush(stderr);
   };
-  fmt::print(stderr, "insat-plan: {} ({} DoF), {} thread{}, eps {}, resolution {} rad, time limit {} s\n",
-             scenario->name(), scenario->dof(), threads, threads > 1 ? "s" : "", options.epsilon,
-             options.lattice.resolution, time_limit);
+  if (use_baseline) {
+    fmt::print(stderr, "insat-plan: {} ({} DoF), baseline (RRT-Connect {} s + direct collocation), torque limit scale {}, time limit {} s\n",
+               scenario->name(), scenario->dof(), baseline.rrt_time, baseline.torque_limit_scale, time_limit);
+  } else {
+    fmt::print(stderr, "insat-plan: {} ({} DoF), {} thread{}, eps {}, resolution {} rad, time limit {} s\n",
+               scenario->name(), scenario->dof(), threads, threads > 1 ? "s" : "", options.epsilon,
+               options.lattice.resolution, time_limit);
+  }
   const PlanResult result = planner->Plan(stop, progress);
   done.store(true);
   watcher.join();
@@ -142,7 +168,14 @@ int main(int argc, char** argv) {
       fmt::print(stderr, "insat-plan: cannot write {}\n", out);
       return 1;
     }
-    f << PlanToJson(result, *scenario, options).dump(1) << "\n";
+    nlohmann::json j = PlanToJson(result, *scenario, options);
+    if (use_baseline) {
+      j["planner"] = "baseline";
+      j["options"] = {{"rrt_time", baseline.rrt_time}, {"collision_margin", baseline.collision_margin},
+                      {"torque_limit_scale", std::isfinite(baseline.torque_limit_scale) ? nlohmann::json(baseline.torque_limit_scale) : nlohmann::json("inf")},
+                      {"endpoint_contact", endpoint_contact}, {"seed", baseline.seed}};
+    }
+    f << j.dump(1) << "\n";
     fmt::print(stderr, "  wrote {}\n", out);
   }
   return ExitCode(result.status);

@@ -20,3 +20,8 @@ target_include_directories(insat_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(insat_core
   PUBLIC mujoco::mujoco Eigen3::Eigen nlohmann_json::nlohmann_json
   PRIVATE fmt::fmt PkgConfig::IPOPT)
+
+# The paper's baseline (core/baseline_planner.h): OMPL's RRT-Connect + direct collocation (Ipopt).
+target_sources(insat_core PRIVATE collocation.cc baseline_planner.cc)
+target_include_directories(insat_core SYSTEM PRIVATE ${OMPL_INCLUDE_DIRS})
+target_link_libraries(insat_core PRIVATE ${INSAT_OMPL_LIBRARY})

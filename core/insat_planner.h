@@ -41,6 +41,7 @@
 #include <vector>
 
 #include "core/lattice.h"
+#include "core/planner.h"
 #include "core/scenario.h"
 #include "core/scvx_optimizer.h"
 #include "core/stop_condition.h"
@@ -121,9 +122,9 @@ struct PlanResult {
   bool solved() const { return status == PlanStatus::kSolved; }
 };
 
-class InsatPlanner {
+class InsatPlanner final : public Planner {
  public:
-  using ProgressCallback = std::function<void(const PlanProgress&)>;
+  using ProgressCallback = Planner::ProgressCallback;
 
   /// `runner` executes the successors' trajectory generation (null: serially on the caller's thread).
   /// The planner creates one worker (own mjModel copy, optimizers, scratch) per runner worker.
@@ -133,7 +134,7 @@ class InsatPlanner {
   InsatPlanner(const InsatPlanner&) = delete;
   InsatPlanner& operator=(const InsatPlanner&) = delete;
 
-  PlanResult Plan(const StopCondition& stop = {}, const ProgressCallback& progress = {});
+  PlanResult Plan(const StopCondition& stop = {}, const ProgressCallback& progress = {}) override;
 
   const Lattice& lattice() const { return lattice_; }
   int threads() const;

@@ -46,3 +46,6 @@ add_custom_target(insat_java_log_decoder DEPENDS ${_decoder_dir}/DecodeLcmLog.cl
 add_dependencies(service_test insat_java_log_decoder insat_lcmtypes_java)
 target_compile_definitions(service_test PRIVATE INSAT_JAVA="${Java_JAVA_EXECUTABLE}"
   INSAT_JAVA_CLASSPATH="${LCM_JAR}:${INSAT_LCMTYPES_JAR}:${_decoder_dir}")
+
+# The paper's baseline: RRT-Connect (OMPL) + direct collocation (Ipopt).
+insat_add_test(baseline_planner_test)

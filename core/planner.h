@@ -1,0 +1,31 @@
+#pragma once
+// The planner interface shared by INSAT (core/insat_planner.h) and the paper's baseline, a
+// bi-directional RRT followed by direct collocation (core/baseline_planner.h): one call plans the
+// scenario the planner was made for, from its start to its goal, and returns a PlanResult whose
+// trajectory (when kSolved) has been validated in plain MuJoCo (core/trajectory_validator.h).
+//
+// PlanResult, PlanProgress and PlanStatus are defined in core/insat_planner.h (they predate this
+// interface); this header includes it at its end, so including either header gives both.
+
+#include <functional>
+
+#include "core/stop_condition.h"
+
+namespace insat {
+
+struct PlanResult;
+struct PlanProgress;
+
+class Planner {
+ public:
+  using ProgressCallback = std::function<void(const PlanProgress&)>;
+  virtual ~Planner() = default;
+
+  /// Plans until solved, failed, `stop`'s deadline or cancellation. `progress` (may be empty) is
+  /// called from the planning thread.
+  virtual PlanResult Plan(const StopCondition& stop = {}, const ProgressCallback& progress = {}) = 0;
+};
+
+}  // namespace insat
+
+#include "core/insat_planner.h"  // PlanResult, PlanProgress, PlanStatus
