@@ -187,7 +187,12 @@ LatticeConfiguration Lattice::Evaluate(const Eigen::VectorXd& q_in, mjData& scra
   }
   c.in_contact = contacts.touching;
   c.max_penetration = std::max(0.0, -contacts.deepest_surface);
-  if (c.in_contact) {
+  const StaticTorqueCheck free_space = CheckStaticTorque(*scenario_, scratch, c.q);
+  if (c.in_contact && free_space.feasible) {
+    // Zero contact force lies in every friction cone: gravity alone within the limits is braced
+    // feasible as well, without the bracing QP (the ratio is then the free-space one, an upper bound).
+    c.torque_ratio = free_space.worst_ratio;
+  } else if (c.in_contact) {
     const BracingTorqueCheck braced = CheckBracingTorque(*scenario_, scratch, c.q, options_.bracing);
     c.torque_ratio = braced.worst_ratio;
     if (!braced.feasible) {
@@ -195,7 +200,6 @@ LatticeConfiguration Lattice::Evaluate(const Eigen::VectorXd& q_in, mjData& scra
       c.reason = fmt::format("braced static torque {:.3f}x a limit", braced.worst_ratio);
     }
   } else {
-    const StaticTorqueCheck free_space = CheckStaticTorque(*scenario_, scratch, c.q);
     c.torque_ratio = free_space.worst_ratio;
     if (!free_space.feasible) {
       c.verdict = LatticeVerdict::kTorqueLimit;
@@ -222,13 +226,23 @@ StaticPath FindStaticPath(const Lattice& lattice, mjData& scratch, double epsilo
     double g;
     int parent;
     bool closed;
+    bool on_lattice;  // q is a lattice point (the start, or reached without projection from one)
   };
+  // Lattice::Evaluate of a lattice point depends on its cell alone: a successor q ± δe_j of a node
+  // on the lattice is evaluated once and the outcome reused when another neighbour generates it
+  // (up to 2N times otherwise). Successors of projected nodes lie off the lattice: always evaluated.
+  struct Evaluated {
+    bool valid;
+    bool projected;
+    Eigen::VectorXd q;
+  };
+  std::map<Lattice::Cell, Evaluated> evaluated;
   std::vector<Node> nodes;
   std::map<Lattice::Cell, int> index;
   using Entry = std::tuple<double, std::int64_t, int>;
   std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> open;
   std::int64_t order = 0;
-  nodes.push_back({scenario.start().q, 0.0, -1, false});
+  nodes.push_back({scenario.start().q, 0.0, -1, false, true});
   index[lattice.CellOf(scenario.start().q)] = 0;
   open.emplace(epsilon * lattice.Heuristic(scenario.start().q), order++, 0);
   int goal_node = -1;
@@ -247,22 +261,38 @@ StaticPath FindStaticPath(const Lattice& lattice, mjData& scratch, double epsilo
       goal_node = s;
       break;
     }
+    const bool parent_on_lattice = nodes[static_cast<size_t>(s)].on_lattice;
     for (const Eigen::VectorXd& succ : lattice.Successors(nodes[static_cast<size_t>(s)].q)) {
-      const LatticeConfiguration c = lattice.Evaluate(succ, scratch);
-      if (!c.valid()) continue;
+      Evaluated c;
+      if (parent_on_lattice) {
+        const Lattice::Cell raw = lattice.CellOf(succ);
+        auto hit = evaluated.find(raw);
+        if (hit == evaluated.end()) {
+          const LatticeConfiguration e = lattice.Evaluate(succ, scratch);
+          ++path.evaluations;
+          hit = evaluated.emplace(raw, Evaluated{e.valid(), e.projected, e.valid() ? e.q : Eigen::VectorXd()}).first;
+        }
+        c = hit->second;
+      } else {
+        const LatticeConfiguration e = lattice.Evaluate(succ, scratch);
+        ++path.evaluations;
+        c = {e.valid(), e.projected, e.q};
+      }
+      if (!c.valid) continue;
       const double g = nodes[static_cast<size_t>(s)].g + (c.q - nodes[static_cast<size_t>(s)].q).norm();
+      const bool on_lattice = parent_on_lattice && !c.projected;
       const Lattice::Cell cell = lattice.CellOf(c.q);
       auto it = index.find(cell);
       int id;
       if (it == index.end()) {
         id = static_cast<int>(nodes.size());
-        nodes.push_back({c.q, g, s, false});
+        nodes.push_back({c.q, g, s, false, on_lattice});
         index.emplace(cell, id);
       } else {
         id = it->second;
         Node& n = nodes[static_cast<size_t>(id)];
         if (n.closed || n.g <= g) continue;
-        n = {c.q, g, s, false};
+        n = {c.q, g, s, false, on_lattice};
       }
       open.emplace(g + epsilon * lattice.Heuristic(c.q), order++, id);
     }

@@ -91,6 +91,7 @@ struct StaticPath {
   std::vector<Eigen::VectorXd> q;  ///< start … a node within one step of the goal, then q_goal
   std::vector<double> cost_to_go;  ///< path length from q[k] to the goal [rad]
   int expansions = 0;
+  int evaluations = 0;  ///< Lattice::Evaluate calls (lattice points are evaluated once)
   double seconds = 0.0;
   /// Experience-graph heuristic (Phillips et al., RSS 2012): min_k (inflation·‖q − q_k‖ + cost_to_go_k).
   double Heuristic(const Eigen::VectorXd& q, double inflation) const;

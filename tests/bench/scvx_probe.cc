@@ -2,13 +2,16 @@
 // command line, for the sensitivity studies in docs/BENCHMARKS.md (scripts/bench-horizons).
 
 #include <cmath>
+#include <fstream>
 #include <sstream>
 
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
+#include <nlohmann/json.hpp>
 
 #include "core/scvx_optimizer.h"
 #include "core/static_torque.h"
+#include "core/trajectory_validator.h"
 
 using namespace insat;
 
@@ -63,6 +66,26 @@ int main(int argc, char** argv) {
   app.add_option("--target", target_text, "end at this configuration with free velocity and no hold (a planner edge)");
   app.add_option("--seed-force-weight", seed_force_weight, "ScvxOptions::seed_force_weight (default: the option's)");
   app.add_flag("--first-feasible", first_feasible, "stop at the first validated iterate (as the planner does)");
+  std::string chain_file;
+  app.add_option("--chain", chain_file,
+                 "planner edges along a path: a file of configurations, one a line; each edge starts from the previous "
+                 "edge's final state (the first line, at rest, is the start), free end velocity, no hold; it stops after an "
+                 "edge that failed on more than missing its target")
+      ->check(CLI::ExistingFile);
+  double seed_frequency = -1.0, seed_friction = -1.0;
+  app.add_option("--seed-frequency", seed_frequency, "ScvxOptions::seed_tracking_frequency (default: the option's)");
+  app.add_option("--seed-friction-scale", seed_friction, "ScvxOptions::seed_friction_scale (default: the option's)");
+  double trust_region = -1.0;
+  app.add_option("--trust-region", trust_region, "ScvxOptions::trust_region_initial [N·m] (default: the option's)");
+  double goal_tolerance = -1.0;
+  app.add_option("--goal-tolerance", goal_tolerance, "ValidationOptions::goal_tolerance [rad] (default: the option's; with --chain: the edges before the goal's)");
+  std::string replay_file;
+  app.add_option("--replay-plan", replay_file,
+                 "instead of optimizing: replay plan.json's torques from the start in plain MuJoCo (a fresh "
+                 "ContactDynamics, virtual forces off) and validate them against the goal, held --hold intervals")
+      ->check(CLI::ExistingFile);
+  bool dump = false;
+  app.add_flag("--dump", dump, "print the returned iterate's plain-MuJoCo replay per interval (q, windowed acceleration, torque, contact)");
   CLI11_PARSE(app, argc, argv);
 
   Scenario loaded = Scenario::Load(file);
@@ -79,6 +102,23 @@ int main(int argc, char** argv) {
                computed_torque, v.message, v.max_acceleration_ratio, v.max_velocity_ratio, v.max_surface_penetration);
     return v.feasible ? 0 : 1;
   }
+  if (!replay_file.empty()) {
+    std::ifstream in(replay_file);
+    const nlohmann::json plan = nlohmann::json::parse(in);
+    std::vector<Eigen::VectorXd> u;
+    for (const auto& row : plan.at("u")) {
+      Eigen::VectorXd ui(scenario->dof());
+      for (int j = 0; j < scenario->dof(); ++j) ui[j] = row.at(static_cast<size_t>(j)).get<double>();
+      u.push_back(ui);
+    }
+    ContactDynamics dynamics(scenario);
+    const ValidationReport v = ValidateTrajectory(dynamics, scenario->start(), u, {scenario->goal().q, scenario->goal().qd, hold});
+    fmt::print("replay of {} ({} intervals, {:.2f} s): {} | goal error {:.4f} rad, max |u|/u_lim {:.3f}, |qd|/lim {:.3f}, "
+               "windowed |qdd|/lim {:.3f}, penetration {:.4f} m, collision {}\n",
+               replay_file, u.size(), u.size() * dynamics.control_interval(), v.message, v.goal_error, v.max_torque_ratio,
+               v.max_velocity_ratio, v.max_acceleration_ratio, v.max_surface_penetration, v.collision ? "yes" : "no");
+    return v.feasible ? 0 : 1;
+  }
   ScvxOptions options;
   options.intervals = intervals;
   options.max_iterations = iterations;
@@ -87,7 +127,61 @@ int main(int argc, char** argv) {
   options.qp_backend = backend == "ipm" ? ScvxOptions::QpBackend::kInteriorPoint : ScvxOptions::QpBackend::kIpopt;
   options.state_trust_position = state_trust;
   options.state_trust_velocity = 10.0 * state_trust;
+  if (seed_frequency > 0) options.seed_tracking_frequency = seed_frequency;
+  if (seed_friction > 0) options.seed_friction_scale = seed_friction;
+  if (trust_region > 0) options.trust_region_initial = trust_region;
+  if (goal_tolerance > 0) options.validation.goal_tolerance = goal_tolerance;
   ScvxOptimizer optimizer(scenario, options);
+  if (!chain_file.empty()) {
+    std::ifstream in(chain_file);
+    std::vector<Eigen::VectorXd> path;
+    for (std::string line; std::getline(in, line);) {
+      std::istringstream ls(line);
+      Eigen::VectorXd q(scenario->dof());
+      bool ok = true;
+      for (int j = 0; j < scenario->dof() && ok; ++j) ok = static_cast<bool>(ls >> q[j]);
+      if (ok) path.push_back(q);
+    }
+    if (path.size() < 2) {
+      fmt::print(stderr, "--chain needs at least two configurations\n");
+      return 1;
+    }
+    State from{path.front(), Eigen::VectorXd::Zero(scenario->dof())};
+    int failures = 0;
+    double seconds = 0.0;
+    for (size_t k = 1; k < path.size(); ++k) {
+      const bool last = k + 1 == path.size();
+      const SegmentTarget to = last && (path[k] - scenario->goal().q).norm() < 1e-6
+                                   ? SegmentTarget{scenario->goal().q, scenario->goal().qd, hold}
+                                   : SegmentTarget{path[k], std::nullopt, 0};
+      if (to.qd) {  // the edge to x^G: always the validation's own goal tolerance (--goal-tolerance is for waypoints)
+        ScvxOptions strict = options;
+        strict.validation.goal_tolerance = ValidationOptions{}.goal_tolerance;
+        optimizer.set_options(strict);
+      }
+      const OptimizationResult r = optimizer.Optimize(from, to, StopCondition::AfterSeconds(600));
+      seconds += r.stats.wall_seconds;
+      const State end = r.validation.replay.x.empty() ? from : r.validation.replay.final_state();
+      fmt::print("edge {:2d}->{:2d} T={} {} {} its {:.2f} s | end |qd| {:.2f} | {}\n", k - 1, k, r.trajectory.intervals(),
+                 r.feasible() ? "OK  " : "FAIL", r.stats.iterations, r.stats.wall_seconds, end.qd.cwiseAbs().maxCoeff(),
+                 r.validation.message);
+      failures += r.feasible() ? 0 : 1;
+      // Continue from where the (validated, or else the returned) replay ended, unless the edge failed on more
+      // than the target (a limit, a collision): then its end is no state the planner would ever continue from.
+      // The next edge starts where this one's replay ended, also after a failure that only missed the
+      // target; after any other failure (a limit, a collision) the chain stops.
+      const ValidationReport& v = r.validation;
+      if (!r.feasible() && (v.replay.x.empty() || v.collision || v.numerical_error || v.max_velocity_ratio > 1.0 ||
+                            v.max_acceleration_ratio > 1.0 || v.max_torque_ratio > 1.0 ||
+                            v.max_surface_penetration > optimizer.dynamics().options().surface_band)) {
+        fmt::print("chain stopped: edge {}->{} failed on more than the target\n", k - 1, k);
+        break;
+      }
+      from = end;
+    }
+    fmt::print("{} edges, {} failed, {:.1f} s\n", path.size() - 1, failures, seconds);
+    return failures == 0 ? 0 : 1;
+  }
   SegmentTarget target{scenario->goal().q, scenario->goal().qd, hold};
   if (!target_text.empty()) {
     std::istringstream in(target_text);
@@ -99,5 +193,21 @@ int main(int argc, char** argv) {
   fmt::print("{} T={} {} | {} SCvx its, {} accepted, {} QP fallbacks, {:.2f} s | contact fraction {:.2f} | {}\n",
              scenario->name(), r.trajectory.intervals(), ToString(r.status), r.stats.iterations, r.stats.accepted,
              r.stats.qp_fallbacks, r.stats.wall_seconds, r.trajectory.contact_fraction(), r.validation.message);
+  if (dump) {
+    const Trajectory& replay = r.validation.replay;
+    const JointLimits& lim = scenario->limits();
+    const int n = scenario->dof(), window = options.validation.AccelerationWindowIntervals(replay.dt);
+    for (size_t i = 0; i + 1 < replay.x.size(); ++i) {
+      const Eigen::VectorXd acc =
+          WindowedAcceleration(replay.x, static_cast<int>(i + 1), window, replay.dt).cwiseAbs().cwiseQuotient(lim.acceleration);
+      std::string q, qd;
+      for (int j = 0; j < n; ++j) {
+        q += fmt::format(" {:6.3f}", replay.x[i + 1][j]);
+        qd += fmt::format(" {:6.2f}", replay.x[i + 1][n + j]);
+      }
+      fmt::print("  {:3d} q[{} ] qd[{} ] acc/lim {:.2f} u/lim {:.2f} contact {}\n", i, q, qd, acc.maxCoeff(),
+                 replay.u[i].cwiseAbs().cwiseQuotient(lim.torque).maxCoeff(), i < replay.contact.size() ? int(replay.contact[i]) : -1);
+    }
+  }
   return r.feasible() ? 0 : 1;
 }
