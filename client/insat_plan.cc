@@ -57,6 +57,8 @@ int main(int argc, char** argv) {
   app.add_option("--segment-iterations", options.segment.max_iterations, "SCvx iteration budget of one segment O")->check(CLI::NonNegativeNumber)->capture_default_str();
   app.add_option("--whole-iterations", options.whole.max_iterations, "SCvx iteration budget of the warm-started O_w")->check(CLI::NonNegativeNumber)->capture_default_str();
   app.add_option("--max-segment", options.max_segment_distance, "skip ancestors farther than this from a successor [rad, max-norm] (0: 2.5 x resolution)")->check(CLI::NonNegativeNumber)->capture_default_str();
+  app.add_option("--waypoint-tolerance", options.waypoint_tolerance, "an edge to a non-goal lattice node validates within this of it [rad, max-norm] (0: the goal tolerance)")->check(CLI::NonNegativeNumber)->capture_default_str();
+  app.add_option("--max-attempts", options.max_segment_attempts, "ancestors tried per successor (0: all within --max-segment)")->check(CLI::NonNegativeNumber)->capture_default_str();
   std::string heuristic = "euclidean";
   app.add_option("--heuristic", heuristic, "euclidean (the paper's) or static-path (a static lattice search first; experience-graph heuristic)")
       ->check(CLI::IsMember({"euclidean", "static-path"}))->capture_default_str();
@@ -128,7 +130,8 @@ int main(int argc, char** argv) {
              s.wall_seconds, s.optimization_seconds, s.lattice_seconds, s.threads, s.search_seconds, s.expansions, s.generated, s.pruned,
              s.projected, s.optimizations, s.optimizations_succeeded);
   if (options.heuristic == InsatOptions::Heuristic::kStaticPath) {
-    fmt::print(stderr, "  static path search: {} expansions in {:.1f} s, {}\n", s.static_path_expansions, s.static_path_seconds,
+    fmt::print(stderr, "  static path search: {} expansions ({} lattice checks) in {:.1f} s, {}\n", s.static_path_expansions,
+               s.static_path_evaluations, s.static_path_seconds,
                s.static_path_nodes > 0 ? fmt::format("path of {} nodes", s.static_path_nodes) : std::string("no path (Euclidean heuristic used)"));
   }
   if (result.solved()) {

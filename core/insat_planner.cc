@@ -66,6 +66,10 @@ void InsatOptions::Validate() const {
   if (!(max_segment_distance >= 0.0)) throw std::invalid_argument("InsatOptions: max_segment_distance must be >= 0");
   if (!(reopen_margin >= 0.0 && reopen_margin < 1.0)) throw std::invalid_argument("InsatOptions: reopen_margin must be in [0, 1)");
   if (goal_hold_intervals < 0) throw std::invalid_argument("InsatOptions: goal_hold_intervals must be >= 0");
+  if (!(waypoint_tolerance >= 0.0) || !(waypoint_tolerance < 0.5 * lattice.resolution)) {
+    throw std::invalid_argument("InsatOptions: waypoint_tolerance must be in [0, resolution/2)");
+  }
+  if (max_segment_attempts < 0) throw std::invalid_argument("InsatOptions: max_segment_attempts must be >= 0");
   if (max_expansions < 0) throw std::invalid_argument("InsatOptions: max_expansions must be >= 0");
   segment.Validate();
   whole.Validate();
@@ -100,6 +104,7 @@ struct InsatPlanner::Edge {
   double seconds = 0.0;          // in GenerateTrajectory
   double lattice_seconds = 0.0;  // in Lattice::Evaluate
   std::string error;             // an exception caught on the worker
+  std::string last_failure;      // diagnostics: why the last optimization that failed did (validation message)
 };
 
 InsatPlanner::InsatPlanner(std::shared_ptr<const Scenario> scenario, const InsatOptions& options,
@@ -138,15 +143,38 @@ InsatPlanner::Edge InsatPlanner::GenerateTrajectory(Worker& worker, const std::v
   } else {
     target = {q_successor, std::nullopt, 0};
   }
-  // Ancestors from the start towards s: the farthest first (Alg. 1).
+  // Edges to x^G are held to the validation's goal tolerance; edges to other lattice nodes to the
+  // waypoint tolerance where one is set (the optimizers are this worker's own).
+  const double tolerance = goal || options_.waypoint_tolerance <= 0.0 ? options_.segment.validation.goal_tolerance
+                                                                      : options_.waypoint_tolerance;
+  for (ScvxOptimizer* o : {worker.segment.get(), worker.whole.get()}) {
+    if (o->options().validation.goal_tolerance != tolerance) {
+      ScvxOptions changed = o->options();
+      changed.validation.goal_tolerance = tolerance;
+      o->set_options(changed);
+    }
+  }
+  // Ancestors from the start towards s: the farthest first (Alg. 1), within max_segment_distance;
+  // with max_segment_attempts, the farthest (attempts − 1) and s itself.
+  std::vector<int> eligible;
   for (const int a : ancestors) {
+    if ((nodes_[static_cast<size_t>(a)].q - target.q).cwiseAbs().maxCoeff() <= options_.max_segment_distance) eligible.push_back(a);
+  }
+  if (options_.max_segment_attempts > 0 && static_cast<int>(eligible.size()) > options_.max_segment_attempts) {
+    const int s = eligible.back();
+    eligible.resize(static_cast<size_t>(options_.max_segment_attempts - 1));
+    eligible.push_back(s);
+  }
+  for (const int a : eligible) {
     if (stop.ShouldStop()) break;
     const Node& ancestor = nodes_[static_cast<size_t>(a)];
-    if ((ancestor.q - target.q).cwiseAbs().maxCoeff() > options_.max_segment_distance) continue;
     const State from = ancestor.trajectory ? ancestor.trajectory->final_state() : scenario_->start();
     ++edge.segment_runs;
     const OptimizationResult phi = worker.segment->Optimize(from, target, stop);  // φ = O(x_a, x_s')
-    if (!phi.feasible()) continue;
+    if (!phi.feasible()) {
+      edge.last_failure = "O: " + (phi.validation.message.empty() ? phi.message : phi.validation.message);
+      continue;
+    }
     ++edge.succeeded;
     if (!ancestor.trajectory) {  // a is the start: φ is the whole trajectory
       edge.found = true;
@@ -163,6 +191,7 @@ InsatPlanner::Edge InsatPlanner::GenerateTrajectory(Worker& worker, const std::v
       edge.validation = whole.validation;
       break;
     }
+    edge.last_failure = "O_w: " + (whole.validation.message.empty() ? whole.message : whole.validation.message);
   }
   edge.seconds = Since(t0);
   return edge;
@@ -219,6 +248,14 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
                                  [&] { return stop.ShouldStop(); });
     stats.static_path_expansions = static_path.expansions;
     stats.static_path_seconds = static_path.seconds;
+    stats.static_path_evaluations = static_path.evaluations;
+    if (trace) {
+      for (size_t k = 0; k < static_path.q.size(); ++k) {
+        std::string qs;
+        for (Eigen::Index j = 0; j < static_path.q[k].size(); ++j) qs += fmt::format(" {:.3f}", static_path.q[k][j]);
+        fmt::print(stderr, "[insat] static path {:2d} q=[{} ] cost-to-go {:.3f}\n", k, qs, static_path.cost_to_go[k]);
+      }
+    }
     switch (static_path.outcome) {
       case StaticPath::Outcome::kFound:
         stats.static_path_nodes = static_cast<int>(static_path.q.size());
@@ -343,7 +380,7 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
       if (trace) {
         fmt::print(stderr, "    edge: {}{}{} runs {}+{} ok {} {:.2f}s {}\n", cfg.valid() ? "valid" : cfg.reason,
                    cfg.projected ? " projected" : "", cfg.in_contact ? " contact" : "", edge.segment_runs, edge.whole_runs,
-                   edge.succeeded, edge.seconds, edge.found ? "FOUND" : "-");
+                   edge.succeeded, edge.seconds, edge.found ? "FOUND" : "- " + edge.last_failure);
       }
       if (!cfg.valid()) {
         ++stats.pruned;

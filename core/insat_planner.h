@@ -18,7 +18,10 @@
 //  - a CLOSED cell is re-opened only when the new trajectory is cheaper than every copy of the cell
 //    (reopen_margin), which keeps back-and-forth moves from multiplying copies;
 //  - O and O_w stop at their first validated iterate (ScvxOptions::stop_at_first_feasible): the
-//    search needs feasibility; effort is what the weighted-A* key then compares.
+//    search needs feasibility; effort is what the weighted-A* key then compares;
+//  - optional: edges to lattice nodes other than the goal validate within waypoint_tolerance of the
+//    node (the edge to x^G within the goal tolerance, always), and at most max_segment_attempts
+//    ancestors are tried per successor.
 //
 // Parallelism (multithreaded INSAT, PINSAT): the coordinator (the thread calling Plan) alone owns
 // OPEN/CLOSED. The GenerateTrajectory calls of one expansion's successors run on a TaskRunner's
@@ -52,6 +55,14 @@ struct InsatOptions {
   double max_segment_distance = 0.0;  ///< [rad] max-norm; ancestors farther from s' are skipped (0: 2.5·δ)
   double reopen_margin = 1e-6;        ///< re-open a CLOSED cell when J_new < (1 − margin)·min J of its copies
   int goal_hold_intervals = 5;        ///< the goal segment holds x^G this many intervals
+  /// [rad] max-norm: an edge to a lattice node other than the goal validates when its replay ends
+  /// within this of the node (0: ValidationOptions::goal_tolerance, as for x^G). Lattice nodes are
+  /// waypoints of the search, not part of the problem: the node keeps the state the validated
+  /// trajectory really reached, and the edge to x^G is always held to goal_tolerance. Use < δ/2.
+  double waypoint_tolerance = 0.0;
+  /// At most this many ancestors are tried per successor (0: all within max_segment_distance): the
+  /// farthest (max_segment_attempts − 1) of them, then the expanded node itself.
+  int max_segment_attempts = 0;
   ScvxOptions segment;                ///< O (one segment)
   ScvxOptions whole;                  ///< O_w (the whole trajectory, warm-started)
   int max_expansions = 0;             ///< 0: unlimited
@@ -84,6 +95,7 @@ struct PlanStats {
   int open_size = 0;           ///< |OPEN| at the end
   double best_heuristic = 0.0; ///< smallest h of any node with a trajectory [rad]
   int static_path_expansions = 0;     ///< kStaticPath: expansions of the static search
+  int static_path_evaluations = 0;    ///< kStaticPath: its Lattice::Evaluate calls
   int static_path_nodes = 0;          ///< kStaticPath: nodes of the path found (0: none, Euclidean used)
   double static_path_seconds = 0.0;
   double optimization_seconds = 0.0;  ///< in GenerateTrajectory, summed over workers
