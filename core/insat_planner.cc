@@ -66,6 +66,10 @@ void InsatOptions::Validate() const {
   if (!(max_segment_distance >= 0.0)) throw std::invalid_argument("InsatOptions: max_segment_distance must be >= 0");
   if (!(reopen_margin >= 0.0 && reopen_margin < 1.0)) throw std::invalid_argument("InsatOptions: reopen_margin must be in [0, 1)");
   if (goal_hold_intervals < 0) throw std::invalid_argument("InsatOptions: goal_hold_intervals must be >= 0");
+  if (!(waypoint_tolerance >= 0.0) || !(waypoint_tolerance < 0.5 * lattice.resolution)) {
+    throw std::invalid_argument("InsatOptions: waypoint_tolerance must be in [0, resolution/2)");
+  }
+  if (max_segment_attempts < 0) throw std::invalid_argument("InsatOptions: max_segment_attempts must be >= 0");
   if (max_expansions < 0) throw std::invalid_argument("InsatOptions: max_expansions must be >= 0");
   segment.Validate();
   whole.Validate();
@@ -102,6 +106,7 @@ struct InsatPlanner::Edge {
   double seconds = 0.0;          // in the walk's attempts (speculative ones included)
   double lattice_seconds = 0.0;  // in Lattice::Evaluate
   std::string error;             // an exception caught on a worker
+  std::string last_failure;      // diagnostics: why the walk's last failed optimization failed
 };
 
 // One attempt of a walk, computed on a worker.
@@ -113,6 +118,7 @@ struct InsatPlanner::Attempt {
   int segment_runs = 0, whole_runs = 0, succeeded = 0;
   double seconds = 0.0;
   std::string error;
+  std::string failure;           // diagnostics: why it failed (validation message)
 };
 
 InsatPlanner::InsatPlanner(std::shared_ptr<const Scenario> scenario, const InsatOptions& options,
@@ -139,15 +145,27 @@ InsatPlanner::~InsatPlanner() = default;
 
 int InsatPlanner::threads() const { return runner_->workers(); }
 
-InsatPlanner::Attempt InsatPlanner::TryAncestor(Worker& worker, int a, const SegmentTarget& target,
+InsatPlanner::Attempt InsatPlanner::TryAncestor(Worker& worker, int a, const SegmentTarget& target, bool goal,
                                                 const StopCondition& stop) {
   const auto t0 = Clock::now();
   Attempt attempt;
   attempt.ran = true;
+  // Edges to x^G are held to the validation's goal tolerance; edges to other lattice nodes to the
+  // waypoint tolerance where one is set (the optimizers are this worker's own).
+  const double tolerance = goal || options_.waypoint_tolerance <= 0.0 ? options_.segment.validation.goal_tolerance
+                                                                      : options_.waypoint_tolerance;
+  for (ScvxOptimizer* o : {worker.segment.get(), worker.whole.get()}) {
+    if (o->options().validation.goal_tolerance != tolerance) {
+      ScvxOptions changed = o->options();
+      changed.validation.goal_tolerance = tolerance;
+      o->set_options(changed);
+    }
+  }
   const Node& ancestor = nodes_[static_cast<size_t>(a)];
   const State from = ancestor.trajectory ? ancestor.trajectory->final_state() : scenario_->start();
   ++attempt.segment_runs;
   const OptimizationResult phi = worker.segment->Optimize(from, target, stop);  // φ = O(x_a, x_s')
+  if (!phi.feasible()) attempt.failure = "O: " + (phi.validation.message.empty() ? phi.message : phi.validation.message);
   if (phi.feasible()) {
     ++attempt.succeeded;
     if (!ancestor.trajectory) {  // a is the start: φ is the whole trajectory
@@ -162,6 +180,8 @@ InsatPlanner::Attempt InsatPlanner::TryAncestor(Worker& worker, int a, const Seg
         attempt.found = true;
         attempt.trajectory = whole.trajectory;
         attempt.validation = whole.validation;
+      } else {
+        attempt.failure = "O_w: " + (whole.validation.message.empty() ? whole.message : whole.validation.message);
       }
     }
   }
@@ -220,6 +240,14 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
                                  [&] { return stop.ShouldStop(); });
     stats.static_path_expansions = static_path.expansions;
     stats.static_path_seconds = static_path.seconds;
+    stats.static_path_evaluations = static_path.evaluations;
+    if (trace) {
+      for (size_t k = 0; k < static_path.q.size(); ++k) {
+        std::string qs;
+        for (Eigen::Index j = 0; j < static_path.q[k].size(); ++j) qs += fmt::format(" {:.3f}", static_path.q[k][j]);
+        fmt::print(stderr, "[insat] static path {:2d} q=[{} ] cost-to-go {:.3f}\n", k, qs, static_path.cost_to_go[k]);
+      }
+    }
     switch (static_path.outcome) {
       case StaticPath::Outcome::kFound:
         stats.static_path_nodes = static_cast<int>(static_path.q.size());
@@ -321,8 +349,9 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
       }
     });
     // (2) GenerateTrajectory's ancestor walks: the ancestors from the start towards s, farthest
-    // first (Alg. 1), skipping those farther than max_segment_distance from s'. One task per
-    // attempt, handed out rank by rank.
+    // first (Alg. 1), skipping those farther than max_segment_distance from s'; with
+    // max_segment_attempts, the farthest (attempts − 1) and s itself. One task per attempt, handed
+    // out rank by rank.
     size_t longest_walk = 0;
     for (Edge& edge : edges) {
       const LatticeConfiguration& cfg = edge.configuration;
@@ -333,6 +362,11 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
         if ((nodes_[static_cast<size_t>(a)].q - edge.target.q).cwiseAbs().maxCoeff() <= options_.max_segment_distance) {
           edge.walk.push_back(a);
         }
+      }
+      if (options_.max_segment_attempts > 0 && static_cast<int>(edge.walk.size()) > options_.max_segment_attempts) {
+        const int parent = edge.walk.back();
+        edge.walk.resize(static_cast<size_t>(options_.max_segment_attempts - 1));
+        edge.walk.push_back(parent);
       }
       longest_walk = std::max(longest_walk, edge.walk.size());
     }
@@ -363,7 +397,8 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
       if (j > first_goal.load() || first_success[static_cast<size_t>(j)].load() < attempt.rank || stop.ShouldStop()) return;
       const Edge& edge = edges[static_cast<size_t>(j)];
       try {
-        Attempt done = TryAncestor(*workers_[static_cast<size_t>(w)], edge.walk[static_cast<size_t>(attempt.rank)], edge.target, stop);
+        Attempt done = TryAncestor(*workers_[static_cast<size_t>(w)], edge.walk[static_cast<size_t>(attempt.rank)], edge.target,
+                                   edge.goal, stop);
         done.successor = j;
         done.rank = attempt.rank;
         attempt = std::move(done);
@@ -398,6 +433,7 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
       edge.segment_runs += attempt.segment_runs;
       edge.whole_runs += attempt.whole_runs;
       edge.succeeded += attempt.succeeded;
+      if (!attempt.failure.empty()) edge.last_failure = attempt.failure;
       if (attempt.rank == best) {
         edge.found = true;
         edge.trajectory = std::move(attempt.trajectory);
@@ -414,7 +450,7 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
       if (trace) {
         fmt::print(stderr, "    edge: {}{}{} runs {}+{} ok {} {:.2f}s {}\n", cfg.valid() ? "valid" : cfg.reason,
                    cfg.projected ? " projected" : "", cfg.in_contact ? " contact" : "", edge.segment_runs, edge.whole_runs,
-                   edge.succeeded, edge.seconds, edge.found ? "FOUND" : "-");
+                   edge.succeeded, edge.seconds, edge.found ? "FOUND" : "- " + edge.last_failure);
       }
       if (!cfg.valid()) {
         ++stats.pruned;
