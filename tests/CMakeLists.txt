@@ -22,6 +22,15 @@ insat_add_test(scvx_optimizer_test)
 insat_add_test(interior_point_qp_solver_test)
 add_subdirectory(bench)
 insat_add_test(insat_planner_test)
+
+# The planner issue's proof, end to end through the insat-plan command (about 5 minutes on 2 cores;
+# scheduled first with a high COST so that the rest of the suite runs beside it).
+add_executable(insat_plan_test insat_plan_test.cc $<TARGET_OBJECTS:insat_test_main>)
+target_link_libraries(insat_plan_test PRIVATE insat_core Catch2::Catch2 fmt::fmt)
+target_include_directories(insat_plan_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_definitions(insat_plan_test PRIVATE INSAT_SOURCE_DIR="${PROJECT_SOURCE_DIR}" INSAT_BINARY_DIR="${PROJECT_BINARY_DIR}")
+add_dependencies(insat_plan_test insat-plan)
+catch_discover_tests(insat_plan_test TEST_PREFIX "insat_plan_test:" PROPERTIES TIMEOUT 1500 COST 10000)
 insat_add_test(robot_bridge_test)
 target_link_libraries(robot_bridge_test PRIVATE insat_robot)
 

@@ -142,34 +142,8 @@ TEST_CASE("planar_ledge: the plan ends on the ledge, braced, within every torque
   for (const auto& u : plan.u) CHECK((u.cwiseAbs().array() <= scenario->limits().torque.array() * (1 + 1e-9)).all());
 }
 
-// The full scenario from hanging (minutes on the 2-core VM: hidden, run with
-// `build/tests/insat_planner_test "[slow]"`): the static path heuristic, SCvx budgets 0/0 (the braced
-// seed alone, docs/BENCHMARKS.md), and lattice waypoints reached within δ/4.
-TEST_CASE("planar_ledge from hanging: solved with the static path and a waypoint tolerance", "[.][slow]") {
-  auto scenario = Load(test::ScenarioPath("planar_ledge"));
-  InsatOptions options = InsatOptions::Defaults();
-  options.heuristic = InsatOptions::Heuristic::kStaticPath;
-  options.lattice.resolution = 0.3;
-  options.segment.max_iterations = 0;
-  options.whole.max_iterations = 0;
-  options.waypoint_tolerance = 0.075;
-  InsatPlanner planner(scenario, options, std::make_shared<ThreadPool>(2));
-  const PlanResult result = planner.Plan(StopCondition::AfterSeconds(900));
-  INFO(result.message);
-  REQUIRE(result.status == PlanStatus::kSolved);
-  const Trajectory& plan = result.trajectory;
-  CHECK(result.validation.feasible);
-  CHECK(plan.virtual_forces_off());
-  REQUIRE_FALSE(plan.contact.empty());
-  CHECK(SurfaceNames(*scenario, plan.contact.back()) == std::vector<std::string>{"ledge"});
-  // The edge to x^G is held to the goal tolerance, whatever the waypoints' is.
-  CHECK((plan.final_state().q - scenario->goal().q).cwiseAbs().maxCoeff() <= ValidationOptions{}.goal_tolerance);
-  ContactDynamics dynamics(scenario);
-  const ValidationReport replay = ValidateTrajectory(
-      dynamics, scenario->start(), plan.u, {scenario->goal().q, scenario->goal().qd, options.goal_hold_intervals});
-  INFO(replay.message);
-  CHECK(replay.feasible);
-}
+// planar_ledge from hanging (the whole scenario) is solved through the insat-plan command in
+// tests/insat_plan_test.cc.
 
 TEST_CASE("the plan does not depend on the number of threads") {
   auto scenario = LedgeInstance();
