@@ -142,6 +142,9 @@ TEST_CASE("planar_ledge: the plan ends on the ledge, braced, within every torque
   for (const auto& u : plan.u) CHECK((u.cwiseAbs().array() <= scenario->limits().torque.array() * (1 + 1e-9)).all());
 }
 
+// planar_ledge from hanging (the whole scenario) is solved through the insat-plan command in
+// tests/insat_plan_test.cc.
+
 TEST_CASE("the plan does not depend on the number of threads") {
   auto scenario = LedgeInstance();
   InsatPlanner serial(scenario);
@@ -212,6 +215,20 @@ TEST_CASE("an unreachable goal returns kNoPath") {
   CHECK_THAT(result.message, Catch::Contains("OPEN is empty"));
   CHECK(result.stats.pruned > 0);
   CHECK(result.trajectory.intervals() == 0);
+}
+
+TEST_CASE("the waypoint tolerance and the attempt cap are checked options") {
+  InsatOptions o = InsatOptions::Defaults();
+  o.waypoint_tolerance = 0.05;
+  o.max_segment_attempts = 3;
+  CHECK_NOTHROW(o.Validate());
+  o.waypoint_tolerance = 0.5 * o.lattice.resolution;  // a waypoint could then be reached from the next cell
+  CHECK_THROWS_AS(o.Validate(), std::invalid_argument);
+  o.waypoint_tolerance = -0.01;
+  CHECK_THROWS_AS(o.Validate(), std::invalid_argument);
+  o.waypoint_tolerance = 0.0;
+  o.max_segment_attempts = -1;
+  CHECK_THROWS_AS(o.Validate(), std::invalid_argument);
 }
 
 TEST_CASE("an invalid start or goal is reported as such") {
