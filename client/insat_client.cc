@@ -113,6 +113,15 @@ int main(int argc, char** argv) {
   submit->add_option("--resolution", resolution, "lattice resolution [rad] (0: default)")->check(CLI::NonNegativeNumber);
   submit->add_option("--time-limit", time_limit, "planning time limit [s] (0: the server's)")->check(CLI::NonNegativeNumber);
   submit->add_option("--max-expansions", max_expansions, "expansion budget (0: none)")->check(CLI::NonNegativeNumber);
+  std::string heuristic = "default";
+  double waypoint_tolerance = 0.0;
+  int segment_iterations = -1, whole_iterations = -1;
+  submit->add_option("--heuristic", heuristic, "euclidean, static-path, or default (the server's)")
+      ->check(CLI::IsMember({"default", "euclidean", "static-path"}));
+  submit->add_option("--waypoint-tolerance", waypoint_tolerance, "edges to intermediate lattice nodes validate this close [rad] (0: off)")
+      ->check(CLI::NonNegativeNumber);
+  submit->add_option("--segment-iterations", segment_iterations, "SCvx iterations of a segment O (with --whole-iterations)")->check(CLI::NonNegativeNumber);
+  submit->add_option("--whole-iterations", whole_iterations, "SCvx iterations of the whole trajectory O_w")->check(CLI::NonNegativeNumber);
   submit->add_flag("--inline", inline_xml, "send the scenario file's MJCF text instead of its path (<include>s resolve on the server)");
   submit->add_option("--task-id", task_id, "task id (default: host-pid-time-counter)");
   submit->add_flag("--wait", wait, "wait for the final plan, showing progress");
@@ -193,6 +202,17 @@ int main(int argc, char** argv) {
   task.resolution = resolution;
   task.time_limit = time_limit;
   task.max_expansions = max_expansions;
+  task.heuristic = heuristic == "euclidean"     ? task_t::HEURISTIC_EUCLIDEAN
+                   : heuristic == "static-path" ? task_t::HEURISTIC_STATIC_PATH
+                                                : task_t::HEURISTIC_DEFAULT;
+  task.waypoint_tolerance = waypoint_tolerance;
+  if ((segment_iterations >= 0) != (whole_iterations >= 0)) {
+    fmt::print(stderr, "insat-client: give --segment-iterations and --whole-iterations together\n");
+    return 1;
+  }
+  task.set_iterations = segment_iterations >= 0;
+  task.segment_iterations = std::max(segment_iterations, 0);
+  task.whole_iterations = std::max(whole_iterations, 0);
   try {
     namespace fs = std::filesystem;
     const bool local = fs::is_regular_file(scenario);

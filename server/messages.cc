@@ -181,6 +181,25 @@ PreparedTask PrepareTask(const insat::task_t& task, const ServiceDefaults& defau
   p.options.lattice.resolution = Positive(task.resolution, defaults.options.lattice.resolution, "resolution");
   p.time_limit = Positive(task.time_limit, defaults.time_limit, "time_limit");
   if (task.max_expansions > 0) p.options.max_expansions = task.max_expansions;
+  switch (task.heuristic) {
+    case insat::task_t::HEURISTIC_DEFAULT: break;
+    case insat::task_t::HEURISTIC_EUCLIDEAN: p.options.heuristic = InsatOptions::Heuristic::kEuclidean; break;
+    case insat::task_t::HEURISTIC_STATIC_PATH: p.options.heuristic = InsatOptions::Heuristic::kStaticPath; break;
+    default:
+      throw TaskRejected(plan_t::INVALID_REQUEST, fmt::format("heuristic {} is not one of 0 (default), 1 (euclidean), "
+                                                              "2 (static path)", static_cast<int>(task.heuristic)));
+  }
+  if (!std::isfinite(task.waypoint_tolerance) || task.waypoint_tolerance < 0.0) {
+    throw TaskRejected(plan_t::INVALID_REQUEST, fmt::format("waypoint_tolerance must be finite and >= 0 (got {})", task.waypoint_tolerance));
+  }
+  if (task.waypoint_tolerance > 0.0) p.options.waypoint_tolerance = task.waypoint_tolerance;
+  if (task.set_iterations) {
+    if (task.segment_iterations < 0 || task.whole_iterations < 0) {
+      throw TaskRejected(plan_t::INVALID_REQUEST, "segment_iterations and whole_iterations must be >= 0");
+    }
+    p.options.segment.max_iterations = task.segment_iterations;
+    p.options.whole.max_iterations = task.whole_iterations;
+  }
   try {
     p.options.Validate();
   } catch (const std::exception& e) {

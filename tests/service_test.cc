@@ -328,6 +328,12 @@ TEST_CASE("bad input is answered with what is wrong, and the server keeps servin
   t = TrivialTask("");
   t.payload_mass = std::numeric_limits<double>::infinity();
   add("infinite-payload", t, plan_t::INVALID_REQUEST, "payload_mass");
+  t = TrivialTask("");
+  t.heuristic = 7;
+  add("unknown-heuristic", t, plan_t::INVALID_REQUEST, "heuristic 7");
+  t = TrivialTask("");
+  t.waypoint_tolerance = 0.5;  // must stay below resolution / 2
+  add("waypoint-tolerance-too-large", t, plan_t::INVALID_REQUEST, "waypoint_tolerance");
   for (auto& c : cases) client.Submit(c.task);
 
   // A message of another type on the task channel, and garbage bytes.
