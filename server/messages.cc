@@ -137,29 +137,23 @@ PreparedTask PrepareTask(const insat::task_t& task, const ServiceDefaults& defau
                                      task.num_joints, scenario.name(), n));
     }
   }
+  // A start or goal override: finite, inside the limits (the status names which of the two is wrong).
+  auto override_state = [&](const std::vector<double>& q, const std::vector<double>& qd, const char* what,
+                            std::int8_t status) {
+    if (!AllFinite(q) || !AllFinite(qd)) {
+      throw TaskRejected(status, fmt::format("{0}_q/{0}_qd contain NaN or infinite values", what));
+    }
+    State x{ToVector(q), ToVector(qd)};
+    try {
+      scenario.ValidateState(x, what);
+    } catch (const ScenarioError& e) {
+      throw TaskRejected(status, e.what());
+    }
+    return x;
+  };
   std::optional<State> start, goal;
-  if (task.has_start) {
-    if (!AllFinite(task.start_q) || !AllFinite(task.start_qd)) {
-      throw TaskRejected(plan_t::INVALID_START, "start_q/start_qd contain NaN or infinite values");
-    }
-    start = State{ToVector(task.start_q), ToVector(task.start_qd)};
-    try {
-      scenario.ValidateState(*start, "start");
-    } catch (const ScenarioError& e) {
-      throw TaskRejected(plan_t::INVALID_START, e.what());
-    }
-  }
-  if (task.has_goal) {
-    if (!AllFinite(task.goal_q) || !AllFinite(task.goal_qd)) {
-      throw TaskRejected(plan_t::INVALID_GOAL, "goal_q/goal_qd contain NaN or infinite values");
-    }
-    goal = State{ToVector(task.goal_q), ToVector(task.goal_qd)};
-    try {
-      scenario.ValidateState(*goal, "goal");
-    } catch (const ScenarioError& e) {
-      throw TaskRejected(plan_t::INVALID_GOAL, e.what());
-    }
-  }
+  if (task.has_start) start = override_state(task.start_q, task.start_qd, "start", plan_t::INVALID_START);
+  if (task.has_goal) goal = override_state(task.goal_q, task.goal_qd, "goal", plan_t::INVALID_GOAL);
   if (start || goal) {
     try {
       scenario = scenario.WithStartGoal(start, goal);

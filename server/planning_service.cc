@@ -205,17 +205,22 @@ void PlanningService::OnTask(const lcm::ReceiveBuffer* buffer, const std::string
   Publish(options_.channels.ack, ack, true);
 }
 
+template <class Message>
+bool PlanningService::Decode(const lcm::ReceiveBuffer* buffer, const std::string& channel, const char* type,
+                             Message& message) {
+  if (message.decode(buffer->data, 0, buffer->data_size) >= 0) return true;
+  {
+    std::lock_guard lock(mutex_);
+    ++bad_messages_;
+  }
+  Log("bad message: {} bytes on {} are not an {}: ignored", buffer->data_size, channel, type);
+  return false;
+}
+
 void PlanningService::OnCancel(const lcm::ReceiveBuffer* buffer, const std::string& channel) {
   if (DropIncoming()) return;
   insat::cancel_t cancel;
-  if (cancel.decode(buffer->data, 0, buffer->data_size) < 0) {
-    {
-      std::lock_guard lock(mutex_);
-      ++bad_messages_;
-    }
-    Log("bad message: {} bytes on {} are not an insat.cancel_t: ignored", buffer->data_size, channel);
-    return;
-  }
+  if (!Decode(buffer, channel, "insat.cancel_t", cancel)) return;
   std::unique_lock lock(mutex_);
   auto it = records_.find(cancel.task_id);
   if (it == records_.end()) {
@@ -253,14 +258,7 @@ void PlanningService::OnCancel(const lcm::ReceiveBuffer* buffer, const std::stri
 void PlanningService::OnPlanRequest(const lcm::ReceiveBuffer* buffer, const std::string& channel) {
   if (DropIncoming()) return;
   insat::plan_request_t request;
-  if (request.decode(buffer->data, 0, buffer->data_size) < 0) {
-    {
-      std::lock_guard lock(mutex_);
-      ++bad_messages_;
-    }
-    Log("bad message: {} bytes on {} are not an insat.plan_request_t: ignored", buffer->data_size, channel);
-    return;
-  }
+  if (!Decode(buffer, channel, "insat.plan_request_t", request)) return;
   std::unique_lock lock(mutex_);
   auto it = records_.find(request.task_id);
   if (it != records_.end() && it->second.state == TaskState::kFinished) {

@@ -92,6 +92,9 @@ class PlanningService {
   void OnTask(const lcm::ReceiveBuffer* buffer, const std::string& channel);
   void OnCancel(const lcm::ReceiveBuffer* buffer, const std::string& channel);
   void OnPlanRequest(const lcm::ReceiveBuffer* buffer, const std::string& channel);
+  /// Decodes a request; one that does not decode is counted and logged (false).
+  template <class Message>
+  bool Decode(const lcm::ReceiveBuffer* buffer, const std::string& channel, const char* type, Message& message);
   void PlanningLoop();
   void Stop();
 
