@@ -40,7 +40,8 @@ std::filesystem::path ResolveScenario(const std::string& path, const std::filesy
   throw TaskRejected(insat::plan_t::INVALID_REQUEST, fmt::format("scenario '{}' not found (tried {})", path, tried));
 }
 
-double Positive(double value, double fallback, const char* field) {
+// A task option: 0 selects the server's default; negative or non-finite is refused.
+double OrDefault(double value, double fallback, const char* field) {
   if (!std::isfinite(value) || value < 0.0) {
     throw TaskRejected(insat::plan_t::INVALID_REQUEST, fmt::format("{} must be finite and >= 0 (got {})", field, value));
   }
@@ -65,15 +66,10 @@ std::int8_t StatusCode(PlanStatus status) {
 }
 
 std::string StatusName(std::int8_t code) {
-  switch (code) {
-    case insat::plan_t::SOLVED: return "solved";
-    case insat::plan_t::TIMEOUT: return "timeout";
-    case insat::plan_t::CANCELLED: return "cancelled";
-    case insat::plan_t::INVALID_START: return "invalid_start";
-    case insat::plan_t::INVALID_GOAL: return "invalid_goal";
-    case insat::plan_t::NO_PATH: return "no_path";
-    case insat::plan_t::INTERNAL_ERROR: return "internal_error";
-    case insat::plan_t::INVALID_REQUEST: return "invalid_request";
+  if (code == insat::plan_t::INVALID_REQUEST) return "invalid_request";  // the service's own status
+  for (PlanStatus status : {PlanStatus::kSolved, PlanStatus::kTimeout, PlanStatus::kCancelled, PlanStatus::kInvalidStart,
+                            PlanStatus::kInvalidGoal, PlanStatus::kNoPath, PlanStatus::kInternalError}) {
+    if (StatusCode(status) == code) return std::string(ToString(status));
   }
   return fmt::format("unknown_status_{}", code);
 }
@@ -171,9 +167,9 @@ PreparedTask PrepareTask(const insat::task_t& task, const ServiceDefaults& defau
   }
   p.threads = task.threads == 0 ? defaults.max_threads : std::min(task.threads, defaults.max_threads);
   p.options = defaults.options;
-  p.options.epsilon = Positive(task.epsilon, defaults.options.epsilon, "epsilon");
-  p.options.lattice.resolution = Positive(task.resolution, defaults.options.lattice.resolution, "resolution");
-  p.time_limit = Positive(task.time_limit, defaults.time_limit, "time_limit");
+  p.options.epsilon = OrDefault(task.epsilon, defaults.options.epsilon, "epsilon");
+  p.options.lattice.resolution = OrDefault(task.resolution, defaults.options.lattice.resolution, "resolution");
+  p.time_limit = OrDefault(task.time_limit, defaults.time_limit, "time_limit");
   if (task.max_expansions > 0) p.options.max_expansions = task.max_expansions;
   switch (task.heuristic) {
     case insat::task_t::HEURISTIC_DEFAULT: break;
