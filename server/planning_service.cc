@@ -332,13 +332,16 @@ void PlanningService::PlanningLoop() {
   }
 }
 
-void PlanningService::PublishHeartbeat(std::int8_t state) {
+void PlanningService::PublishHeartbeat(bool stopped) {
   insat::server_status_t s{};
   {
     std::lock_guard lock(mutex_);
     s.utime = NowMicros();
     s.version = kServiceVersion;
-    s.state = state;
+    s.state = stopped     ? insat::server_status_t::STOPPED
+              : stopping_ ? insat::server_status_t::STOPPING
+              : running_  ? insat::server_status_t::PLANNING
+                          : insat::server_status_t::IDLE;
     s.threads = options_.defaults.max_threads;
     s.busy_workers = running_ ? running_->threads : 0;
     s.running_task_id = running_ ? running_->task_id : "";
@@ -351,7 +354,6 @@ void PlanningService::PublishHeartbeat(std::int8_t state) {
     s.refused = refused_;
     s.bad_messages = bad_messages_;
     s.uptime = Seconds(Clock::now() - started_);
-    if (state == insat::server_status_t::IDLE && running_) s.state = insat::server_status_t::PLANNING;
   }
   Publish(options_.channels.server_status, s, false);
 }
@@ -383,7 +385,7 @@ void PlanningService::Run(const std::atomic<bool>& stop_requested) {
   while (!stop_requested.load()) {
     const auto now = Clock::now();
     if (now >= next_heartbeat) {
-      PublishHeartbeat(insat::server_status_t::IDLE);
+      PublishHeartbeat();
       next_heartbeat = now + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(options_.heartbeat_period));
     }
     if (now >= next_progress) {
@@ -420,11 +422,11 @@ void PlanningService::Stop() {
     }
   }
   Log("stopping: {} queued task(s) cancelled, running task (if any) cancelled", cancelled.size());
-  PublishHeartbeat(insat::server_status_t::STOPPING);
+  PublishHeartbeat();  // STOPPING
   queue_changed_.notify_all();
   for (const auto& plan : cancelled) Publish(options_.channels.plan, *plan, false);
   if (planning_thread_.joinable()) planning_thread_.join();  // publishes the running task's cancelled plan
-  PublishHeartbeat(insat::server_status_t::STOPPED);
+  PublishHeartbeat(/*stopped=*/true);
   Log("stopped");
 }
 

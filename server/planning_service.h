@@ -103,7 +103,8 @@ class PlanningService {
   int QueuePositionLocked(const std::string& task_id) const;
   std::int8_t AckStateLocked(const std::string& task_id) const;
   insat::ack_t MakeAck(const std::string& task_id, std::int8_t request, bool accepted, const std::string& reason);
-  void PublishHeartbeat(std::int8_t state);
+  /// The heartbeat; its state follows from stopping_ and running_ (or STOPPED, the last one).
+  void PublishHeartbeat(bool stopped = false);
   void PublishProgress();
   bool DropIncoming();
   template <class Message>
