@@ -62,6 +62,13 @@ insat_require(INSAT_OMPL_LIBRARY libompl-dev)
 
 find_package(Threads REQUIRED)
 
+# insat-render: EGL (an OpenGL context without a window system; at run time Mesa's libegl-mesa0 and
+# libgl1-mesa-dri give the software rasterizer) and libpng.
+find_package(OpenGL QUIET COMPONENTS EGL)
+insat_require(OpenGL_EGL_FOUND libegl-dev)
+find_package(PNG QUIET)
+insat_require(PNG_FOUND libpng-dev)
+
 # LCM 1.3.1 (Debian): no CMake package; pkg-config needs libglib2.0-dev.
 pkg_check_modules(LCM QUIET lcm)
 insat_require(LCM_FOUND "liblcm-dev and libglib2.0-dev")

@@ -14,3 +14,8 @@ add_subdirectory(robot)
 add_executable(insat-bridge insat_bridge.cc)
 target_link_libraries(insat-bridge PRIVATE insat_robot insat_service insat_lcmtypes fmt::fmt CLI11::CLI11 nlohmann_json::nlohmann_json Threads::Threads)
 target_compile_definitions(insat-bridge PRIVATE INSAT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# Film strips of plans (docs/ARCHITECTURE.md, "Rendering"): MuJoCo's offscreen renderer on an
+# EGL context without a window system, PNG by libpng.
+add_executable(insat-render insat_render.cc)
+target_link_libraries(insat-render PRIVATE insat_core fmt::fmt CLI11::CLI11 nlohmann_json::nlohmann_json OpenGL::EGL PNG::PNG)
