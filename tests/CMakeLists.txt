@@ -58,3 +58,9 @@ target_compile_definitions(service_test PRIVATE INSAT_JAVA="${Java_JAVA_EXECUTAB
 
 # The paper's baseline: RRT-Connect (OMPL) + direct collocation (Ipopt).
 insat_add_test(baseline_planner_test)
+
+# insat-render through its command line (offscreen EGL rendering; a few seconds).
+insat_add_test(render_test)
+target_link_libraries(render_test PRIVATE PNG::PNG)
+target_compile_definitions(render_test PRIVATE INSAT_BINARY_DIR="${PROJECT_BINARY_DIR}")
+add_dependencies(render_test insat-render)
