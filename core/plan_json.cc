@@ -35,6 +35,7 @@ nlohmann::json PlanToJson(const PlanResult& result, const Scenario& scenario, co
   j["scenario_file"] = scenario.source();
   j["threads"] = s.threads;
   j["planning_time_s"] = s.wall_seconds;
+  j["payload_mass"] = scenario.payload_mass();
   j["options"] = {{"epsilon", options.epsilon},
                   {"resolution", options.lattice.resolution},
                   {"beta", options.lattice.surface_band},
@@ -63,6 +64,7 @@ nlohmann::json PlanToJson(const PlanResult& result, const Scenario& scenario, co
                 {"wall_seconds", s.wall_seconds}};
   j["joint_names"] = scenario.joint_names();
   j["torque_limit"] = Array(scenario.limits().torque);
+  j["contact_surfaces"] = SurfaceNames(scenario, ~std::uint64_t{0});
   j["dt"] = traj.dt;
   nlohmann::json t = nlohmann::json::array(), q = nlohmann::json::array(), qd = nlohmann::json::array(),
                  u = nlohmann::json::array(), contact = nlohmann::json::array();

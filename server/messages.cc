@@ -1,6 +1,8 @@
 #include "server/messages.h"
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 #include <system_error>
 
 #include <fmt/format.h>
@@ -72,6 +74,13 @@ std::string StatusName(std::int8_t code) {
     if (StatusCode(status) == code) return std::string(ToString(status));
   }
   return fmt::format("unknown_status_{}", code);
+}
+
+std::optional<std::int8_t> StatusFromName(const std::string& name) {
+  for (std::int8_t code = insat::plan_t::SOLVED; code <= insat::plan_t::INVALID_REQUEST; ++code) {
+    if (StatusName(code) == name) return code;
+  }
+  return std::nullopt;
 }
 
 std::shared_ptr<const Scenario> ScenarioCache::Load(const std::filesystem::path& file) {
@@ -277,6 +286,7 @@ nlohmann::json PlanMessageToJson(const insat::plan_t& m) {
   j["planning_time_s"] = m.planning_time;
   j["queue_time_s"] = m.queue_time;
   j["payload_mass"] = m.payload_mass;
+  if (!m.scenario_xml.empty()) j["scenario_xml"] = m.scenario_xml;
   j["options"] = {{"epsilon", m.epsilon}, {"resolution", m.resolution}, {"time_limit", m.time_limit}};
   j["stats"] = {{"expansions", m.expansions},
                 {"generated", m.generated},
@@ -289,6 +299,7 @@ nlohmann::json PlanMessageToJson(const insat::plan_t& m) {
                 {"wall_seconds", m.planning_time}};
   j["joint_names"] = m.joint_names;
   j["torque_limit"] = m.torque_limit;
+  j["contact_surfaces"] = m.surface_names;
   j["dt"] = m.dt;
   nlohmann::json q = nlohmann::json::array(), qd = nlohmann::json::array(), u = nlohmann::json::array(),
                  contact = nlohmann::json::array();
@@ -312,6 +323,193 @@ nlohmann::json PlanMessageToJson(const insat::plan_t& m) {
   j["contact_fraction"] = m.contact_fraction;
   j["effort"] = m.effort;
   return j;
+}
+
+namespace {
+
+// Readers of plan.json keys: a missing optional key gives `fallback`, a key of the wrong type is a
+// PlanJsonError naming it.
+[[noreturn]] void Bad(const std::string& key, const std::string& problem) {
+  throw PlanJsonError(fmt::format("plan.json key '{}': {}", key, problem));
+}
+
+const nlohmann::json* Find(const nlohmann::json& j, const char* key) {
+  auto it = j.find(key);
+  return it == j.end() ? nullptr : &*it;
+}
+
+double Number(const nlohmann::json& v, const std::string& key) {
+  if (v.is_null()) Bad(key, "null (a NaN or infinite value when it was written)");
+  if (!v.is_number()) Bad(key, fmt::format("not a number ({})", v.type_name()));
+  return v.get<double>();
+}
+
+double OptNumber(const nlohmann::json& j, const char* key, double fallback, const std::string& where = "") {
+  const nlohmann::json* v = Find(j, key);
+  return v ? Number(*v, where + key) : fallback;
+}
+
+std::int32_t OptInt(const nlohmann::json& j, const char* key, std::int32_t fallback, const std::string& where = "") {
+  const nlohmann::json* v = Find(j, key);
+  if (!v) return fallback;
+  if (!v->is_number_integer()) Bad(where + key, fmt::format("not an integer ({})", v->dump()));
+  const auto x = v->get<std::int64_t>();
+  if (x < std::numeric_limits<std::int32_t>::min() || x > std::numeric_limits<std::int32_t>::max()) {
+    Bad(where + key, fmt::format("{} is out of range", x));
+  }
+  return static_cast<std::int32_t>(x);
+}
+
+std::string OptString(const nlohmann::json& j, const char* key, const std::string& fallback = "") {
+  const nlohmann::json* v = Find(j, key);
+  if (!v) return fallback;
+  if (!v->is_string()) Bad(key, fmt::format("not a string ({})", v->type_name()));
+  return v->get<std::string>();
+}
+
+const nlohmann::json& Required(const nlohmann::json& j, const char* key) {
+  const nlohmann::json* v = Find(j, key);
+  if (!v) Bad(key, "missing");
+  return *v;
+}
+
+const nlohmann::json& ArrayOf(const nlohmann::json& j, const char* key, size_t size, const char* what) {
+  const nlohmann::json& v = Required(j, key);
+  if (!v.is_array()) Bad(key, fmt::format("not an array ({})", v.type_name()));
+  if (v.size() != size) Bad(key, fmt::format("{} entries, expected {} ({})", v.size(), size, what));
+  return v;
+}
+
+std::vector<double> Row(const nlohmann::json& v, size_t n, const std::string& key) {
+  if (!v.is_array()) Bad(key, fmt::format("not an array ({})", v.type_name()));
+  if (v.size() != n) Bad(key, fmt::format("{} entries, expected one per joint ({})", v.size(), n));
+  std::vector<double> row;
+  row.reserve(n);
+  for (size_t k = 0; k < n; ++k) {
+    const double x = Number(v[k], fmt::format("{}[{}]", key, k));
+    if (!std::isfinite(x)) Bad(fmt::format("{}[{}]", key, k), "not finite");
+    row.push_back(x);
+  }
+  return row;
+}
+
+std::vector<std::vector<double>> Rows(const nlohmann::json& j, const char* key, size_t count, size_t n, const char* what) {
+  const nlohmann::json& a = ArrayOf(j, key, count, what);
+  std::vector<std::vector<double>> rows;
+  rows.reserve(count);
+  for (size_t i = 0; i < count; ++i) rows.push_back(Row(a[i], n, fmt::format("{}[{}]", key, i)));
+  return rows;
+}
+
+std::vector<std::string> Strings(const nlohmann::json& v, const std::string& key) {
+  if (!v.is_array()) Bad(key, fmt::format("not an array ({})", v.type_name()));
+  std::vector<std::string> names;
+  for (size_t k = 0; k < v.size(); ++k) {
+    if (!v[k].is_string()) Bad(fmt::format("{}[{}]", key, k), "not a string");
+    names.push_back(v[k].get<std::string>());
+  }
+  return names;
+}
+
+}  // namespace
+
+insat::plan_t PlanJsonToMessage(const nlohmann::json& j) {
+  if (!j.is_object()) throw PlanJsonError(fmt::format("a plan.json document is a JSON object, not {}", j.type_name()));
+  const std::string format = OptString(j, "format");
+  if (format != "insat-plan/1") {
+    Bad("format", format.empty() ? "missing (not a plan.json: docs/plan-format.md)" : fmt::format("'{}', expected 'insat-plan/1'", format));
+  }
+  insat::plan_t m{};
+  m.utime = NowMicros();
+  const std::string status = OptString(j, "status");
+  const auto code = StatusFromName(status);
+  if (!code) Bad("status", status.empty() ? std::string("missing") : fmt::format("'{}' is not a plan status", status));
+  m.status = *code;
+  m.message = OptString(j, "message");
+  m.task_id = OptString(j, "task_id");
+  m.scenario = OptString(j, "scenario");
+  m.scenario_path = OptString(j, "scenario_file");
+  m.scenario_xml = OptString(j, "scenario_xml");
+  m.payload_mass = OptNumber(j, "payload_mass", -1.0);
+  m.threads = OptInt(j, "threads", 0);
+  m.queue_time = OptNumber(j, "queue_time_s", 0.0);
+
+  static const nlohmann::json kEmpty = nlohmann::json::object();
+  const nlohmann::json* options = Find(j, "options");
+  if (options && !options->is_object()) Bad("options", "not an object");
+  const nlohmann::json& o = options ? *options : kEmpty;
+  m.epsilon = OptNumber(o, "epsilon", 0.0, "options.");
+  m.resolution = OptNumber(o, "resolution", 0.0, "options.");
+  m.time_limit = OptNumber(o, "time_limit", 0.0, "options.");
+  const nlohmann::json* stats = Find(j, "stats");
+  if (stats && !stats->is_object()) Bad("stats", "not an object");
+  const nlohmann::json& st = stats ? *stats : kEmpty;
+  m.expansions = OptInt(st, "expansions", 0, "stats.");
+  m.generated = OptInt(st, "generated", 0, "stats.");
+  m.pruned = OptInt(st, "pruned", 0, "stats.");
+  m.optimizations = OptInt(st, "optimizations", 0, "stats.");
+  m.optimizations_succeeded = OptInt(st, "optimizations_succeeded", 0, "stats.");
+  m.best_heuristic = OptNumber(st, "best_heuristic", 0.0, "stats.");
+  m.optimization_time = OptNumber(st, "optimization_seconds", 0.0, "stats.");
+  m.search_time = OptNumber(st, "search_seconds", 0.0, "stats.");
+  m.planning_time = OptNumber(j, "planning_time_s", OptNumber(st, "wall_seconds", 0.0, "stats."));
+  m.max_torque_ratio = OptNumber(j, "max_torque_ratio", 0.0);
+  m.goal_error = OptNumber(j, "goal_error", 0.0);
+  m.contact_fraction = OptNumber(j, "contact_fraction", 0.0);
+  m.effort = OptNumber(j, "effort", 0.0);
+
+  // The trajectory.
+  m.joint_names = Strings(Required(j, "joint_names"), "joint_names");
+  const size_t n = m.joint_names.size();
+  m.num_joints = static_cast<std::int32_t>(n);
+  m.torque_limit = Row(Required(j, "torque_limit"), n, "torque_limit");
+  m.dt = Number(Required(j, "dt"), "dt");
+  const nlohmann::json& u = Required(j, "u");
+  if (!u.is_array()) Bad("u", fmt::format("not an array ({})", u.type_name()));
+  const size_t intervals = u.size();
+  const nlohmann::json& t = Required(j, "t");
+  if (!t.is_array()) Bad("t", fmt::format("not an array ({})", t.type_name()));
+  const size_t states = t.size();
+  if (m.status == insat::plan_t::SOLVED) {
+    if (n == 0) Bad("joint_names", "empty in a solved plan");
+    if (intervals == 0) Bad("u", "empty in a solved plan");
+    if (states != intervals + 1) Bad("t", fmt::format("{} states for {} intervals (expected T+1 = {})", states, intervals, intervals + 1));
+    if (!(std::isfinite(m.dt) && m.dt > 0.0)) Bad("dt", fmt::format("{} is not a positive control interval", m.dt));
+  } else if (states > 0 && states != intervals + 1) {
+    Bad("t", fmt::format("{} states for {} intervals (expected T+1 = {})", states, intervals, intervals + 1));
+  }
+  for (size_t i = 0; i < states; ++i) m.t.push_back(Number(t[i], fmt::format("t[{}]", i)));
+  m.q = Rows(j, "q", states, n, "one per state, as t");
+  m.qd = Rows(j, "qd", states, n, "one per state, as t");
+  m.u = Rows(j, "u", intervals, n, "one per interval");
+  m.num_states = static_cast<std::int32_t>(states);
+  m.num_intervals = static_cast<std::int32_t>(intervals);
+
+  // Contact: names per interval → bits of the surface list.
+  const nlohmann::json* surfaces = Find(j, "contact_surfaces");
+  if (surfaces) m.surface_names = Strings(*surfaces, "contact_surfaces");
+  const nlohmann::json* contact = Find(j, "contact");
+  if (contact || intervals > 0) {
+    const nlohmann::json& c = ArrayOf(j, "contact", intervals, "one per interval, as u");
+    for (size_t i = 0; i < intervals; ++i) {
+      const std::string key = fmt::format("contact[{}]", i);
+      std::uint64_t mask = 0;
+      for (const std::string& name : Strings(c[i], key)) {
+        auto it = std::find(m.surface_names.begin(), m.surface_names.end(), name);
+        if (it == m.surface_names.end()) {
+          if (surfaces) Bad(key, fmt::format("surface '{}' is not one of contact_surfaces", name));
+          m.surface_names.push_back(name);
+          it = m.surface_names.end() - 1;
+        }
+        const auto bit = static_cast<size_t>(it - m.surface_names.begin());
+        if (bit >= 64) Bad(key, "more than 64 contact surfaces");
+        mask |= std::uint64_t{1} << bit;
+      }
+      m.contact.push_back(static_cast<std::int64_t>(mask));
+    }
+  }
+  m.num_surfaces = static_cast<std::int32_t>(m.surface_names.size());
+  return m;
 }
 
 }  // namespace insat::service

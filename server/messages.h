@@ -4,12 +4,15 @@
 //    checked), or a TaskRejected naming what is wrong and the plan status that says so;
 //  - PlanMessage / ErrorPlanMessage: a PlanResult (or a refusal) → the final plan_t;
 //  - PlanMessageToJson: a plan_t → the plan.json document of docs/plan-format.md (what
-//    insat-client writes; the same format as insat-plan's).
+//    insat-client writes; the same format as insat-plan's);
+//  - PlanJsonToMessage: the reverse, a stored plan.json → a plan_t (insat-client execute sends it
+//    to the robot bridge).
 #include <cstdint>
 #include <filesystem>
 #include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <stdexcept>
 #include <string>
 
@@ -25,6 +28,8 @@ namespace insat::service {
 std::int8_t StatusCode(PlanStatus status);
 /// The plan.json status word of a plan_t status code ("solved", ..., "invalid_request").
 std::string StatusName(std::int8_t code);
+/// The plan_t status code of a plan.json status word (StatusName's inverse); nullopt if unknown.
+std::optional<std::int8_t> StatusFromName(const std::string& name);
 
 /// A task that cannot be planned: `status` is the plan_t status code that says why.
 class TaskRejected : public std::runtime_error {
@@ -81,5 +86,21 @@ insat::plan_t ErrorPlanMessage(const std::string& task_id, std::int8_t status, c
 
 /// plan.json (docs/plan-format.md) of a received plan.
 nlohmann::json PlanMessageToJson(const insat::plan_t& plan);
+
+/// A plan.json document that does not read as one: what() names the key and the problem.
+class PlanJsonError : public std::invalid_argument {
+ public:
+  using std::invalid_argument::invalid_argument;
+};
+
+/// The plan_t of a plan.json document (docs/plan-format.md), the reverse of PlanMessageToJson:
+/// PlanJsonToMessage(PlanMessageToJson(m)) equals m on every field but utime (set to now here).
+/// Also reads insat-plan's plan.json (core/plan_json.h, PlanToJson). Keys a writer may leave out
+/// take these values: task_id, scenario_xml "", queue_time_s 0, options and stats 0, payload_mass
+/// -1 (not said: the plan was made with its scenario file's own payload), contact_surfaces the
+/// surfaces named in `contact` in order of first appearance. Checks the shape (format, a known
+/// status, N joint names, N torque limits, T+1 states of N finite numbers, T torques, T contact
+/// entries; a solved plan has T ≥ 1) and throws PlanJsonError naming the key otherwise.
+insat::plan_t PlanJsonToMessage(const nlohmann::json& plan);
 
 }  // namespace insat::service

@@ -42,6 +42,9 @@ add_dependencies(service_test insat-server insat-client insat-bridge)
 target_link_libraries(robot_bridge_test PRIVATE insat_lcmtypes nlohmann_json::nlohmann_json)
 target_compile_definitions(robot_bridge_test PRIVATE INSAT_BRIDGE_EXE="$<TARGET_FILE:insat-bridge>")
 add_dependencies(robot_bridge_test insat-bridge)
+# server/messages: plan.json ⇄ plan_t.
+insat_add_test(messages_test)
+target_link_libraries(messages_test PRIVATE insat_service)
 
 # The Java types jar, checked by decoding the recorded session in Java too (what lcm-spy does).
 set(_decoder_dir ${CMAKE_CURRENT_BINARY_DIR}/java)
