@@ -7,10 +7,10 @@ target_link_libraries(insat-plan PRIVATE insat_core insat_workers fmt::fmt CLI11
 # The service clients (issue 5): the task client library, insat-client.
 add_library(insat_task_client task_client.cc)
 target_link_libraries(insat_task_client PUBLIC insat_service)
-add_executable(insat-client insat_client.cc)
-target_link_libraries(insat-client PRIVATE insat_task_client CLI11::CLI11)
 # Robot bridge (client/robot/README.md): robot backends behind RobotInterface, insat-bridge over LCM.
 add_subdirectory(robot)
+add_executable(insat-client insat_client.cc execute_command.cc)
+target_link_libraries(insat-client PRIVATE insat_task_client insat_robot CLI11::CLI11)
 add_executable(insat-bridge insat_bridge.cc)
 target_link_libraries(insat-bridge PRIVATE insat_robot insat_service insat_lcmtypes fmt::fmt CLI11::CLI11 nlohmann_json::nlohmann_json Threads::Threads)
 target_compile_definitions(insat-bridge PRIVATE INSAT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -5,6 +5,9 @@
 //       ─▶ ROBOT_STATUS (robot_status_t) and ROBOT_COMMAND (robot_command_t) at --status-rate
 //       ─▶ ROBOT_EXECUTION (execution_t) + execution log JSON (--log-dir) + a summary line.
 //   A refused plan gets an execution_t with FAULT_PLAN_REFUSED and the reason at once.
+//   --scenario FILE: every plan runs on FILE's model instead of its own (its payload mass applied),
+//   e.g. a braced plan in the free-space twin of its scenario (the paper's Table I); a plan whose
+//   joints differ from FILE's robot is refused.
 //
 // Threads: main handles LCM (handleTimeout, 50 ms) and signals; the servo thread owns the robot,
 // executes the queued plans one after the other and publishes status (also when idle: a heartbeat
@@ -74,12 +77,23 @@ struct BridgeOptions {
   double tracking_error_limit = 0.2;
   double stale_timeout = 0.05;
   std::string scenario_dir = (fs::path(INSAT_SOURCE_DIR) / "configs" / "scenarios").string();
+  std::string scenario_override;  ///< --scenario FILE ("" = each plan's own scenario)
 };
+
+// A scenario file named on the command line or in a plan: as given, else relative to the source tree.
+fs::path ResolveScenarioFile(const std::string& file) {
+  fs::path path = file;
+  if (path.is_relative() && !fs::exists(path) && fs::exists(fs::path(INSAT_SOURCE_DIR) / path)) {
+    path = fs::path(INSAT_SOURCE_DIR) / path;
+  }
+  return path;
+}
 
 struct Job {
   ExecutablePlan plan;
   std::shared_ptr<const Scenario> scenario;
   std::string scenario_label;
+  std::string plan_scenario;  ///< the scenario the plan was made for (plan_t.scenario)
   double payload_mass = 0.0;
 };
 
@@ -106,8 +120,10 @@ std::string Format(const Eigen::VectorXd& v, int precision = 3) {
 
 class Bridge {
  public:
-  Bridge(lcm::LCM& lcm, service::Channels channels, BridgeOptions options)
-      : lcm_(lcm), channels_(std::move(channels)), options_(std::move(options)) {}
+  /// `override_scenario`: --scenario's model (null: each plan's own).
+  Bridge(lcm::LCM& lcm, service::Channels channels, BridgeOptions options,
+         std::shared_ptr<const Scenario> override_scenario = nullptr)
+      : lcm_(lcm), channels_(std::move(channels)), options_(std::move(options)), override_(std::move(override_scenario)) {}
 
   void Start() { thread_ = std::thread([this] { ServoLoop(); }); }
 
@@ -163,13 +179,32 @@ class Bridge {
   }
 
  private:
+  // "" when the plan's joints (number and names) are those of s's robot, else why not.
+  static std::string CheckJoints(const plan_t& msg, const Scenario& s) {
+    if (msg.num_joints != s.dof()) {
+      return fmt::format("the plan has {} joints, the robot ({}) {}", msg.num_joints, s.name(), s.dof());
+    }
+    if (!msg.joint_names.empty() && msg.joint_names != s.joint_names()) {
+      return fmt::format("joint names [{}] differ from the robot's ({}) [{}]", fmt::join(msg.joint_names, " "), s.name(),
+                         fmt::join(s.joint_names(), " "));
+    }
+    return "";
+  }
+
+  // The model to execute on with the plan's payload mass; throws (the reason to refuse) if there is none.
   std::shared_ptr<const Scenario> LoadScenario(const plan_t& msg, std::string& label) const {
     std::optional<Scenario> scenario;
-    if (!msg.scenario_path.empty()) {
-      fs::path path = msg.scenario_path;
-      if (path.is_relative() && !fs::exists(path) && fs::exists(fs::path(INSAT_SOURCE_DIR) / path)) {
-        path = fs::path(INSAT_SOURCE_DIR) / path;
+    if (override_) {
+      // --scenario: the plan's own scenario is not loaded; its robot must be this one.
+      if (const std::string wrong = CheckJoints(msg, *override_); !wrong.empty()) {
+        throw std::runtime_error(fmt::format("{} (--scenario {} instead of the plan's own '{}')", wrong, options_.scenario_override,
+                                             msg.scenario));
       }
+      scenario = *override_;
+      label = fmt::format("--scenario {} (model '{}'; the plan's own: '{}')", options_.scenario_override, override_->name(),
+                          msg.scenario);
+    } else if (!msg.scenario_path.empty()) {
+      const fs::path path = ResolveScenarioFile(msg.scenario_path);
       scenario = Scenario::Load(path);
       label = path.string();
     } else if (!msg.scenario_xml.empty()) {
@@ -192,14 +227,9 @@ class Bridge {
   std::string Prepare(const plan_t& msg, Job& job) const {
     job.scenario = LoadScenario(msg, job.scenario_label);
     job.payload_mass = msg.payload_mass;
+    job.plan_scenario = msg.scenario;
     const Scenario& s = *job.scenario;
-    if (msg.num_joints != s.dof()) {
-      return fmt::format("the plan has {} joints, the robot ({}) {}", msg.num_joints, s.name(), s.dof());
-    }
-    if (!msg.joint_names.empty() && msg.joint_names != s.joint_names()) {
-      return fmt::format("joint names [{}] differ from the robot's [{}]", fmt::join(msg.joint_names, " "),
-                         fmt::join(s.joint_names(), " "));
-    }
+    if (const std::string wrong = CheckJoints(msg, s); !wrong.empty()) return wrong;
     ExecutablePlan& p = job.plan;
     p.task_id = msg.task_id;
     p.dt = msg.dt;
@@ -215,6 +245,7 @@ class Bridge {
     execution_t e{};
     e.utime = service::NowMicros();
     e.task_id = msg.task_id;
+    e.scenario = override_ ? override_->name() : msg.scenario;
     e.completed = false;
     e.fault_flags = robot_status_t::FAULT_PLAN_REFUSED;
     e.message = "plan refused: " + reason;
@@ -267,6 +298,7 @@ class Bridge {
         execution_t x{};
         x.utime = service::NowMicros();
         x.task_id = job->plan.task_id;
+        x.scenario = job->scenario->name();
         x.fault_flags = robot_status_t::FAULT_INVALID_STATE;
         x.message = std::string("execution failed: ") + e.what();
         lcm_.publish(channels_.robot_execution, &x);
@@ -299,7 +331,7 @@ class Bridge {
     double next_status = 0.0;
     nlohmann::json series = nlohmann::json::array();
     int published = 0;
-    Log("executing task '{}' on {}", plan.task_id, robot.name());
+    Log("executing task '{}' on {} ({})", plan.task_id, robot.name(), job.scenario_label);
     const auto wall0 = std::chrono::steady_clock::now();
     auto on_tick = [&](const RobotState& s, const JointCommand& c, ServoMode mode, int faults) {
       const double t = s.time - t0;
@@ -340,6 +372,7 @@ class Bridge {
     execution_t x{};
     x.utime = end_utime;
     x.task_id = plan.task_id;
+    x.scenario = job.scenario->name();
     x.completed = r.completed;
     x.fault_flags = r.fault_flags;
     x.message = r.message;
@@ -360,12 +393,12 @@ class Bridge {
       }
     }
     lcm_.publish(channels_.robot_execution, &x);
-    fmt::print("task {}: {} | RMS τ [N·m] {} (plan {}) | max |τ|/τ_lim {:.3f} | max tracking error {:.4f} rad | final error "
+    fmt::print("task {}: {} on {} | RMS τ [N·m] {} (plan {}) | max |τ|/τ_lim {:.3f} | max tracking error {:.4f} rad | final error "
                "{:.4f} rad | {:.2f} s robot, {:.2f} s wall, {} status msgs{}\n",
                plan.task_id,
                r.completed ? "completed"
                            : fmt::format("NOT completed ({})", r.stopped && !r.fault_flags ? "stopped" : FaultNames(r.fault_flags)),
-               Format(r.rms_torque), Format(plan_rms), r.max_torque_ratio, r.max_tracking_error, r.final_error, r.duration,
+               job.scenario->name(), Format(r.rms_torque), Format(plan_rms), r.max_torque_ratio, r.max_tracking_error, r.final_error, r.duration,
                wall, published + 1, log_path.empty() ? "" : " | log " + log_path);
     std::fflush(stdout);
     if (!r.completed) Log("task '{}': {}", plan.task_id, r.message);
@@ -386,11 +419,14 @@ class Bridge {
         {"task_id", job.plan.task_id},
         {"scenario", s.name()},
         {"scenario_source", job.scenario_label},
+        {"scenario_override", override_ ? options_.scenario_override : std::string()},
+        {"plan_scenario", job.plan_scenario},
         {"payload_mass", job.payload_mass},
         {"backend", robot.name()},
         {"rate", options_.rate},
         {"realtime_factor", options_.realtime_factor},
         {"status_rate", options_.status_rate},
+        {"settle", options_.settle},
         {"kp", ToStd(servo.kp())},
         {"kd", ToStd(servo.kd())},
         {"stale_timeout", servo.options().stale_timeout},
@@ -422,6 +458,7 @@ class Bridge {
   lcm::LCM& lcm_;
   service::Channels channels_;
   BridgeOptions options_;
+  std::shared_ptr<const Scenario> override_;
   StopCondition stop_;
   std::thread thread_;
   std::mutex mutex_;
@@ -458,6 +495,10 @@ int main(int argc, char** argv) {
   app.add_option("--settle", o.settle, "hold the final state (or a fault's hold) this long after the plan [s]")->capture_default_str();
   app.add_option("--tracking-error-limit", o.tracking_error_limit, "hold on a tracking error beyond this [rad]")->capture_default_str();
   app.add_option("--stale-timeout", o.stale_timeout, "hold when the setpoint is older than this [s]")->capture_default_str();
+  app.add_option("--scenario", o.scenario_override,
+                 "execute every plan on this scenario file's model instead of the plan's own (the plan's payload mass "
+                 "applied), e.g. a braced plan in free space: gen3_cabinets_freespace.xml; plans whose joints (number or "
+                 "names) differ from its robot are refused");
   app.add_option("--scenario-dir", o.scenario_dir, "include directory for inline scenarios (plan_t.scenario_xml)")->capture_default_str();
   app.add_option("--log-dir", o.log_dir, "write an execution log DIR/<task>.execution.json per plan");
   app.add_flag("--once", o.once, "exit after one plan has been executed or refused");
@@ -498,11 +539,24 @@ int main(int argc, char** argv) {
   sigaction(SIGINT, &sa, nullptr);
   sigaction(SIGTERM, &sa, nullptr);
 
-  Bridge bridge(lcm, channels, o);
+  std::shared_ptr<const Scenario> override_scenario;
+  if (!o.scenario_override.empty()) {
+    try {
+      override_scenario = std::make_shared<const Scenario>(Scenario::Load(ResolveScenarioFile(o.scenario_override)));
+    } catch (const std::exception& e) {
+      fmt::print(stderr, "insat-bridge: --scenario {}: {}\n", o.scenario_override, e.what());
+      return 2;
+    }
+  }
+  Bridge bridge(lcm, channels, o, override_scenario);
   lcm.subscribe(channels.plan, &Bridge::OnPlan, &bridge);
   bridge.Start();
   Log("ready: backend sim at {:g} Hz (realtime factor {:g}), plans on {}, status on {} at {:g} Hz, LCM {}", o.rate,
       o.realtime_factor, channels.plan, channels.robot_status, o.status_rate, o.lcm_url);
+  if (override_scenario) {
+    Log("every plan runs on --scenario {} (model '{}', {} joints: {}) instead of its own", o.scenario_override,
+        override_scenario->name(), override_scenario->dof(), fmt::join(override_scenario->joint_names(), " "));
+  }
 
   while (!g_signal.load() && !bridge.done()) {
     const int rc = lcm.handleTimeout(50);

@@ -3,9 +3,12 @@
 //   insat-client cancel TASK_ID
 //   insat-client get TASK_ID [--out plan.json]
 //   insat-client status
+//   insat-client execute PLAN.json [--wait] [--timeout S] [--out EXECUTION.json]   (to insat-bridge)
 // Exit codes: 0 validated plan (or, without --wait, task accepted), 1 bad input, 2 no path,
 // 3 time limit, 4 cancelled, 5 invalid start or goal, 6 internal error, 7 invalid request,
 // 8 no answer from the server, 9 refused (queue full or server stopping).
+// execute: 0 completed, 1 bad input, 8 no bridge / no outcome in time, 9 refused by the bridge,
+// 10 executed but not completed (client/execute_command.h).
 
 #include <unistd.h>
 
@@ -19,6 +22,7 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include "client/execute_command.h"
 #include "client/task_client.h"
 #include "server/messages.h"
 
@@ -87,7 +91,9 @@ bool WritePlan(const plan_t& p, const std::string& out) {
 int main(int argc, char** argv) {
   CLI::App app{"insat-client: talk to insat-server over LCM (docs/messages.md).\n"
                "Exit codes: 0 validated plan (submit without --wait: accepted), 1 bad input, 2 no path, 3 time limit,\n"
-               "4 cancelled, 5 invalid start/goal, 6 internal error, 7 invalid request, 8 no answer, 9 refused."};
+               "4 cancelled, 5 invalid start/goal, 6 internal error, 7 invalid request, 8 no answer, 9 refused.\n"
+               "execute: 0 completed, 1 bad input, 8 no bridge or no outcome in time, 9 refused by the bridge,\n"
+               "10 executed but not completed (a fault, or stopped)."};
   app.require_subcommand(1);
   app.fallthrough();  // --lcm-url etc. may also follow the subcommand
   ClientOptions options;
@@ -97,7 +103,7 @@ int main(int argc, char** argv) {
   app.add_option("--lcm-url", options.lcm_url, "LCM URL (keep ttl=0: traffic stays on this host)")->capture_default_str();
   app.add_option("--channel-prefix", prefix, "prefix of every channel name (as given to insat-server)");
   app.add_option("--channel", overrides, "rename one channel: KEY=NAME");
-  app.add_option("--answer-timeout", answer_timeout, "give up when the server does not acknowledge within this [s]")->check(CLI::PositiveNumber)->capture_default_str();
+  app.add_option("--answer-timeout", answer_timeout, "give up when the server does not acknowledge within this [s] (execute: when no insat-bridge is heard)")->check(CLI::PositiveNumber)->capture_default_str();
 
   auto* submit = app.add_subcommand("submit", "submit a task (a scenario file or name) and optionally wait for its plan");
   std::string scenario, start_text, goal_text, task_id, out;
@@ -139,6 +145,20 @@ int main(int argc, char** argv) {
   get->add_option("--out", get_out, "write plan.json here");
 
   auto* status = app.add_subcommand("status", "print the server's heartbeat");
+
+  auto* execute = app.add_subcommand(
+      "execute",
+      "execute a stored plan.json on insat-bridge: sent as a plan_t on the plan channel (once a bridge is heard on "
+      "ROBOT_STATUS), with --wait the bridge's ROBOT_EXECUTION awaited and the per-joint RMS executed torque printed.\n"
+      "Exit codes: 0 completed, 1 bad input, 8 no bridge heard or no outcome in time, 9 refused by the bridge, 10 executed "
+      "but not completed.");
+  ExecuteArgs exec;
+  execute->add_option("plan", exec.plan_file, "plan.json of a solved plan (insat-plan --out, insat-client submit --wait --out)")->required();
+  execute->add_flag("--wait", exec.wait, "wait for the execution's outcome (ROBOT_EXECUTION) and print it");
+  execute->add_option("--timeout", exec.timeout, "with --wait: give up after this [s] (0: 30 s + twice the plan's duration)")
+      ->check(CLI::NonNegativeNumber)->capture_default_str();
+  execute->add_option("--out", exec.out, "with --wait: write the execution here (JSON: RMS torques, faults, scenario executed on)");
+  execute->add_option("--task-id", exec.task_id, "task id of the execution (default: exec-<file stem>-<local time>-<µs>-<pid>)");
   CLI11_PARSE(app, argc, argv);
 
   std::signal(SIGINT, OnSignal);
@@ -148,6 +168,16 @@ int main(int argc, char** argv) {
   } catch (const std::exception& e) {
     fmt::print(stderr, "insat-client: {}\n", e.what());
     return 1;
+  }
+  if (*execute) {
+    if (!exec.out.empty() && !exec.wait) {
+      fmt::print(stderr, "insat-client: execute --out needs --wait (the execution is only known once it ends)\n");
+      return 1;
+    }
+    exec.lcm_url = options.lcm_url;
+    exec.channels = options.channels;
+    exec.bridge_timeout = answer_timeout;
+    return RunExecute(exec);
   }
   std::unique_ptr<TaskClient> client;
   try {

@@ -40,8 +40,9 @@ target_link_libraries(service_test PRIVATE insat_task_client)
 target_compile_definitions(service_test PRIVATE INSAT_BINARY_DIR="${PROJECT_BINARY_DIR}")
 add_dependencies(service_test insat-server insat-client insat-bridge)
 target_link_libraries(robot_bridge_test PRIVATE insat_lcmtypes nlohmann_json::nlohmann_json)
-target_compile_definitions(robot_bridge_test PRIVATE INSAT_BRIDGE_EXE="$<TARGET_FILE:insat-bridge>")
-add_dependencies(robot_bridge_test insat-bridge)
+target_compile_definitions(robot_bridge_test PRIVATE INSAT_BRIDGE_EXE="$<TARGET_FILE:insat-bridge>"
+  INSAT_CLIENT_EXE="$<TARGET_FILE:insat-client>" INSAT_PLAN_EXE="$<TARGET_FILE:insat-plan>")
+add_dependencies(robot_bridge_test insat-bridge insat-client insat-plan)
 # server/messages: plan.json ⇄ plan_t.
 insat_add_test(messages_test)
 target_link_libraries(messages_test PRIVATE insat_service)

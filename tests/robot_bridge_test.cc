@@ -13,6 +13,7 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <sstream>
 #include <thread>
 
 #include <catch2/catch.hpp>
@@ -504,5 +505,265 @@ TEST_CASE("insat-bridge over LCM: refuses, queues, executes, reports at >= 200 H
   CHECK_THAT(output, Catch::Contains("malformed message"));
   CHECK_THAT(output, Catch::Contains("unsolved"));
   CHECK_THAT(output, Catch::Contains("task plan-a: completed"));
+  std::filesystem::remove_all(dir);
+}
+
+namespace {
+
+std::string ReadText(const std::string& file) {
+  std::ifstream f(file);
+  std::stringstream s;
+  s << f.rdbuf();
+  return s.str();
+}
+
+// RMS of joint j's torque in a plan.json (u held per interval).
+double PlanRms(const nlohmann::json& plan, int j) {
+  double sum = 0.0;
+  for (const auto& u : plan["u"]) sum += u[j].get<double>() * u[j].get<double>();
+  return std::sqrt(sum / static_cast<double>(plan["u"].size()));
+}
+
+// A Gen3 plan of the free-space twin of gen3_cabinets, by the baseline planner through the
+// insat-plan command (a few seconds): a real 7-DoF plan.json to execute.
+const std::filesystem::path& BaselinePlanFile() {
+  static const std::filesystem::path file = [] {
+    const auto dir = std::filesystem::temp_directory_path() / ("robot_bridge_plan_" + std::to_string(getpid()));
+    std::filesystem::create_directories(dir);
+    const auto out = dir / "base.json";
+    const int rc = test::RunProgram(INSAT_PLAN_EXE,
+                                    {test::ScenarioPath("gen3_cabinets_freespace"), "--planner", "baseline", "--quiet", "--out",
+                                     out.string()},
+                                    (dir / "insat-plan.log").string(), 300.0);
+    INFO(ReadText((dir / "insat-plan.log").string()));
+    REQUIRE(rc == 0);
+    return out;
+  }();
+  return file;
+}
+
+nlohmann::json ReadJson(const std::filesystem::path& file) {
+  std::ifstream f(file);
+  INFO(file);
+  REQUIRE(f.good());
+  return nlohmann::json::parse(f);
+}
+
+// The one execution log a bridge wrote into `dir`.
+nlohmann::json OnlyLog(const std::filesystem::path& dir) {
+  std::vector<std::filesystem::path> logs;
+  if (std::filesystem::exists(dir)) {
+    for (const auto& e : std::filesystem::directory_iterator(dir)) logs.push_back(e.path());
+  }
+  REQUIRE(logs.size() == 1);
+  return ReadJson(logs.front());
+}
+
+struct Run {
+  int rc;
+  std::string output;
+};
+
+Run Execute(const std::string& url, const std::string& prefix, const std::vector<std::string>& args, const std::string& log,
+            const std::string& bridge_timeout = "10") {
+  std::vector<std::string> argv{"--lcm-url", url, "--channel-prefix", prefix, "--answer-timeout", bridge_timeout, "execute"};
+  argv.insert(argv.end(), args.begin(), args.end());
+  const int rc = test::RunProgram(INSAT_CLIENT_EXE, argv, log, 120.0);
+  return {rc, ReadText(log)};
+}
+
+}  // namespace
+
+TEST_CASE("insat-client execute: a stored Gen3 plan.json on insat-bridge, as is and with --scenario", "[lcm]") {
+  const std::filesystem::path plan_file = BaselinePlanFile();
+  const nlohmann::json plan = ReadJson(plan_file);
+  REQUIRE(plan["status"] == "solved");
+  const int n = static_cast<int>(plan["joint_names"].size());
+  REQUIRE(n == 7);
+  const int pid = static_cast<int>(getpid());
+  const std::string url = "udpm://239.255.76.67:" + std::to_string(7700 + (pid + 125) % 250) + "?ttl=0";  // this host only
+  const std::string prefix = "EXE" + std::to_string(pid) + "_";
+  const auto dir = std::filesystem::temp_directory_path() / ("robot_bridge_execute_" + std::to_string(pid));
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  const std::vector<std::string> bridge_args{"--lcm-url", url, "--channel-prefix", prefix, "--realtime-factor", "0", "--settle", "0.2"};
+  auto with = [&](std::vector<std::string> extra) {
+    std::vector<std::string> a = bridge_args;
+    a.insert(a.end(), extra.begin(), extra.end());
+    return a;
+  };
+  // The per-joint RMS the client wrote is the bridge's log's, exactly, and finite.
+  auto check_same_rms = [&](const nlohmann::json& out, const nlohmann::json& log) {
+    REQUIRE(out["rms_torque"].size() == static_cast<size_t>(n));
+    REQUIRE(log["rms_torque"].size() == static_cast<size_t>(n));
+    double sum = 0.0;
+    for (int j = 0; j < n; ++j) {
+      const double r = out["rms_torque"][j].get<double>();
+      CHECK(std::isfinite(r));
+      CHECK(r >= 0.0);
+      CHECK(r == log["rms_torque"][j].get<double>());
+      sum += r;
+    }
+    CHECK(out["rms_torque_sum"].get<double>() == Approx(sum).epsilon(1e-12));
+    CHECK(out["max_torque_ratio"].get<double>() == log["max_torque_ratio"].get<double>());
+    CHECK(out["max_tracking_error"].get<double>() == log["max_tracking_error"].get<double>());
+    CHECK(out["task_id"] == log["task_id"]);
+  };
+
+  // 1. On the plan's own scenario.
+  nlohmann::json own;
+  {
+    const auto logs = dir / "logs-own";
+    test::ChildProcess bridge(INSAT_BRIDGE_EXE, with({"--log-dir", logs.string()}), (dir / "bridge-own.log").string());
+    const Run r = Execute(url, prefix, {plan_file.string(), "--wait", "--out", (dir / "own.json").string()}, (dir / "client-own.log").string());
+    INFO(r.output);
+    INFO(bridge.log());
+    REQUIRE(r.rc == 0);
+    own = ReadJson(dir / "own.json");
+    const nlohmann::json log = OnlyLog(logs);
+    CHECK(own["completed"] == true);
+    CHECK(own["scenario"] == "gen3_cabinets_freespace");
+    CHECK(log["scenario"] == "gen3_cabinets_freespace");
+    CHECK(log["scenario_override"] == "");
+    check_same_rms(own, log);
+    // The plan was validated in this physics: the executed torques are the plan's.
+    for (int j = 0; j < n; ++j) {
+      const double planned = PlanRms(plan, j);
+      CHECK(std::abs(own["rms_torque"][j].get<double>() - planned) <= 0.05 * planned + 0.05);
+    }
+    CHECK(own["max_tracking_error"].get<double>() < 0.02);
+    // The printed table: one line per joint and the sum.
+    CHECK_THAT(r.output, Catch::Contains("completed on gen3_cabinets_freespace") && Catch::Contains("joint_7") &&
+                             Catch::Contains("sum"));
+    // A rerun of the same file gets another task id: no collision, another log.
+    const Run again = Execute(url, prefix, {plan_file.string(), "--wait"}, (dir / "client-own2.log").string());
+    CHECK(again.rc == 0);
+    size_t count = 0;
+    for ([[maybe_unused]] const auto& e : std::filesystem::directory_iterator(logs)) ++count;
+    CHECK(count == 2);
+  }
+
+  // 2. --scenario: a copy of the free-space twin under another model name and with a 1 kg payload;
+  //    the plan's 2.5 kg are applied, so the torques are those of run 1.
+  {
+    std::ifstream in(test::ScenarioPath("gen3_cabinets_freespace"));
+    std::stringstream text;
+    text << in.rdbuf();
+    std::string xml = text.str();
+    auto replace = [&](const std::string& from, const std::string& to) {
+      const auto at = xml.find(from);
+      REQUIRE(at != std::string::npos);
+      xml.replace(at, from.size(), to);
+    };
+    replace("model=\"gen3_cabinets_freespace\"", "model=\"gen3_freespace_copy\"");
+    replace("mass=\"2.5\"", "mass=\"1.0\"");
+    // MuJoCo resolves an include against the including file's directory, also an absolute path.
+    const auto robot = std::filesystem::relative(test::SourceDir() / "configs" / "robots" / "gen3.xml", dir);
+    replace("file=\"../robots/gen3.xml\"", "file=\"" + robot.string() + "\"");
+    const auto copy = dir / "gen3_freespace_copy.xml";
+    std::ofstream(copy) << xml;
+    const auto logs = dir / "logs-copy";
+    test::ChildProcess bridge(INSAT_BRIDGE_EXE, with({"--log-dir", logs.string(), "--scenario", copy.string()}),
+                              (dir / "bridge-copy.log").string());
+    const Run r = Execute(url, prefix, {plan_file.string(), "--wait", "--out", (dir / "copy.json").string()}, (dir / "client-copy.log").string());
+    INFO(r.output);
+    INFO(bridge.log());
+    REQUIRE(r.rc == 0);
+    const nlohmann::json out = ReadJson(dir / "copy.json");
+    const nlohmann::json log = OnlyLog(logs);
+    CHECK(out["completed"] == true);
+    CHECK(out["scenario"] == "gen3_freespace_copy");
+    CHECK(out["plan_scenario"] == "gen3_cabinets_freespace");
+    CHECK(log["scenario"] == "gen3_freespace_copy");
+    CHECK(log["scenario_override"] == copy.string());
+    CHECK(log["plan_scenario"] == "gen3_cabinets_freespace");
+    CHECK(log["payload_mass"].get<double>() == 2.5);
+    check_same_rms(out, log);
+    for (int j = 0; j < n; ++j) {
+      // With 1 kg joint 2 would need ~9 N·m less; the same model at 2.5 kg gives run 1's torques.
+      CHECK(out["rms_torque"][j].get<double>() == Approx(own["rms_torque"][j].get<double>()).epsilon(1e-3).margin(1e-3));
+    }
+    CHECK_THAT(bridge.log(), Catch::Contains("gen3_freespace_copy") && Catch::Contains("instead of"));
+  }
+
+  // 3. --scenario with another robot: refused with the reason, and the bridge keeps serving.
+  {
+    test::ChildProcess bridge(INSAT_BRIDGE_EXE, with({"--scenario", test::ScenarioPath("planar_ledge")}),
+                              (dir / "bridge-ledge.log").string());
+    for (int k = 0; k < 2; ++k) {
+      const Run r = Execute(url, prefix, {plan_file.string(), "--wait", "--out", (dir / "ledge.json").string()},
+                            (dir / "client-ledge.log").string());
+      INFO(r.output);
+      INFO(bridge.log());
+      CHECK(r.rc == 9);
+      CHECK_THAT(r.output, Catch::Contains("REFUSED") && Catch::Contains("7 joints") && Catch::Contains("planar_ledge"));
+      const nlohmann::json out = ReadJson(dir / "ledge.json");
+      CHECK(out["refused"] == true);
+      CHECK(out["completed"] == false);
+      CHECK(out["rms_torque"].empty());
+      CHECK(bridge.running());
+    }
+    CHECK_THAT(bridge.log(), Catch::Contains("REFUSED"));
+  }
+
+  // 4. Bad input and no bridge: clear errors, nothing executed.
+  {
+    const std::string nobody = prefix + "NOBODY_";
+    Run r = Execute(url, nobody, {plan_file.string(), "--wait"}, (dir / "client-none.log").string(), "1");
+    INFO(r.output);
+    CHECK(r.rc == 8);
+    CHECK_THAT(r.output, Catch::Contains("no insat-bridge heard") && Catch::Contains("within 1 s") &&
+                             Catch::Contains("nothing was executed"));
+
+    nlohmann::json unsolved = plan;
+    unsolved["status"] = "timeout";
+    unsolved["message"] = "time limit reached";
+    for (const char* key : {"t", "q", "qd", "u", "contact"}) unsolved[key] = nlohmann::json::array();
+    std::ofstream(dir / "unsolved.json") << unsolved.dump();
+    r = Execute(url, prefix, {(dir / "unsolved.json").string(), "--wait"}, (dir / "client-unsolved.log").string());
+    CHECK(r.rc == 1);
+    CHECK_THAT(r.output, Catch::Contains("no plan to execute") && Catch::Contains("'timeout'"));
+
+    std::ofstream(dir / "garbage.json") << "{ not json";
+    r = Execute(url, prefix, {(dir / "garbage.json").string(), "--wait"}, (dir / "client-garbage.log").string());
+    CHECK(r.rc == 1);
+    CHECK_THAT(r.output, Catch::Contains("not a plan.json") && Catch::Contains("not JSON"));
+
+    nlohmann::json broken = plan;
+    broken["u"][3].erase(0);
+    std::ofstream(dir / "broken.json") << broken.dump();
+    r = Execute(url, prefix, {(dir / "broken.json").string(), "--wait"}, (dir / "client-broken.log").string());
+    CHECK(r.rc == 1);
+    CHECK_THAT(r.output, Catch::Contains("'u[3]'"));
+
+    r = Execute(url, prefix, {(dir / "missing.json").string(), "--wait"}, (dir / "client-missing.log").string());
+    CHECK(r.rc == 1);
+    CHECK_THAT(r.output, Catch::Contains("no such file"));
+
+    r = Execute(url, prefix, {plan_file.string(), "--out", (dir / "x.json").string()}, (dir / "client-nowait.log").string());
+    CHECK(r.rc == 1);
+    CHECK_THAT(r.output, Catch::Contains("--out needs --wait"));
+  }
+
+  // 5. A bridge that is heard but never executes it (here: only its heartbeat, published by the
+  //    test): the timeout says that nothing was executed.
+  {
+    lcm::LCM lcm(url);
+    REQUIRE(lcm.good());
+    const std::string silent = prefix + "SILENT_";
+    test::ChildProcess client(INSAT_CLIENT_EXE,
+                              {"--lcm-url", url, "--channel-prefix", silent, "execute", plan_file.string(), "--wait", "--timeout", "1.5"},
+                              (dir / "client-silent.log").string());
+    insat::robot_status_t heartbeat{};
+    heartbeat.mode = insat::robot_status_t::IDLE;
+    const auto t0 = std::chrono::steady_clock::now();
+    while (!client.WaitExit(0.02) && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(20)) {
+      lcm.publish(silent + "ROBOT_STATUS", &heartbeat);
+    }
+    REQUIRE(client.WaitExit(0.0));
+    INFO(client.log());
+    CHECK(client.exit_code() == 8);
+    CHECK_THAT(client.log(), Catch::Contains("within 1.5 s") && Catch::Contains("nothing was executed"));
+  }
   std::filesystem::remove_all(dir);
 }
