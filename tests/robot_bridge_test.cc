@@ -517,6 +517,13 @@ std::string ReadText(const std::string& file) {
   return s.str();
 }
 
+// A number as the table prints it (2 decimals).
+std::string fmt2(double x) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.2f", x);
+  return buf;
+}
+
 // RMS of joint j's torque in a plan.json (u held per interval).
 double PlanRms(const nlohmann::json& plan, int j) {
   double sum = 0.0;
@@ -765,5 +772,50 @@ TEST_CASE("insat-client execute: a stored Gen3 plan.json on insat-bridge, as is 
     CHECK(client.exit_code() == 8);
     CHECK_THAT(client.log(), Catch::Contains("within 1.5 s") && Catch::Contains("nothing was executed"));
   }
+  std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("scripts/table1: two bridges, the table's numbers are the execution logs'", "[lcm]") {
+  const std::filesystem::path plan_file = BaselinePlanFile();
+  const int pid = static_cast<int>(getpid());
+  const auto dir = std::filesystem::temp_directory_path() / ("robot_bridge_table1_" + std::to_string(pid));
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  const std::string build = std::filesystem::path(INSAT_BRIDGE_EXE).parent_path().parent_path().string();
+  // The free-space plan executed among the cabinets (the reverse of the paper's direction).
+  const int rc = test::RunProgram("/usr/bin/python3",
+                                  {(test::SourceDir() / "scripts" / "table1").string(), plan_file.string(), "--freespace",
+                                   test::ScenarioPath("gen3_cabinets"), "--build-dir", build, "--port",
+                                   std::to_string(7700 + (pid + 60) % 250), "--work-dir", (dir / "work").string(), "--out",
+                                   (dir / "table1.md").string(), "--json", (dir / "table1.json").string()},
+                                  (dir / "table1.log").string(), 120.0);
+  INFO(ReadText((dir / "table1.log").string()));
+  REQUIRE(rc == 0);
+  const nlohmann::json t = ReadJson(dir / "table1.json");
+  const std::string md = ReadText((dir / "table1.md").string());
+  for (const char* run : {"braced", "freespace"}) {
+    INFO(run);
+    const nlohmann::json& r = t["runs"][run];
+    const nlohmann::json log = ReadJson(r["log_file"].get<std::string>());
+    CHECK(r["rms_torque"] == log["rms_torque"]);
+    CHECK(r["scenario"] == log["scenario"]);
+    double sum = 0.0;
+    for (const auto& x : log["rms_torque"]) {
+      CHECK(std::isfinite(x.get<double>()));
+      sum += x.get<double>();
+    }
+    CHECK(t["totals_rms_torque_sum"][run].get<double>() == Approx(sum).epsilon(1e-12));
+    CHECK_THAT(md, Catch::Contains(fmt2(sum)));
+  }
+  CHECK(t["runs"]["braced"]["scenario"] == "gen3_cabinets_freespace");
+  CHECK(t["runs"]["freespace"]["scenario"] == "gen3_cabinets");
+  CHECK(t["runs"]["braced"]["completed"] == true);
+  for (int j = 0; j < 7; ++j) {
+    CHECK(t["per_joint_difference"][j].get<double>() ==
+          Approx(t["runs"]["braced"]["rms_torque"][j].get<double>() - t["runs"]["freespace"]["rms_torque"][j].get<double>()));
+  }
+  // Whether the run among the cabinets completed, the table says so.
+  if (t["runs"]["freespace"]["completed"] == false) CHECK_THAT(md, Catch::Contains("did not complete"));
+  CHECK_THAT(md, Catch::Contains("| **total** (sum over joints) |") && Catch::Contains("joint_7") && Catch::Contains("66.86"));
   std::filesystem::remove_all(dir);
 }
