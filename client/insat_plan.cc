@@ -57,6 +57,10 @@ int main(int argc, char** argv) {
   app.add_option("--resolution", options.lattice.resolution, "lattice resolution delta [rad]")->check(CLI::PositiveNumber)->capture_default_str();
   app.add_option("--time-limit", time_limit, "planning time limit [s]")->check(CLI::PositiveNumber)->capture_default_str();
   app.add_option("--max-expansions", options.max_expansions, "stop after this many expansions (0: no limit)")->capture_default_str();
+  app.add_option("--max-projection", options.lattice.max_projection_distance,
+                 "a contact projection may move a successor at most this far [rad, max-norm] (0: no bound)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   app.add_option("--segment-iterations", options.segment.max_iterations, "SCvx iteration budget of one segment O")->check(CLI::NonNegativeNumber)->capture_default_str();
   app.add_option("--whole-iterations", options.whole.max_iterations, "SCvx iteration budget of the warm-started O_w")->check(CLI::NonNegativeNumber)->capture_default_str();
   app.add_option("--max-segment", options.max_segment_distance, "skip ancestors farther than this from a successor [rad, max-norm] (0: 2.5 x resolution)")->check(CLI::NonNegativeNumber)->capture_default_str();
@@ -67,6 +71,10 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"euclidean", "static-path"}))->capture_default_str();
   app.add_option("--static-eps", options.static_path_epsilon, "epsilon of the static path search")->check(CLI::Range(1.0, 1e6))->capture_default_str();
   app.add_option("--static-expansions", options.static_path_max_expansions, "budget of the static path search")->check(CLI::PositiveNumber)->capture_default_str();
+  app.add_option("--static-contact-cost", options.static_path_contact_cost,
+                 "static path search: added per step that ends in contact [rad] (0: path length alone; > 0 prefers free space)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   app.add_option("--static-inflation", options.static_path_inflation, "experience-graph inflation: cost per rad off the static path")->check(CLI::Range(1.0, 1e6))->capture_default_str();
   app.add_option("--out", out, "write plan.json here (docs/plan-format.md)");
   app.add_option("--start", start_text, "start configuration q (space-separated, at rest) instead of the 'start' keyframe");

@@ -78,6 +78,7 @@ class ContactDynamics {
   double control_interval() const { return options_.substeps * model_->opt.timestep; }  ///< dt [s]
   const ContactDynamicsOptions& options() const { return options_; }
   const Scenario& scenario() const { return *scenario_; }
+  const std::shared_ptr<const Scenario>& shared_scenario() const { return scenario_; }
   const mjModel& model() const { return *model_; }
   mjData& data() { return *data_; }
 

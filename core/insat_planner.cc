@@ -59,8 +59,9 @@ InsatOptions InsatOptions::Defaults() {
 
 void InsatOptions::Validate() const {
   if (!(epsilon >= 0.0) || !std::isfinite(epsilon)) throw std::invalid_argument("InsatOptions: epsilon must be >= 0");
-  if (!(static_path_epsilon >= 1.0) || !(static_path_inflation >= 1.0) || static_path_max_expansions < 1) {
-    throw std::invalid_argument("InsatOptions: static_path_epsilon and static_path_inflation must be >= 1, max expansions >= 1");
+  if (!(static_path_epsilon >= 1.0) || !(static_path_inflation >= 1.0) || static_path_max_expansions < 1 ||
+      !(static_path_contact_cost >= 0.0)) {
+    throw std::invalid_argument("InsatOptions: static_path_epsilon and static_path_inflation must be >= 1, max expansions >= 1, contact cost >= 0");
   }
   lattice.Validate();
   if (!(max_segment_distance >= 0.0)) throw std::invalid_argument("InsatOptions: max_segment_distance must be >= 0");
@@ -237,7 +238,7 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
   StaticPath static_path;
   if (options_.heuristic == InsatOptions::Heuristic::kStaticPath) {
     static_path = FindStaticPath(lattice_, scratch, options_.static_path_epsilon, options_.static_path_max_expansions,
-                                 [&] { return stop.ShouldStop(); });
+                                 [&] { return stop.ShouldStop(); }, options_.static_path_contact_cost);
     stats.static_path_expansions = static_path.expansions;
     stats.static_path_seconds = static_path.seconds;
     stats.static_path_evaluations = static_path.evaluations;

@@ -82,6 +82,7 @@ struct InsatOptions {
   Heuristic heuristic = Heuristic::kEuclidean;
   double static_path_epsilon = 2.0;        ///< ε of the static search
   int static_path_max_expansions = 500000; ///< its budget
+  double static_path_contact_cost = 0.0;  ///< [rad] added per static step in contact (FindStaticPath)
   double static_path_inflation = 10.0;     ///< ≥ 1: cost per rad off the path (how strongly it attracts)
   /// Defaults for planning: the interior-point QP backend (thread-safe), first-feasible stops, short
   /// iteration budgets, no horizon retries for O_w.

@@ -22,6 +22,7 @@ void LatticeOptions::Validate() const {
   if (!(surface_band > 0.0)) throw std::invalid_argument("LatticeOptions: surface_band (beta) must be > 0");
   if (projection_iterations < 1) throw std::invalid_argument("LatticeOptions: projection_iterations must be >= 1");
   if (!(projection_max_step > 0.0)) throw std::invalid_argument("LatticeOptions: projection_max_step must be > 0");
+  if (!(max_projection_distance >= 0.0)) throw std::invalid_argument("LatticeOptions: max_projection_distance must be >= 0");
 }
 
 std::string_view ToString(LatticeVerdict verdict) {
@@ -166,6 +167,7 @@ LatticeConfiguration Lattice::Evaluate(const Eigen::VectorXd& q_in, mjData& scra
   }
   if (-contacts.deepest_surface > options_.surface_band) {
     // Paper Fig. 3: push the configuration back out to the surface band.
+    const Eigen::VectorXd raw = c.q;
     if (!Project(c.q, scratch)) {
       c.verdict = LatticeVerdict::kProjectionFailed;
       c.reason = fmt::format("still {:.4f} m inside a contact surface after {} projection steps",
@@ -173,6 +175,15 @@ LatticeConfiguration Lattice::Evaluate(const Eigen::VectorXd& q_in, mjData& scra
       return c;
     }
     c.projected = true;
+    if (options_.max_projection_distance > 0 && (c.q - raw).cwiseAbs().maxCoeff() > options_.max_projection_distance) {
+      // The projection is a correction onto the surface next to the lattice point, not a jump
+      // across the configuration space (least-norm steps along the normals can travel far where a
+      // joint barely moves the contact).
+      c.verdict = LatticeVerdict::kProjectionFailed;
+      c.reason = fmt::format("the contact projection moved it {:.3f} rad (> {:.3f})", (c.q - raw).cwiseAbs().maxCoeff(),
+                             options_.max_projection_distance);
+      return c;
+    }
     if (std::string why = outside(c.q); !why.empty()) {
       c.verdict = LatticeVerdict::kJointLimit;
       c.reason = "projected onto the surface: " + why;
@@ -217,7 +228,7 @@ double StaticPath::Heuristic(const Eigen::VectorXd& x, double inflation) const {
 }
 
 StaticPath FindStaticPath(const Lattice& lattice, mjData& scratch, double epsilon, int max_expansions,
-                          const std::function<bool()>& stop) {
+                          const std::function<bool()>& stop, double contact_cost) {
   const auto t0 = std::chrono::steady_clock::now();
   const Scenario& scenario = lattice.scenario();
   StaticPath path;
@@ -235,6 +246,7 @@ StaticPath FindStaticPath(const Lattice& lattice, mjData& scratch, double epsilo
     bool valid;
     bool projected;
     Eigen::VectorXd q;
+    bool in_contact = false;
   };
   std::map<Lattice::Cell, Evaluated> evaluated;
   std::vector<Node> nodes;
@@ -270,16 +282,17 @@ StaticPath FindStaticPath(const Lattice& lattice, mjData& scratch, double epsilo
         if (hit == evaluated.end()) {
           const LatticeConfiguration e = lattice.Evaluate(succ, scratch);
           ++path.evaluations;
-          hit = evaluated.emplace(raw, Evaluated{e.valid(), e.projected, e.valid() ? e.q : Eigen::VectorXd()}).first;
+          hit = evaluated.emplace(raw, Evaluated{e.valid(), e.projected, e.valid() ? e.q : Eigen::VectorXd(), e.in_contact}).first;
         }
         c = hit->second;
       } else {
         const LatticeConfiguration e = lattice.Evaluate(succ, scratch);
         ++path.evaluations;
-        c = {e.valid(), e.projected, e.q};
+        c = {e.valid(), e.projected, e.q, e.in_contact};
       }
       if (!c.valid) continue;
-      const double g = nodes[static_cast<size_t>(s)].g + (c.q - nodes[static_cast<size_t>(s)].q).norm();
+      const double g =
+          nodes[static_cast<size_t>(s)].g + (c.q - nodes[static_cast<size_t>(s)].q).norm() + (c.in_contact ? contact_cost : 0.0);
       const bool on_lattice = parent_on_lattice && !c.projected;
       const Lattice::Cell cell = lattice.CellOf(c.q);
       auto it = index.find(cell);

@@ -31,6 +31,9 @@ struct LatticeOptions {
   double surface_band = 0.005;    ///< β [m] (Eq. 7); keep equal to ContactDynamicsOptions::surface_band
   int projection_iterations = 25; ///< Gauss–Newton steps of the contact projection
   double projection_max_step = 0.1;  ///< [rad] max-norm of one projection step
+  /// [rad] max-norm: a projection that moves the configuration farther than this from the raw
+  /// successor fails (0: no bound)
+  double max_projection_distance = 0.0;
   BracingOptions bracing;         ///< the in-contact static check (its touch_distance defines "in contact")
   void Validate() const;
 };
@@ -100,7 +103,10 @@ struct StaticPath {
 /// Weighted A* over the lattice with Lattice::Evaluate as the only check (limits, collision,
 /// projection, static torque): whether, and how, the goal is connected to the start by statically
 /// feasible configurations. Stops after max_expansions or when `stop` says so (checked every 256).
+/// `contact_cost` [rad] is added to every step that ends in contact with a surface (0: path length
+/// alone): where free space and contact both connect, it prefers free space (sliding and pivoting
+/// edges are the hardest for the trajectory optimizer), where only contact does, it still uses it.
 StaticPath FindStaticPath(const Lattice& lattice, mjData& scratch, double epsilon, int max_expansions,
-                          const std::function<bool()>& stop = {});
+                          const std::function<bool()>& stop = {}, double contact_cost = 0.0);
 
 }  // namespace insat

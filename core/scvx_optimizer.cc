@@ -121,9 +121,16 @@ void ScvxOptimizer::set_options(const ScvxOptions& options) {
 int ScvxOptimizer::HorizonIntervals(const Eigen::VectorXd& q_from, const Eigen::VectorXd& q_to) const {
   if (options_.intervals > 0) return options_.intervals;
   const Eigen::VectorXd& vlim = scenario().limits().velocity;
-  const double duration = std::clamp(
-      ((q_to - q_from).cwiseAbs().cwiseQuotient(options_.speed_fraction * vlim)).maxCoeff(), options_.min_duration,
-      options_.max_duration);
+  const Eigen::VectorXd& alim = scenario().limits().acceleration;
+  const Eigen::VectorXd distance = (q_to - q_from).cwiseAbs();
+  // The minimum-jerk seed's peak acceleration is (10/√3)·|Δq|/D²: D ≥ √(5.774·|Δq| / (fraction·q̈_lim)).
+  const double velocity_bound = distance.cwiseQuotient(options_.speed_fraction * vlim).maxCoeff();
+  const double acceleration_bound =
+      options_.acceleration_fraction > 0
+          ? (10.0 / std::sqrt(3.0) * distance).cwiseQuotient(options_.acceleration_fraction * alim).cwiseSqrt().maxCoeff()
+          : 0.0;
+  const double duration =
+      std::clamp(std::max(velocity_bound, acceleration_bound), options_.min_duration, options_.max_duration);
   return std::max(1, static_cast<int>(std::ceil(duration / dynamics_.control_interval() - 1e-9)));
 }
 
@@ -185,8 +192,19 @@ ScvxOptimizer::Seed ScvxOptimizer::ColdSeed(const State& from, const SegmentTarg
     // u_fb = M(q) (ω² (q_ref − q) + 2ω (q̇_ref − q̇)): the full mass matrix, since a diagonal one
     // overestimates the inertia of coupled directions and makes the sampled PD oscillate.
     const Eigen::Map<const Eigen::Matrix<mjtNum, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> M(mass.data(), n, n);
+    // Per joint j the bandwidth ω_j ≥ ω, raised until the joint's own stiffness M_jj·ω_j² reaches
+    // seed_stiffness_floor·u_lim,j per rad (a light wrist joint otherwise stalls against the friction
+    // of a braced contact, which does not scale with its inertia), at most seed_max_frequency
+    // (sampled at dt: ω_j·dt must stay well below 2). K = −[W M W, 2 W M] with W = diag(ω_j).
+    Eigen::VectorXd wj = Eigen::VectorXd::Constant(n, w);
+    if (options_.seed_stiffness_floor > 0) {
+      for (int j = 0; j < n; ++j) {
+        wj[j] = std::clamp(std::sqrt(options_.seed_stiffness_floor * ulim[j] / M(j, j)), w,
+                           std::max(w, options_.seed_max_frequency));
+      }
+    }
     seed.gains[i].resize(n, 2 * n);
-    seed.gains[i] << -w * w * M, -2.0 * w * M;
+    seed.gains[i] << -(wj.asDiagonal() * M * wj.asDiagonal()), -2.0 * (M * wj.asDiagonal());
   }
   return seed;
 }
@@ -431,20 +449,6 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
     return result;
   };
 
-  evaluate(cur);
-  if (!seed) {
-    // The interpolation tracked with PD gains, or open loop: whichever has the lower merit (open
-    // loop wins on stable, smooth problems; tracking where the open-loop seed diverges).
-    Iterate tracked = cur;
-    evaluate(tracked, &cold_seed.x_ref, &cold_seed.gains);
-    if (tracked.merit < cur.merit) cur = std::move(tracked);
-    validation_gains = &cold_seed.gains;
-  }
-  if (!std::isfinite(cur.merit)) {
-    return finish(OptimizerStatus::kNumericalError, "the initial rollout failed numerically");
-  }
-  if (try_validate(cur) && opt.stop_at_first_feasible) return finish(OptimizerStatus::kConverged, "");
-
   std::vector<IntervalJacobians> jac(T);
   std::vector<Eigen::MatrixXd> gains(T);
   // Time-varying LQR on the linearization: the tracking gains K_i of the candidate rollouts.
@@ -464,6 +468,57 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
       Pm = 0.5 * (Pm + Pm.transpose());
     }
   };
+  std::vector<IntervalJacobians> seed_jac(T);
+  std::vector<Eigen::MatrixXd> seed_gains(T);
+  evaluate(cur);
+  if (!seed) {
+    // The interpolation tracked with PD gains, or open loop: whichever has the lower merit (open
+    // loop wins on stable, smooth problems; tracking where the open-loop seed diverges).
+    Iterate tracked = cur;
+    evaluate(tracked, &cold_seed.x_ref, &cold_seed.gains);
+    if (tracked.merit < cur.merit) cur = std::move(tracked);
+    validation_gains = &cold_seed.gains;
+  }
+  if (!std::isfinite(cur.merit)) {
+    return finish(OptimizerStatus::kNumericalError, "the initial rollout failed numerically");
+  }
+  if (try_validate(cur) && opt.stop_at_first_feasible) return finish(OptimizerStatus::kConverged, "");
+  // A cold seed that did not validate: its PD gains M(q)·(ω², 2ω) scale with the inertia, so a light
+  // distal joint stalls against the friction of a braced contact (friction does not scale with the
+  // link's inertia). Time-varying LQR gains (tracking_*_scale) know each joint's own dynamics: track
+  // the same reference again with them, and keep what is better. They come from the free-space
+  // dynamics linearized along the rollout: the finite-difference Jacobians across MuJoCo's contacts
+  // give gains that destabilize the braced rollouts they are meant to hold (measured: merit ×100 or
+  // a diverging rollout on every gen3_cabinets start edge, where the free-space gains halve the miss).
+  for (int round = 0; !seed && !have_feasible && round < opt.seed_lqr_rounds; ++round) {
+    if (stop.ShouldStop()) break;
+    const auto t0 = Clock::now();
+    if (!free_dynamics_) {
+      MjModelPtr copy = CopyModel(dynamics_.model());
+      copy->opt.disableflags |= mjDSBL_CONTACT;
+      free_dynamics_ = std::make_unique<ContactDynamics>(
+          dynamics_.shared_scenario(), std::shared_ptr<const mjModel>(copy.release(), MjModelDeleter{}), dynamics_.options());
+    }
+    const std::vector<VirtualContactParameters> no_theta(P);
+    const DynamicsMemory free_memory = free_dynamics_->InitialMemory();
+    for (int i = 0; i < T; ++i) {
+      LinearizeInterval(*free_dynamics_, cur.rollout.x[i], cur.u[i], no_theta, free_memory, opt.linearization, seed_jac[i]);
+      stats.interval_rollouts += seed_jac[i].rollouts;
+      ++stats.linearized_intervals;
+    }
+    stats.linearize_seconds += Since(t0);
+    ComputeTrackingGains(seed_jac, seed_gains);
+    Iterate lqr;
+    lqr.u = cold_seed.u;
+    lqr.theta = cur.theta;
+    evaluate(lqr, &cold_seed.x_ref, &seed_gains);
+    if (kTrace) std::fprintf(stderr, "scvx: seed LQR round %d merit %.4g (was %.4g)\n", round, lqr.merit, cur.merit);
+    if (!(lqr.merit < cur.merit)) break;
+    cur = std::move(lqr);
+    validation_gains = &seed_gains;
+    if (try_validate(cur) && opt.stop_at_first_feasible) return finish(OptimizerStatus::kConverged, "");
+  }
+
   int qp_failures = 0;
   bool need_linearization = true;
   std::vector<int> active;  // candidate pairs reported within range somewhere in the nominal rollout
@@ -728,6 +783,41 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
     ++stats.accepted;
     need_linearization = true;
     if (try_validate(cur) && opt.stop_at_first_feasible) return finish(OptimizerStatus::kConverged, "");
+  // A cold seed that did not validate: its PD gains M(q)·(ω², 2ω) scale with the inertia, so a light
+  // distal joint stalls against the friction of a braced contact (friction does not scale with the
+  // link's inertia). Time-varying LQR gains (tracking_*_scale) know each joint's own dynamics: track
+  // the same reference again with them, and keep what is better. They come from the free-space
+  // dynamics linearized along the rollout: the finite-difference Jacobians across MuJoCo's contacts
+  // give gains that destabilize the braced rollouts they are meant to hold (measured: merit ×100 or
+  // a diverging rollout on every gen3_cabinets start edge, where the free-space gains halve the miss).
+  for (int round = 0; !seed && !have_feasible && round < opt.seed_lqr_rounds; ++round) {
+    if (stop.ShouldStop()) break;
+    const auto t0 = Clock::now();
+    if (!free_dynamics_) {
+      MjModelPtr copy = CopyModel(dynamics_.model());
+      copy->opt.disableflags |= mjDSBL_CONTACT;
+      free_dynamics_ = std::make_unique<ContactDynamics>(
+          dynamics_.shared_scenario(), std::shared_ptr<const mjModel>(copy.release(), MjModelDeleter{}), dynamics_.options());
+    }
+    const std::vector<VirtualContactParameters> no_theta(P);
+    const DynamicsMemory free_memory = free_dynamics_->InitialMemory();
+    for (int i = 0; i < T; ++i) {
+      LinearizeInterval(*free_dynamics_, cur.rollout.x[i], cur.u[i], no_theta, free_memory, opt.linearization, seed_jac[i]);
+      stats.interval_rollouts += seed_jac[i].rollouts;
+      ++stats.linearized_intervals;
+    }
+    stats.linearize_seconds += Since(t0);
+    ComputeTrackingGains(seed_jac, seed_gains);
+    Iterate lqr;
+    lqr.u = cold_seed.u;
+    lqr.theta = cur.theta;
+    evaluate(lqr, &cold_seed.x_ref, &seed_gains);
+    if (kTrace) std::fprintf(stderr, "scvx: seed LQR round %d merit %.4g (was %.4g)\n", round, lqr.merit, cur.merit);
+    if (!(lqr.merit < cur.merit)) break;
+    cur = std::move(lqr);
+    validation_gains = &seed_gains;
+    if (try_validate(cur) && opt.stop_at_first_feasible) return finish(OptimizerStatus::kConverged, "");
+  }
     // Homotopy: the virtual forces become costlier with every accepted step.
     if (weight < opt.virtual_weight_max) {
       weight = std::min(opt.virtual_weight_max, weight * opt.virtual_weight_growth);

@@ -43,6 +43,8 @@ struct ScvxOptions {
   // Horizon: T = intervals, or chosen from the joint distance and the velocity limits.
   int intervals = 0;                      ///< 0: automatic
   double speed_fraction = 0.35;           ///< automatic: duration = max_j |Δq_j| / (fraction · q̇_lim,j)
+  /// automatic: and at least long enough that the minimum-jerk seed peaks at this fraction of q̈_lim (0: off)
+  double acceleration_fraction = 0.7;
   double min_duration = 0.4;              ///< [s] automatic horizon bounds (before the hold)
   double max_duration = 4.0;             ///< (SegmentTarget::hold_intervals are added to the horizon)
   int horizon_retries = 2;                ///< automatic horizon only: solve again this many times ...
@@ -83,9 +85,15 @@ struct ScvxOptions {
   double tracking_position_scale = 0.01;  ///< [rad]
   double tracking_velocity_scale = 0.1;   ///< [rad/s]
   double seed_tracking_frequency = 10.0;  ///< [rad/s] PD bandwidth of the cold seed's rollout
+  /// Cold seed: rounds of re-tracking its reference with time-varying LQR gains (tracking_*_scale)
+  /// on the contact dynamics linearized along the previous rollout (0: the PD rollout alone).
+  int seed_lqr_rounds = 1;
+  /// Cold seed: per-joint stiffness floor [u_lim per rad] raising that joint's PD bandwidth (0: ω for all)
+  double seed_stiffness_floor = 0.0;
+  double seed_max_frequency = 40.0;  ///< [rad/s] cap of the raised per-joint bandwidths
   /// Cold seed: where the free-space inverse-dynamics torque exceeds this fraction of a limit, the
   /// feed-forward is the bracing one (core/static_torque.h: BraceRequiredTorque) at q_ref.
-  double seed_bracing_fraction = 0.9;
+  double seed_bracing_fraction = 1.0;
   /// ... with friction cones narrowed by this factor: a seed at the edge of its cones slides.
   double seed_friction_scale = 0.5;
   /// ... and a cost on contact force (BracingOptions::force_weight), so that the surfaces carry only
@@ -140,6 +148,7 @@ class ScvxOptimizer final : public TrajectoryOptimizer {
                                       const StopCondition& stop, int move_intervals, Seed* precomputed = nullptr);
   struct Problem;
   ContactDynamics dynamics_;
+  std::unique_ptr<ContactDynamics> free_dynamics_;  ///< the same model with contact disabled (seed LQR gains)
   ScvxOptions options_;
   std::unique_ptr<ConvexQpSolver> qp_solver_;
   std::unique_ptr<ConvexQpSolver> fallback_qp_solver_;  // Ipopt, created on the first interior-point failure

@@ -75,6 +75,16 @@ int main(int argc, char** argv) {
   double seed_frequency = -1.0, seed_friction = -1.0;
   app.add_option("--seed-frequency", seed_frequency, "ScvxOptions::seed_tracking_frequency (default: the option's)");
   app.add_option("--seed-friction-scale", seed_friction, "ScvxOptions::seed_friction_scale (default: the option's)");
+  double tracking_scale = -1.0;
+  app.add_option("--tracking-scale", tracking_scale,
+                 "ScvxOptions::tracking_position_scale [rad]; the velocity scale is 10x (default: the options')");
+  double bracing_fraction = -1.0;
+  app.add_option("--seed-bracing-fraction", bracing_fraction, "ScvxOptions::seed_bracing_fraction (default: the option's)");
+  double stiffness_floor = -1.0, max_frequency = -1.0;
+  app.add_option("--seed-stiffness-floor", stiffness_floor, "ScvxOptions::seed_stiffness_floor (default: the option's)");
+  app.add_option("--seed-max-frequency", max_frequency, "ScvxOptions::seed_max_frequency (default: the option's)");
+  int seed_lqr_rounds = -1;
+  app.add_option("--seed-lqr-rounds", seed_lqr_rounds, "ScvxOptions::seed_lqr_rounds (default: the option's)");
   double trust_region = -1.0;
   app.add_option("--trust-region", trust_region, "ScvxOptions::trust_region_initial [N·m] (default: the option's)");
   double goal_tolerance = -1.0;
@@ -129,6 +139,14 @@ int main(int argc, char** argv) {
   options.state_trust_velocity = 10.0 * state_trust;
   if (seed_frequency > 0) options.seed_tracking_frequency = seed_frequency;
   if (seed_friction > 0) options.seed_friction_scale = seed_friction;
+  if (tracking_scale > 0) {
+    options.tracking_position_scale = tracking_scale;
+    options.tracking_velocity_scale = 10.0 * tracking_scale;
+  }
+  if (bracing_fraction > 0) options.seed_bracing_fraction = bracing_fraction;
+  if (stiffness_floor >= 0) options.seed_stiffness_floor = stiffness_floor;
+  if (max_frequency > 0) options.seed_max_frequency = max_frequency;
+  if (seed_lqr_rounds >= 0) options.seed_lqr_rounds = seed_lqr_rounds;
   if (trust_region > 0) options.trust_region_initial = trust_region;
   if (goal_tolerance > 0) options.validation.goal_tolerance = goal_tolerance;
   ScvxOptimizer optimizer(scenario, options);
