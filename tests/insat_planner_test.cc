@@ -241,6 +241,51 @@ TEST_CASE("an invalid start or goal is reported as such") {
   CHECK_THAT(result.message, Catch::Contains("wall"));
 }
 
+TEST_CASE("a projection that would move a successor farther than max_projection_distance fails it") {
+  auto scenario = Load(test::TestModelPath("two_link_table"));
+  MjDataPtr d = MakeData(scenario->model());
+  Eigen::VectorXd into_table(2);
+  into_table << -0.4, 0.0;  // the payload 3 cm inside the table top
+  const LatticeConfiguration free_bound = Lattice(scenario, {}).Evaluate(into_table, *d);
+  REQUIRE(free_bound.valid());
+  REQUIRE(free_bound.projected);
+  const double moved = (free_bound.q - into_table).cwiseAbs().maxCoeff();
+  REQUIRE(moved > 0.01);
+  LatticeOptions tight;
+  tight.max_projection_distance = 0.5 * moved;
+  const LatticeConfiguration refused = Lattice(scenario, tight).Evaluate(into_table, *d);
+  CHECK(refused.verdict == LatticeVerdict::kProjectionFailed);
+  CHECK_THAT(refused.reason, Catch::Contains("projection moved it"));
+  LatticeOptions loose;
+  loose.max_projection_distance = 2.0 * moved;
+  const LatticeConfiguration kept = Lattice(scenario, loose).Evaluate(into_table, *d);
+  CHECK(kept.valid());
+  CHECK((kept.q - free_bound.q).norm() == 0.0);
+}
+
+TEST_CASE("a contact cost makes the static path prefer free space where both connect") {
+  // gen3_shelf_to_table: the payload starts on the shelf board and ends on the table top, both
+  // braced. By joint-space length alone the path slides it along the board and the table; with a
+  // contact cost it lifts off as soon as free space can hold it (the sliding edges are the hardest
+  // for the trajectory optimizer).
+  auto scenario = Load(test::ScenarioPath("gen3_shelf_to_table"));
+  Lattice lattice(scenario, {});
+  MjDataPtr d = MakeData(scenario->model());
+  auto contact_nodes = [&](const StaticPath& p) {
+    int n = 0;
+    for (const auto& q : p.q) n += lattice.Evaluate(q, *d).in_contact ? 1 : 0;
+    return n;
+  };
+  const StaticPath plain = FindStaticPath(lattice, *d, 5.0, 200000);
+  const StaticPath costly = FindStaticPath(lattice, *d, 5.0, 200000, {}, 1.0);
+  REQUIRE(plain.outcome == StaticPath::Outcome::kFound);
+  REQUIRE(costly.outcome == StaticPath::Outcome::kFound);
+  INFO("contact nodes: " << contact_nodes(plain) << " of " << plain.q.size() << " without the cost, "
+                          << contact_nodes(costly) << " of " << costly.q.size() << " with it");
+  REQUIRE(contact_nodes(plain) > 2);  // more than the start and goal
+  CHECK(contact_nodes(costly) < contact_nodes(plain));
+}
+
 TEST_CASE("the static path search connects start and goal through valid lattice nodes, or says it cannot") {
   auto scenario = LedgeInstance();
   Lattice lattice(scenario, {});

@@ -220,3 +220,47 @@ TEST_CASE("the validator rejects torques over the limit and names the reason", "
   CHECK_THAT(r.message, Catch::Contains("torque 1.067x its limit") && Catch::Contains("misses the target"));
   CHECK(r.max_torque_ratio == Approx(1.6 / 1.5));
 }
+
+TEST_CASE("the automatic horizon is long enough for the acceleration limits", "[scvx][horizon]") {
+  // Gen3: q̈_lim 5 rad/s² on joints 1–4. A 0.2 rad step of joint_2 at 0.35 of its 1.3963 rad/s
+  // would take 0.41 s, where the minimum-jerk seed peaks at 6.9 rad/s² (> 5).
+  auto scenario = std::make_shared<const Scenario>(Scenario::Load(test::ScenarioPath("gen3_cabinets")));
+  const Eigen::VectorXd q0 = scenario->start().q;
+  Eigen::VectorXd q1 = q0;
+  q1[1] += 0.2;
+  ScvxOptions options;
+  ScvxOptimizer dut(scenario, options);
+  const double dt = dut.dynamics().control_interval();
+  const double needed = std::sqrt(10.0 / std::sqrt(3.0) * 0.2 / (options.acceleration_fraction * 5.0));
+  CHECK(dut.HorizonIntervals(q0, q1) == static_cast<int>(std::ceil(needed / dt - 1e-9)));
+  options.acceleration_fraction = 0.0;  // off: the velocity limits alone
+  ScvxOptimizer velocity_only(scenario, options);
+  CHECK(velocity_only.HorizonIntervals(q0, q1) ==
+        static_cast<int>(std::ceil(std::max(options.min_duration, 0.2 / (0.35 * 1.3963)) / dt - 1e-9)));
+  CHECK(velocity_only.HorizonIntervals(q0, q1) < dut.HorizonIntervals(q0, q1));
+}
+
+TEST_CASE("the seed's LQR re-tracking moves a light wrist joint that PD gains leave stalled in friction", "[scvx][seed]") {
+  // gen3_shelf_to_table: the 4.7 kg payload rests on the shelf board, braced (free space would need
+  // 1.2x joint_2's limit); turning joint_7 by 0.2 rad turns it on the board. PD gains M(q)·ω² are
+  // tiny for the wrist (its inertia is small, the friction is not): measured 0.172 rad short with PD
+  // alone, 0.115 with one LQR round (free-space gains). The seed alone (no SCvx iteration) is
+  // compared, so only the tracking differs.
+  auto scenario = std::make_shared<const Scenario>(Scenario::Load(test::ScenarioPath("gen3_shelf_to_table")));
+  SegmentTarget to{scenario->start().q, std::nullopt, 0};
+  to.q[6] += 0.2;
+  ScvxOptions options;
+  options.max_iterations = 0;
+  options.horizon_retries = 0;
+  options.seed_lqr_rounds = 0;
+  ScvxOptimizer pd(scenario, options);
+  const OptimizationResult a = pd.Optimize(scenario->start(), to);
+  options.seed_lqr_rounds = 1;
+  ScvxOptimizer lqr(scenario, options);
+  const OptimizationResult b = lqr.Optimize(scenario->start(), to);
+  INFO("PD seed: " << a.validation.message << " | LQR seed: " << b.validation.message);
+  REQUIRE(a.validation.goal_error > 0.1);  // the stall this option is for
+  CHECK(b.validation.goal_error < 0.8 * a.validation.goal_error);
+  CHECK(b.stats.linearized_intervals > 0);
+  CHECK(a.stats.linearized_intervals == 0);
+}
