@@ -178,13 +178,15 @@ ScvxOptimizer::Seed ScvxOptimizer::ColdSeed(const State& from, const SegmentTarg
     mj_rne(&m, &d, 1, seed.u[i].data());  // M(q) q̈ + C(q, q̇) q̇ + G(q), no contact (Eq. 2 with Ω = 0)
     mj_fullM(&m, mass.data(), d.qM);
     if ((seed.u[i].cwiseAbs().array() > options_.seed_bracing_fraction * ulim.array()).any()) {
-      // Near a limit in free space: let the surfaces within reach of q_ref carry what they can
-      // (Eq. 2 with Ω = J_cᵀ f, f in the friction cones). The remaining torque presses the arm
-      // onto the surface, where MuJoCo's contact supplies f.
+      // Beyond a limit in free space: let the surfaces within reach of q_ref carry what they can
+      // (Eq. 2 with Ω = J_cᵀ f, f in the friction cones; where q̇_ref slides a contact point, f is
+      // kinetic friction against the slip, seed_kinetic_friction). The remaining torque presses the
+      // arm onto the surface, where MuJoCo's contact supplies f.
       BracingOptions bracing;
       bracing.friction_scale = options_.seed_friction_scale;
       bracing.force_weight = options_.seed_force_weight;
-      const BracingTorqueCheck braced = BraceRequiredTorque(scenario(), d, q, seed.u[i], bracing);
+      const BracingTorqueCheck braced = BraceRequiredTorque(scenario(), d, q, seed.u[i], bracing, nullptr,
+                                                              options_.seed_kinetic_friction ? &qd : nullptr);
       if (braced.contacts > 0 && braced.message.empty()) seed.u[i] = braced.torque;
     }
     seed.peak_torque_ratio = std::max(seed.peak_torque_ratio, seed.u[i].cwiseAbs().cwiseQuotient(ulim).maxCoeff());
@@ -192,19 +194,8 @@ ScvxOptimizer::Seed ScvxOptimizer::ColdSeed(const State& from, const SegmentTarg
     // u_fb = M(q) (ω² (q_ref − q) + 2ω (q̇_ref − q̇)): the full mass matrix, since a diagonal one
     // overestimates the inertia of coupled directions and makes the sampled PD oscillate.
     const Eigen::Map<const Eigen::Matrix<mjtNum, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> M(mass.data(), n, n);
-    // Per joint j the bandwidth ω_j ≥ ω, raised until the joint's own stiffness M_jj·ω_j² reaches
-    // seed_stiffness_floor·u_lim,j per rad (a light wrist joint otherwise stalls against the friction
-    // of a braced contact, which does not scale with its inertia), at most seed_max_frequency
-    // (sampled at dt: ω_j·dt must stay well below 2). K = −[W M W, 2 W M] with W = diag(ω_j).
-    Eigen::VectorXd wj = Eigen::VectorXd::Constant(n, w);
-    if (options_.seed_stiffness_floor > 0) {
-      for (int j = 0; j < n; ++j) {
-        wj[j] = std::clamp(std::sqrt(options_.seed_stiffness_floor * ulim[j] / M(j, j)), w,
-                           std::max(w, options_.seed_max_frequency));
-      }
-    }
     seed.gains[i].resize(n, 2 * n);
-    seed.gains[i] << -(wj.asDiagonal() * M * wj.asDiagonal()), -2.0 * (M * wj.asDiagonal());
+    seed.gains[i] << -w * w * M, -2.0 * w * M;
   }
   return seed;
 }

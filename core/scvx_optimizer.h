@@ -88,9 +88,6 @@ struct ScvxOptions {
   /// Cold seed: rounds of re-tracking its reference with time-varying LQR gains (tracking_*_scale)
   /// on the contact dynamics linearized along the previous rollout (0: the PD rollout alone).
   int seed_lqr_rounds = 1;
-  /// Cold seed: per-joint stiffness floor [u_lim per rad] raising that joint's PD bandwidth (0: ω for all)
-  double seed_stiffness_floor = 0.0;
-  double seed_max_frequency = 40.0;  ///< [rad/s] cap of the raised per-joint bandwidths
   /// Cold seed: where the free-space inverse-dynamics torque exceeds this fraction of a limit, the
   /// feed-forward is the bracing one (core/static_torque.h: BraceRequiredTorque) at q_ref.
   double seed_bracing_fraction = 1.0;
@@ -99,6 +96,9 @@ struct ScvxOptions {
   /// ... and a cost on contact force (BracingOptions::force_weight), so that the surfaces carry only
   /// what the torques cannot: forces pressed harder than needed lock a sliding or pivoting motion.
   double seed_force_weight = 5e-9;
+  /// ... and where the reference slides a contact point, kinetic friction against the slip instead of
+  /// a cone (BraceRequiredTorque with q̇_ref): the feed-forward pays for the friction it meets.
+  bool seed_kinetic_friction = true;
 
   /// Solver of the convex subproblems. Ipopt (MUMPS) serializes on a process-wide lock; the
   /// interior-point solver of core/interior_point_qp_solver.h is thread-safe (a QP it fails on is

@@ -52,7 +52,7 @@ BracingTorqueCheck CheckBracingTorque(const Scenario& scenario, mjData& data, co
 
 BracingTorqueCheck BraceRequiredTorque(const Scenario& scenario, mjData& data, const Eigen::VectorXd& q,
                                        const Eigen::VectorXd& required, const BracingOptions& options,
-                                       ConvexQpSolver* solver) {
+                                       ConvexQpSolver* solver, const Eigen::VectorXd* qd, double sliding_speed) {
   if (options.pyramid_edges < 4 || options.pyramid_edges % 2 != 0) {
     throw std::invalid_argument("BracingOptions: pyramid_edges must be even and >= 4");
   }
@@ -84,6 +84,18 @@ BracingTorqueCheck BraceRequiredTorque(const Scenario& scenario, mjData& data, c
     const double mu = options.friction_scale * c.friction[0];
     mj_jac(&m, &data, jacp.data(), nullptr, c.pos, m.geom_bodyid[robot]);
     const Eigen::Map<const Eigen::Matrix<mjtNum, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> J(jacp.data(), 3, m.nv);
+    if (qd != nullptr) {
+      const Eigen::Vector3d v = J.leftCols(n) * *qd;  // the robot's contact point velocity
+      const Eigen::Vector3d slip = v - v.dot(normal) * normal;
+      if (slip.norm() > sliding_speed) {
+        // Sliding: Coulomb friction μ·f_n against the slip, the only force the contact can give.
+        const Eigen::Vector3d edge = normal - c.friction[0] * slip.normalized();
+        Eigen::MatrixXd kinetic = Eigen::MatrixXd::Zero(n, K);
+        kinetic.col(0) = J.leftCols(n).transpose() * edge;
+        edge_forces.push_back(std::move(kinetic));  // the other K − 1 columns carry no force
+        continue;
+      }
+    }
     Eigen::MatrixXd edges(n, K);
     for (int k = 0; k < K; ++k) {
       const double angle = 2.0 * M_PI * k / K;

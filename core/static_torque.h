@@ -57,9 +57,13 @@ BracingTorqueCheck CheckBracingTorque(const Scenario& scenario, mjData& data, co
 /// The same QP for any required generalized force τ_req at q (Eq. 2 solved for u with Ω = J_cᵀ f):
 /// u = τ_req − J_cᵀ f, minimum effort, f in the friction cones. With τ_req = G(q) this is the
 /// bracing check; with inverse-dynamics torques M q̈ + C q̇ + G it is a contact-aware feed-forward.
-/// `free_space` is left empty.
+/// `free_space` is left empty. With a joint velocity `qd` (a reference's), a contact whose point
+/// slides tangentially faster than `sliding_speed` gets kinetic friction instead of a cone: the one
+/// force direction n − μ·v̂_t (full μ, opposing the slip), so that the feed-forward pays for the
+/// friction a sliding motion meets instead of counting on friction that helps it.
 BracingTorqueCheck BraceRequiredTorque(const Scenario& scenario, mjData& data, const Eigen::VectorXd& q,
                                        const Eigen::VectorXd& required, const BracingOptions& options = {},
-                                       ConvexQpSolver* solver = nullptr);
+                                       ConvexQpSolver* solver = nullptr, const Eigen::VectorXd* qd = nullptr,
+                                       double sliding_speed = 1e-3);
 
 }  // namespace insat

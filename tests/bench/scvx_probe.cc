@@ -78,11 +78,14 @@ int main(int argc, char** argv) {
   double tracking_scale = -1.0;
   app.add_option("--tracking-scale", tracking_scale,
                  "ScvxOptions::tracking_position_scale [rad]; the velocity scale is 10x (default: the options')");
+  double successors = 0.0;
+  app.add_option("--successors", successors,
+                 "instead of one solve: the 2N raw lattice edges from the start, q ± STEP·e_j (free end velocity, no "
+                 "hold, no projection), one line each and how many validate");
+  int kinetic = -1;
+  app.add_option("--seed-kinetic-friction", kinetic, "ScvxOptions::seed_kinetic_friction, 0 or 1 (default: the option's)");
   double bracing_fraction = -1.0;
   app.add_option("--seed-bracing-fraction", bracing_fraction, "ScvxOptions::seed_bracing_fraction (default: the option's)");
-  double stiffness_floor = -1.0, max_frequency = -1.0;
-  app.add_option("--seed-stiffness-floor", stiffness_floor, "ScvxOptions::seed_stiffness_floor (default: the option's)");
-  app.add_option("--seed-max-frequency", max_frequency, "ScvxOptions::seed_max_frequency (default: the option's)");
   int seed_lqr_rounds = -1;
   app.add_option("--seed-lqr-rounds", seed_lqr_rounds, "ScvxOptions::seed_lqr_rounds (default: the option's)");
   double trust_region = -1.0;
@@ -143,13 +146,28 @@ int main(int argc, char** argv) {
     options.tracking_position_scale = tracking_scale;
     options.tracking_velocity_scale = 10.0 * tracking_scale;
   }
+  if (kinetic >= 0) options.seed_kinetic_friction = kinetic != 0;
   if (bracing_fraction > 0) options.seed_bracing_fraction = bracing_fraction;
-  if (stiffness_floor >= 0) options.seed_stiffness_floor = stiffness_floor;
-  if (max_frequency > 0) options.seed_max_frequency = max_frequency;
   if (seed_lqr_rounds >= 0) options.seed_lqr_rounds = seed_lqr_rounds;
   if (trust_region > 0) options.trust_region_initial = trust_region;
   if (goal_tolerance > 0) options.validation.goal_tolerance = goal_tolerance;
   ScvxOptimizer optimizer(scenario, options);
+  if (successors > 0) {
+    const State from = scenario->start();  // the keyframe, or --start
+    int validated = 0;
+    for (int j = 0; j < scenario->dof(); ++j) {
+      for (const double sign : {+1.0, -1.0}) {
+        SegmentTarget to{from.q, std::nullopt, 0};
+        to.q[j] += sign * successors;
+        const OptimizationResult r = optimizer.Optimize(from, to, StopCondition::AfterSeconds(600));
+        validated += r.feasible() ? 1 : 0;
+        fmt::print("{}{} {:+.3f}: T={} {} | {}\n", scenario->joint_names()[static_cast<size_t>(j)], sign > 0 ? "+" : "-",
+                   sign * successors, r.trajectory.intervals(), r.feasible() ? "OK  " : "FAIL", r.validation.message);
+      }
+    }
+    fmt::print("{} of {} edges validated\n", validated, 2 * scenario->dof());
+    return 0;
+  }
   if (!chain_file.empty()) {
     std::ifstream in(chain_file);
     std::vector<Eigen::VectorXd> path;
