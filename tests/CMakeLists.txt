@@ -68,3 +68,8 @@ insat_add_test(render_test)
 target_link_libraries(render_test PRIVATE PNG::PNG)
 target_compile_definitions(render_test PRIVATE INSAT_BINARY_DIR="${PROJECT_BINARY_DIR}")
 add_dependencies(render_test insat-render)
+
+# scripts/trr and scripts/fig8 (the paper's TRR and Fig. 8) on a real baseline plan.
+add_test(NAME evaluation_scripts_test
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/evaluation_scripts_test.sh ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
+set_tests_properties(evaluation_scripts_test PROPERTIES TIMEOUT 300)

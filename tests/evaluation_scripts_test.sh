@@ -1,0 +1,46 @@
+#!/usr/bin/env bash
+# scripts/trr and scripts/fig8 on a real plan (the baseline on gen3_cabinets_freespace, ~3 s):
+# TRR of a plan against itself is 0, a shifted start is refused, Fig. 8 is written, bad input fails.
+set -euo pipefail
+root=$1
+build=$2
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+fail() { echo "FAIL: $*" >&2; exit 1; }
+
+"$build/client/insat-plan" "$root/configs/scenarios/gen3_cabinets_freespace.xml" --planner baseline --quiet \
+  --out "$tmp/plan.json" >/dev/null
+grep -q '"status": *"solved"' "$tmp/plan.json" || fail "the baseline did not solve gen3_cabinets_freespace"
+
+out=$("$root/scripts/trr" "$tmp/plan.json" "$tmp/plan.json" --json "$tmp/trr.json")
+grep -q 'TRR (rms) = 0.000' <<<"$out" || fail "TRR of a plan against itself is not 0: $out"
+python3 - "$tmp/trr.json" "$tmp/plan.json" <<'PY' || fail "trr --json numbers"
+import json, math, sys
+r = json.load(open(sys.argv[1])); p = json.load(open(sys.argv[2]))
+u, dt = p["u"], p["dt"]
+rms = math.sqrt(sum(dt * sum(x * x for x in ui) for ui in u) / (len(u) * dt))
+assert abs(r["tau_c"]["rms"] - rms) < 1e-9, (r["tau_c"]["rms"], rms)
+assert r["trr"]["rms"] == 0.0 and r["trr"]["l2"] == 0.0
+PY
+
+# A plan whose torques are scaled by 1.5 has TRR 0.5 against the original (the norm is linear).
+python3 - "$tmp/plan.json" "$tmp/scaled.json" "$tmp/shifted.json" <<'PY'
+import json, sys
+p = json.load(open(sys.argv[1]))
+s = dict(p); s["u"] = [[1.5 * x for x in ui] for ui in p["u"]]
+json.dump(s, open(sys.argv[2], "w"))
+q = dict(p); q["q"] = [list(x) for x in p["q"]]; q["q"][0][0] += 0.5
+json.dump(q, open(sys.argv[3], "w"))
+PY
+out=$("$root/scripts/trr" "$tmp/plan.json" "$tmp/scaled.json")
+grep -q 'TRR (rms) = 0.500' <<<"$out" || fail "TRR of 1.5x torques is not 0.5: $out"
+if "$root/scripts/trr" "$tmp/plan.json" "$tmp/shifted.json" >"$tmp/err" 2>&1; then fail "a different start was accepted"; fi
+grep -q "start states differ" "$tmp/err" || fail "no reason for the refused start: $(cat "$tmp/err")"
+if "$root/scripts/trr" "$tmp/plan.json" "$root/README.md" >/dev/null 2>&1; then fail "a non-JSON plan was accepted"; fi
+
+"$root/scripts/fig8" "$tmp/plan.json" --out "$tmp/fig8.png" >/dev/null
+[[ $(stat -c %s "$tmp/fig8.png") -gt 10000 ]] || fail "fig8 wrote no figure"
+head -c 8 "$tmp/fig8.png" | od -An -tx1 | grep -q "89 50 4e 47" || fail "fig8 output is not a PNG"
+echo '{"status": "no_path", "message": "x"}' >"$tmp/none.json"
+if "$root/scripts/fig8" "$tmp/none.json" --out "$tmp/none.png" >/dev/null 2>&1; then fail "fig8 drew an unsolved plan"; fi
+echo "evaluation scripts: ok"
