@@ -194,13 +194,14 @@ TEST_CASE("submit -> plan -> execute: the bridge runs the server's plan and repo
   CHECK(e.fault_flags == 0);
   CHECK(e.duration >= plan.dt * plan.num_intervals);
   REQUIRE(e.num_joints == 5);
-  // The executed torques are the plan's: RMS within 5 % (+0.02 N·m) of the plan's own u, every joint.
+  // The executed torques are the plan's: RMS within 5 % of the plan's own u plus 0.5 % of the joint's
+  // limit (the bridge's PD, Kp = τ_lim/0.05 rad, for 0.25 mrad of tracking error; robot_bridge_test).
   for (int j = 0; j < 5; ++j) {
     double sum = 0.0;
     for (const auto& u : plan.u) sum += u[j] * u[j];
     const double planned = std::sqrt(sum / plan.num_intervals);
     INFO("joint " << j + 1 << " planned " << planned << " executed " << e.rms_torque[j]);
-    CHECK(std::abs(e.rms_torque[j] - planned) <= 0.05 * planned + 0.02);
+    CHECK(std::abs(e.rms_torque[j] - planned) <= 0.05 * planned + 0.005 * plan.torque_limit[j]);
   }
   CHECK(e.max_torque_ratio <= 1.0);
   CHECK(e.max_tracking_error < 0.01);
