@@ -774,41 +774,6 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
     ++stats.accepted;
     need_linearization = true;
     if (try_validate(cur) && opt.stop_at_first_feasible) return finish(OptimizerStatus::kConverged, "");
-  // A cold seed that did not validate: its PD gains M(q)·(ω², 2ω) scale with the inertia, so a light
-  // distal joint stalls against the friction of a braced contact (friction does not scale with the
-  // link's inertia). Time-varying LQR gains (tracking_*_scale) know each joint's own dynamics: track
-  // the same reference again with them, and keep what is better. They come from the free-space
-  // dynamics linearized along the rollout: the finite-difference Jacobians across MuJoCo's contacts
-  // give gains that destabilize the braced rollouts they are meant to hold (measured: merit ×100 or
-  // a diverging rollout on every gen3_cabinets start edge, where the free-space gains halve the miss).
-  for (int round = 0; !seed && !have_feasible && round < opt.seed_lqr_rounds; ++round) {
-    if (stop.ShouldStop()) break;
-    const auto t0 = Clock::now();
-    if (!free_dynamics_) {
-      MjModelPtr copy = CopyModel(dynamics_.model());
-      copy->opt.disableflags |= mjDSBL_CONTACT;
-      free_dynamics_ = std::make_unique<ContactDynamics>(
-          dynamics_.shared_scenario(), std::shared_ptr<const mjModel>(copy.release(), MjModelDeleter{}), dynamics_.options());
-    }
-    const std::vector<VirtualContactParameters> no_theta(P);
-    const DynamicsMemory free_memory = free_dynamics_->InitialMemory();
-    for (int i = 0; i < T; ++i) {
-      LinearizeInterval(*free_dynamics_, cur.rollout.x[i], cur.u[i], no_theta, free_memory, opt.linearization, seed_jac[i]);
-      stats.interval_rollouts += seed_jac[i].rollouts;
-      ++stats.linearized_intervals;
-    }
-    stats.linearize_seconds += Since(t0);
-    ComputeTrackingGains(seed_jac, seed_gains);
-    Iterate lqr;
-    lqr.u = cold_seed.u;
-    lqr.theta = cur.theta;
-    evaluate(lqr, &cold_seed.x_ref, &seed_gains);
-    if (kTrace) std::fprintf(stderr, "scvx: seed LQR round %d merit %.4g (was %.4g)\n", round, lqr.merit, cur.merit);
-    if (!(lqr.merit < cur.merit)) break;
-    cur = std::move(lqr);
-    validation_gains = &seed_gains;
-    if (try_validate(cur) && opt.stop_at_first_feasible) return finish(OptimizerStatus::kConverged, "");
-  }
     // Homotopy: the virtual forces become costlier with every accepted step.
     if (weight < opt.virtual_weight_max) {
       weight = std::min(opt.virtual_weight_max, weight * opt.virtual_weight_growth);
