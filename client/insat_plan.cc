@@ -76,6 +76,10 @@ int main(int argc, char** argv) {
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
   app.add_option("--static-inflation", options.static_path_inflation, "experience-graph inflation: cost per rad off the static path")->check(CLI::Range(1.0, 1e6))->capture_default_str();
+  bool no_refinement = false;
+  app.add_flag("--no-bracing-refinement", no_refinement,
+               "keep the search's plan as it is (default: RefineBracing lets the surfaces it touches carry load where "
+               "that validates with lower effort)");
   app.add_option("--out", out, "write plan.json here (docs/plan-format.md)");
   app.add_option("--start", start_text, "start configuration q (space-separated, at rest) instead of the 'start' keyframe");
   app.add_flag("--quiet", quiet, "no progress line");
@@ -94,6 +98,7 @@ int main(int argc, char** argv) {
   const bool use_baseline = planner_name == "baseline";
   if (endpoint_contact == "allow") baseline.endpoint_contact = BaselineOptions::EndpointContact::kAllowResting;
   if (heuristic == "static-path") options.heuristic = InsatOptions::Heuristic::kStaticPath;
+  if (no_refinement) options.bracing_refinement = false;
 
   std::shared_ptr<const Scenario> scenario;
   try {
@@ -172,6 +177,12 @@ int main(int argc, char** argv) {
     fmt::print(stderr, "  plan: {:.2f} s, {} intervals, max |u|/u_lim {:.3f}, goal error {:.4f} rad, in contact {:.0f}% of the time\n",
                result.trajectory.duration(), result.trajectory.intervals(), result.validation.max_torque_ratio,
                result.validation.goal_error, 100.0 * result.trajectory.contact_fraction());
+    if (options.bracing_refinement && !use_baseline) {
+      const double after = result.trajectory.cost.effort;
+      fmt::print(stderr, "  bracing refinement: {} braced candidates kept over {} contact phases, effort {:.4f} -> {:.4f} ({:+.1f} %) in {:.1f} s\n",
+                 s.refinement_braced, s.refinement_phases, s.refinement_effort_before, after,
+                 s.refinement_effort_before > 0 ? 100.0 * (after / s.refinement_effort_before - 1.0) : 0.0, s.refinement_seconds);
+    }
   }
   if (!out.empty()) {
     std::ofstream f(out);

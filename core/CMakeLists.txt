@@ -5,6 +5,7 @@ add_library(insat_core
   virtual_contact_model.cc
   contact_dynamics.cc
   static_torque.cc
+  bracing_refinement.cc
   linearization.cc
   trajectory.cc
   trajectory_validator.cc

@@ -473,6 +473,24 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
         result.validation = std::move(edge.validation);
         stats.best_heuristic = 0.0;
         stats.open_size = open_size();
+        if (options_.bracing_refinement) {
+          BracingRefinementOptions refinement = options_.refinement;
+          refinement.validation = options_.segment.validation;  // x^G's tolerance
+          try {
+            const BracingRefinementResult refined =
+                RefineBracing(workers_.front()->whole->dynamics(), result.trajectory, edge.target, refinement, stop);
+            stats.refinement_phases = refined.phases;
+            stats.refinement_braced = refined.braced_phases;
+            stats.refinement_effort_before = refined.effort_before;
+            stats.refinement_seconds = refined.seconds;
+            result.trajectory = refined.trajectory;
+            result.validation = refined.validation;
+          } catch (const std::exception& e) {
+            // The search's plan stays (it is validated); the refinement could not start from it.
+            return finish(PlanStatus::kSolved, fmt::format("validated plan from start to goal (virtual forces off); "
+                                                           "bracing refinement skipped: {}", e.what()));
+          }
+        }
         return finish(PlanStatus::kSolved, "validated plan from start to goal (virtual forces off)");
       }
       const double cost = EffortCost(edge.trajectory, scenario_->limits());

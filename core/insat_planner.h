@@ -43,6 +43,7 @@
 #include <string_view>
 #include <vector>
 
+#include "core/bracing_refinement.h"
 #include "core/lattice.h"
 #include "core/planner.h"
 #include "core/scenario.h"
@@ -84,6 +85,10 @@ struct InsatOptions {
   int static_path_max_expansions = 500000; ///< its budget
   double static_path_contact_cost = 0.0;  ///< [rad] added per static step in contact (FindStaticPath)
   double static_path_inflation = 10.0;     ///< ≥ 1: cost per rad off the path (how strongly it attracts)
+  /// After the search: RefineBracing on the plan (core/bracing_refinement.h), which lets the surfaces
+  /// the plan touches carry load where that validates with lower effort. Off: the search's own plan.
+  bool bracing_refinement = true;
+  BracingRefinementOptions refinement;     ///< its validation options are the segment optimizer's
   /// Defaults for planning: the interior-point QP backend (thread-safe), first-feasible stops, short
   /// iteration budgets, no horizon retries for O_w.
   static InsatOptions Defaults();
@@ -108,6 +113,10 @@ struct PlanStats {
   int static_path_evaluations = 0;    ///< kStaticPath: its Lattice::Evaluate calls
   int static_path_nodes = 0;          ///< kStaticPath: nodes of the path found (0: none, Euclidean used)
   double static_path_seconds = 0.0;
+  int refinement_phases = 0;          ///< bracing_refinement: contact phases of the search's plan
+  int refinement_braced = 0;          ///< ... phase candidates kept (RefineBracing's braced_phases)
+  double refinement_effort_before = 0.0;  ///< ... Σ dt‖u/u_lim‖² of the search's plan
+  double refinement_seconds = 0.0;
   double optimization_seconds = 0.0;  ///< in GenerateTrajectory, summed over workers
   double lattice_seconds = 0.0;       ///< in successor checks (projection, static torque), summed over workers
   double search_seconds = 0.0;        ///< coordinator time outside the workers

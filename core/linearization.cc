@@ -5,6 +5,8 @@
 #include <stdexcept>
 #include <vector>
 
+#include <Eigen/Cholesky>
+
 namespace insat {
 
 void LinearizeInterval(ContactDynamics& dynamics, const Eigen::VectorXd& x, const Eigen::VectorXd& u,
@@ -97,6 +99,28 @@ void LinearizeInterval(ContactDynamics& dynamics, const Eigen::VectorXd& x, cons
     }
   }
   if (nominal_report) *nominal_report = std::move(report);
+}
+
+std::vector<Eigen::MatrixXd> TrackingGains(const std::vector<IntervalJacobians>& J, double position_scale,
+                                           double velocity_scale, const Eigen::VectorXd& torque_limit) {
+  const Eigen::Index n = torque_limit.size();
+  Eigen::VectorXd qdiag(2 * n);
+  qdiag << Eigen::VectorXd::Constant(n, 1.0 / (position_scale * position_scale)),
+      Eigen::VectorXd::Constant(n, 1.0 / (velocity_scale * velocity_scale));
+  const Eigen::MatrixXd Q = qdiag.asDiagonal();
+  const Eigen::MatrixXd R = torque_limit.cwiseInverse().cwiseAbs2().asDiagonal();
+  std::vector<Eigen::MatrixXd> K(J.size());
+  Eigen::MatrixXd P = Q;
+  for (int i = static_cast<int>(J.size()) - 1; i >= 0; --i) {
+    const Eigen::MatrixXd& A = J[static_cast<size_t>(i)].A;
+    const Eigen::MatrixXd& B = J[static_cast<size_t>(i)].B;
+    const Eigen::MatrixXd BtP = B.transpose() * P;
+    Eigen::MatrixXd& Ki = K[static_cast<size_t>(i)];
+    Ki = -(R + BtP * B).ldlt().solve(BtP * A);
+    P = Q + A.transpose() * P * (A + B * Ki);
+    P = 0.5 * (P + P.transpose());
+  }
+  return K;
 }
 
 }  // namespace insat

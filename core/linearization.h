@@ -13,6 +13,7 @@
 // nominal interval are exactly zero (their virtual force is cut off) and are not computed.
 
 #include <span>
+#include <vector>
 
 #include <Eigen/Core>
 
@@ -39,5 +40,11 @@ void LinearizeInterval(ContactDynamics& dynamics, const Eigen::VectorXd& x, cons
                        std::span<const VirtualContactParameters> theta, const DynamicsMemory& memory,
                        const LinearizationOptions& options, IntervalJacobians& out,
                        IntervalReport* nominal_report = nullptr);
+
+/// Time-varying LQR tracking gains K_i (u_i = u_ref,i + K_i (x_i − x_ref,i)) on the linearization
+/// J_0..J_{T−1}: the backward Riccati recursion with Q = diag(1/position_scale², 1/velocity_scale²)
+/// on the state error, R = diag(1/u_lim²) on the torque, and Q as the terminal cost.
+std::vector<Eigen::MatrixXd> TrackingGains(const std::vector<IntervalJacobians>& J, double position_scale,
+                                           double velocity_scale, const Eigen::VectorXd& torque_limit);
 
 }  // namespace insat

@@ -444,23 +444,14 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
   std::vector<Eigen::MatrixXd> gains(T);
   // Time-varying LQR on the linearization: the tracking gains K_i of the candidate rollouts.
   auto ComputeTrackingGains = [&](const std::vector<IntervalJacobians>& J, std::vector<Eigen::MatrixXd>& K) {
-    Eigen::VectorXd qdiag(nx);
-    qdiag << Eigen::VectorXd::Constant(n, 1.0 / (opt.tracking_position_scale * opt.tracking_position_scale)),
-        Eigen::VectorXd::Constant(n, 1.0 / (opt.tracking_velocity_scale * opt.tracking_velocity_scale));
-    const Eigen::MatrixXd Q = qdiag.asDiagonal();
-    const Eigen::MatrixXd R = lim.torque.cwiseInverse().cwiseAbs2().asDiagonal();
-    Eigen::MatrixXd Pm = Q;
-    for (int i = T - 1; i >= 0; --i) {
-      const Eigen::MatrixXd& Ai = J[i].A;
-      const Eigen::MatrixXd& Bi = J[i].B;
-      const Eigen::MatrixXd BtP = Bi.transpose() * Pm;
-      K[i] = -(R + BtP * Bi).ldlt().solve(BtP * Ai);
-      Pm = Q + Ai.transpose() * Pm * (Ai + Bi * K[i]);
-      Pm = 0.5 * (Pm + Pm.transpose());
-    }
+    K = TrackingGains(J, opt.tracking_position_scale, opt.tracking_velocity_scale, lim.torque);
   };
   std::vector<IntervalJacobians> seed_jac(T);
   std::vector<Eigen::MatrixXd> seed_gains(T);
+  // A warm start with no SCvx iterations (the planner's O_w at --whole-iterations 0) is only
+  // validated: its virtual-force rollout is needed only to report a failure.
+  const bool validate_only = seed != nullptr && opt.max_iterations == 0;
+  if (validate_only && consider(cur.u)) return finish(OptimizerStatus::kConverged, "");
   evaluate(cur);
   if (!seed) {
     // The interpolation tracked with PD gains, or open loop: whichever has the lower merit (open
@@ -473,7 +464,7 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
   if (!std::isfinite(cur.merit)) {
     return finish(OptimizerStatus::kNumericalError, "the initial rollout failed numerically");
   }
-  if (try_validate(cur) && opt.stop_at_first_feasible) return finish(OptimizerStatus::kConverged, "");
+  if (!validate_only && try_validate(cur) && opt.stop_at_first_feasible) return finish(OptimizerStatus::kConverged, "");
   // A cold seed that did not validate: its PD gains M(q)·(ω², 2ω) scale with the inertia, so a light
   // distal joint stalls against the friction of a braced contact (friction does not scale with the
   // link's inertia). Time-varying LQR gains (tracking_*_scale) know each joint's own dynamics: track
@@ -481,8 +472,8 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
   // dynamics linearized along the rollout: the finite-difference Jacobians across MuJoCo's contacts
   // give gains that destabilize the braced rollouts they are meant to hold (measured: merit ×100 or
   // a diverging rollout on every gen3_cabinets start edge, where the free-space gains halve the miss).
-  for (int round = 0; !seed && !have_feasible && round < opt.seed_lqr_rounds; ++round) {
-    if (stop.ShouldStop()) break;
+  // Tracking gains from the free-space dynamics (contact disabled) linearized along an iterate.
+  auto FreeSpaceTrackingGains = [&](const Iterate& it, std::vector<Eigen::MatrixXd>& K) {
     const auto t0 = Clock::now();
     if (!free_dynamics_) {
       MjModelPtr copy = CopyModel(dynamics_.model());
@@ -493,12 +484,16 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
     const std::vector<VirtualContactParameters> no_theta(P);
     const DynamicsMemory free_memory = free_dynamics_->InitialMemory();
     for (int i = 0; i < T; ++i) {
-      LinearizeInterval(*free_dynamics_, cur.rollout.x[i], cur.u[i], no_theta, free_memory, opt.linearization, seed_jac[i]);
+      LinearizeInterval(*free_dynamics_, it.rollout.x[i], it.u[i], no_theta, free_memory, opt.linearization, seed_jac[i]);
       stats.interval_rollouts += seed_jac[i].rollouts;
       ++stats.linearized_intervals;
     }
     stats.linearize_seconds += Since(t0);
-    ComputeTrackingGains(seed_jac, seed_gains);
+    ComputeTrackingGains(seed_jac, K);
+  };
+  for (int round = 0; !seed && !have_feasible && round < opt.seed_lqr_rounds; ++round) {
+    if (stop.ShouldStop()) break;
+    FreeSpaceTrackingGains(cur, seed_gains);
     Iterate lqr;
     lqr.u = cold_seed.u;
     lqr.theta = cur.theta;
@@ -536,7 +531,11 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
       for (int p = 0; p < P; ++p) {
         if (in_range[p]) active.push_back(p);
       }
-      ComputeTrackingGains(jac, gains);
+      if (opt.free_space_tracking_gains) {
+        FreeSpaceTrackingGains(cur, gains);
+      } else {
+        ComputeTrackingGains(jac, gains);
+      }
       validation_gains = &gains;
       need_linearization = false;
     }
@@ -760,6 +759,9 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
       fmt::print(stderr, "scvx it {:3d} r {:9.4g} w {:8.3g} J {:10.5g} pred {:10.4g} act {:10.4g} rho {:7.3f} qp_it {} | eff {:.4g} virt {:.4g} goal {:.4g} viol {:.4g}\n",
                  stats.iterations, radius, weight, cur.merit, predicted, actual, rho, sol.iterations, cur.cost.effort,
                  cur.cost.virtual_penalty, cur.cost.goal_error, cur.cost.constraint_violation);
+      fmt::print(stderr, "    candidate: eff {:.4g} virt {:.4g} goal {:.4g} viol {:.4g} max|u|/lim {:.3f} numerr {}\n", cand.cost.effort,
+                 cand.cost.virtual_penalty, cand.cost.goal_error, cand.cost.constraint_violation, cand.cost.max_torque_ratio,
+                 cand.rollout.numerical_error_interval);
     }
     if (rho < opt.rho0) {
       radius /= opt.trust_shrink;  // reject

@@ -84,6 +84,10 @@ struct ScvxOptions {
   // 1/scale², R = diag of 1/u_lim²): see scvx_optimizer.cc on open-loop instability.
   double tracking_position_scale = 0.01;  ///< [rad]
   double tracking_velocity_scale = 0.1;   ///< [rad/s]
+  /// SCvx candidates (and their validation) track with gains from the free-space linearization (contact
+  /// disabled) instead of the contact one, whose finite differences across MuJoCo's contacts give gains
+  /// that destabilize braced rollouts (see scvx_optimizer.cc). Costs a second linearization per step.
+  bool free_space_tracking_gains = false;
   double seed_tracking_frequency = 10.0;  ///< [rad/s] PD bandwidth of the cold seed's rollout
   /// Cold seed: rounds of re-tracking its reference with time-varying LQR gains (tracking_*_scale)
   /// on the contact dynamics linearized along the previous rollout (0: the PD rollout alone).

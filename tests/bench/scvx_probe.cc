@@ -9,6 +9,8 @@
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
+#include "core/bracing_refinement.h"
+#include "core/plan_json.h"
 #include "core/scvx_optimizer.h"
 #include "core/static_torque.h"
 #include "core/trajectory_validator.h"
@@ -88,6 +90,10 @@ int main(int argc, char** argv) {
   app.add_option("--seed-bracing-fraction", bracing_fraction, "ScvxOptions::seed_bracing_fraction (default: the option's)");
   int seed_lqr_rounds = -1;
   app.add_option("--seed-lqr-rounds", seed_lqr_rounds, "ScvxOptions::seed_lqr_rounds (default: the option's)");
+  double goal_penalty = -1.0;
+  app.add_option("--goal-penalty", goal_penalty, "ScvxOptions::goal_penalty (default: the option's)");
+  int free_gains = -1;
+  app.add_option("--free-space-gains", free_gains, "ScvxOptions::free_space_tracking_gains, 0 or 1 (default: the option's)");
   double trust_region = -1.0;
   app.add_option("--trust-region", trust_region, "ScvxOptions::trust_region_initial [N·m] (default: the option's)");
   double goal_tolerance = -1.0;
@@ -97,6 +103,18 @@ int main(int argc, char** argv) {
                  "instead of optimizing: replay plan.json's torques from the start in plain MuJoCo (a fresh "
                  "ContactDynamics, virtual forces off) and validate them against the goal, held --hold intervals")
       ->check(CLI::ExistingFile);
+  std::string refine_file;
+  app.add_option("--refine-plan", refine_file,
+                 "instead of a cold solve: plan.json's torques as the warm start of O_w from the start to the goal "
+                 "(held --hold intervals), --iterations SCvx iterations; prints the effort before and after")
+      ->check(CLI::ExistingFile);
+  std::string brace_file;
+  app.add_option("--refine-bracing", brace_file,
+                 "instead of optimizing: RefineBracing on plan.json (from the start to the goal, held --hold "
+                 "intervals); --out writes the refined plan's q, qd, u and contact as plan.json fields")
+      ->check(CLI::ExistingFile);
+  std::string out_file;
+  app.add_option("--out", out_file, "with --refine-bracing: write the refined plan (the input plan.json with q, qd, u, contact replaced)");
   bool dump = false;
   app.add_flag("--dump", dump, "print the returned iterate's plain-MuJoCo replay per interval (q, windowed acceleration, torque, contact)");
   CLI11_PARSE(app, argc, argv);
@@ -150,6 +168,8 @@ int main(int argc, char** argv) {
   if (bracing_fraction > 0) options.seed_bracing_fraction = bracing_fraction;
   if (seed_lqr_rounds >= 0) options.seed_lqr_rounds = seed_lqr_rounds;
   if (trust_region > 0) options.trust_region_initial = trust_region;
+  if (goal_penalty > 0) options.goal_penalty = goal_penalty;
+  if (free_gains >= 0) options.free_space_tracking_gains = free_gains != 0;
   if (goal_tolerance > 0) options.validation.goal_tolerance = goal_tolerance;
   ScvxOptimizer optimizer(scenario, options);
   if (successors > 0) {
@@ -217,6 +237,71 @@ int main(int argc, char** argv) {
     }
     fmt::print("{} edges, {} failed, {:.1f} s\n", path.size() - 1, failures, seconds);
     return failures == 0 ? 0 : 1;
+  }
+  if (!brace_file.empty()) {
+    std::ifstream in(brace_file);
+    nlohmann::json plan = nlohmann::json::parse(in);
+    ContactDynamics dynamics(scenario);
+    Trajectory t;
+    t.dt = dynamics.control_interval();
+    for (const auto& row : plan.at("u")) {
+      Eigen::VectorXd ui(scenario->dof());
+      for (int j = 0; j < scenario->dof(); ++j) ui[j] = row.at(static_cast<size_t>(j)).get<double>();
+      t.u.push_back(ui);
+    }
+    const SegmentTarget to{scenario->goal().q, scenario->goal().qd, hold};
+    t.x = Rollout(dynamics, StackState(scenario->start()), t.u).x;
+    BracingRefinementOptions ro;
+    ro.validation = options.validation;
+    const BracingRefinementResult r = RefineBracing(dynamics, t, to, ro);
+    fmt::print("refine-bracing {}: {} contact phases, {} braced ({} candidates validated), effort {:.4f} -> {:.4f} "
+               "({:+.1f} %), contact {:.2f} -> {:.2f}, {:.1f} s | {}\n",
+               brace_file, r.phases, r.braced_phases, r.candidates, r.effort_before, r.effort_after,
+               100.0 * (r.effort_after / r.effort_before - 1.0), t.contact_fraction(), r.trajectory.contact_fraction(),
+               r.seconds, r.validation.message);
+    if (!out_file.empty()) {
+      const Trajectory& rt = r.trajectory;
+      nlohmann::json q = nlohmann::json::array(), qd = nlohmann::json::array(), u = nlohmann::json::array(), c = nlohmann::json::array();
+      const int n = scenario->dof();
+      for (const auto& x : rt.x) {
+        q.push_back(std::vector<double>(x.data(), x.data() + n));
+        qd.push_back(std::vector<double>(x.data() + n, x.data() + 2 * n));
+      }
+      for (const auto& ui : rt.u) u.push_back(std::vector<double>(ui.data(), ui.data() + n));
+      for (const auto b : rt.contact) c.push_back(SurfaceNames(*scenario, b));
+      plan["q"] = q;
+      plan["qd"] = qd;
+      plan["u"] = u;
+      plan["contact"] = c;
+      plan["effort"] = r.effort_after;
+      plan["contact_fraction"] = rt.contact_fraction();
+      plan["max_torque_ratio"] = r.validation.max_torque_ratio;
+      plan["goal_error"] = r.validation.goal_error;
+      std::ofstream(out_file) << plan.dump(1) << "\n";
+      fmt::print("wrote {}\n", out_file);
+    }
+    return r.validation.feasible ? 0 : 1;
+  }
+  if (!refine_file.empty()) {
+    std::ifstream in(refine_file);
+    const nlohmann::json plan = nlohmann::json::parse(in);
+    WarmStart warm;
+    for (const auto& row : plan.at("u")) {
+      Eigen::VectorXd ui(scenario->dof());
+      for (int j = 0; j < scenario->dof(); ++j) ui[j] = row.at(static_cast<size_t>(j)).get<double>();
+      warm.u.push_back(ui);
+    }
+    const SegmentTarget to{scenario->goal().q, scenario->goal().qd, hold};
+    const ValidationReport before = ValidateTrajectory(optimizer.dynamics(), scenario->start(), warm.u, to, options.validation);
+    const OptimizationResult r = optimizer.OptimizeWarm(scenario->start(), warm, to, StopCondition::AfterSeconds(3600));
+    const Trajectory& after = r.validation.replay;
+    fmt::print("refine {} ({} intervals): before: {} effort {:.4f}, contact {:.2f}, max |u|/u_lim {:.3f}\n", refine_file,
+               warm.u.size(), before.feasible ? "validated" : "NOT validated", before.replay.cost.effort,
+               before.replay.contact_fraction(), before.max_torque_ratio);
+    fmt::print("after {} SCvx its ({} accepted, {:.1f} s): {} effort {:.4f}, contact {:.2f}, max |u|/u_lim {:.3f} | {}\n",
+               r.stats.iterations, r.stats.accepted, r.stats.wall_seconds, r.feasible() ? "validated" : "NOT validated",
+               after.cost.effort, after.contact_fraction(), r.validation.max_torque_ratio, r.validation.message);
+    return r.feasible() ? 0 : 1;
   }
   SegmentTarget target{scenario->goal().q, scenario->goal().qd, hold};
   if (!target_text.empty()) {

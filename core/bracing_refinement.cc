@@ -1,0 +1,192 @@
+#include "core/bracing_refinement.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <stdexcept>
+
+#include <fmt/format.h>
+
+#include "core/linearization.h"
+#include "core/mujoco_support.h"
+#include "core/static_torque.h"
+
+namespace insat {
+
+void BracingRefinementOptions::Validate() const {
+  auto require = [](bool ok, const char* what) {
+    if (!ok) throw std::invalid_argument(std::string("BracingRefinementOptions: ") + what);
+  };
+  require(!blend.empty(), "blend must list at least one factor");
+  for (double a : blend) require(a > 0.0 && a <= 1.0, "every blend factor must be in (0, 1]");
+  require(friction_scale > 0.0 && friction_scale <= 1.0, "friction_scale must be in (0, 1]");
+  require(force_weight >= 0.0, "force_weight must be >= 0");
+  require(ramp_duration >= 0.0, "ramp_duration must be >= 0");
+  require(passes >= 1, "passes must be >= 1");
+  require(tracking_position_scale > 0.0 && tracking_velocity_scale > 0.0, "tracking scales must be > 0");
+}
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+const bool kTrace = std::getenv("INSAT_REFINE_TRACE") != nullptr;  // diagnostics, read once
+
+double Effort(const std::vector<Eigen::VectorXd>& u, const Eigen::VectorXd& limit, double dt) {
+  double e = 0.0;
+  for (const auto& ui : u) e += dt * ui.cwiseQuotient(limit).squaredNorm();
+  return e;
+}
+
+}  // namespace
+
+BracingRefinementResult RefineBracing(ContactDynamics& dynamics, const Trajectory& plan, const SegmentTarget& target,
+                                      const BracingRefinementOptions& options, const StopCondition& stop) {
+  options.Validate();
+  const auto t0 = Clock::now();
+  const Scenario& scenario = dynamics.scenario();
+  const mjModel& m = dynamics.model();
+  const JointLimits& lim = scenario.limits();
+  const int n = scenario.dof();
+  const int T = plan.intervals();
+  const double dt = dynamics.control_interval();
+  if (T == 0 || static_cast<int>(plan.x.size()) != T + 1) {
+    throw std::invalid_argument("RefineBracing: the plan needs T controls and T+1 states");
+  }
+  const State from = plan.state(0);
+
+  BracingRefinementResult result;
+  result.validation = ValidateTrajectory(dynamics, from, plan.u, target, options.validation);
+  if (!result.validation.feasible) {
+    throw std::invalid_argument("RefineBracing: the plan does not validate: " + result.validation.message);
+  }
+  const Trajectory& reference = result.validation.replay;  // the plan's own states, replayed here
+  result.trajectory = reference;
+  result.effort_before = result.effort_after = Effort(reference.u, lim.torque, dt);
+
+  // u_brace along the replay (u_free: its free-space inverse dynamics with the interval's mean q̈)
+  // where it touches a surface that can carry load.
+  MjDataPtr scratch = MakeData(m);
+  mjData& d = *scratch;
+  BracingOptions bracing;
+  bracing.friction_scale = options.friction_scale;
+  bracing.force_weight = options.force_weight;
+  bracing.touch_distance = options.touch_distance;
+  std::vector<Eigen::VectorXd> u_brace(static_cast<size_t>(T));
+  std::vector<char> braceable(static_cast<size_t>(T), 0);
+  for (int i = 0; i < T; ++i) {
+    if (i >= static_cast<int>(reference.contact.size()) || reference.contact[static_cast<size_t>(i)] == 0) continue;
+    const Eigen::VectorXd q = reference.x[static_cast<size_t>(i)].head(n);
+    const Eigen::VectorXd qd = reference.x[static_cast<size_t>(i)].tail(n);
+    const Eigen::VectorXd qdd = (reference.x[static_cast<size_t>(i) + 1].tail(n) - qd) / dt;
+    std::copy_n(q.data(), n, d.qpos);
+    std::copy_n(qd.data(), n, d.qvel);
+    std::copy_n(qdd.data(), n, d.qacc);
+    mj_kinematics(&m, &d);
+    mj_comPos(&m, &d);
+    mj_crb(&m, &d);
+    mj_comVel(&m, &d);
+    Eigen::VectorXd u_free(n);
+    mj_rne(&m, &d, 1, u_free.data());  // M(q) q̈ + C(q, q̇) q̇ + G(q) (Eq. 2 with Ω = 0)
+    const BracingTorqueCheck braced =
+        BraceRequiredTorque(scenario, d, q, u_free, bracing, nullptr, options.kinetic_friction ? &qd : nullptr);
+    if (braced.contacts == 0 || !braced.message.empty()) continue;
+    u_brace[static_cast<size_t>(i)] = braced.torque.cwiseMax(-lim.torque).cwiseMin(lim.torque);
+    braceable[static_cast<size_t>(i)] = (braced.torque - reference.u[static_cast<size_t>(i)]).cwiseAbs().maxCoeff() > 1e-9 ? 1 : 0;
+  }
+  std::vector<std::pair<int, int>> phases;  // [begin, end) runs of braceable intervals
+  for (int i = 0; i < T;) {
+    if (!braceable[static_cast<size_t>(i)]) {
+      ++i;
+      continue;
+    }
+    int j = i;
+    while (j < T && braceable[static_cast<size_t>(j)]) ++j;
+    phases.emplace_back(i, j);
+    i = j;
+  }
+  result.phases = static_cast<int>(phases.size());
+  if (phases.empty()) {
+    result.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+    return result;
+  }
+
+  // Tracking gains from the free-space dynamics linearized along the replay.
+  MjModelPtr free_model = CopyModel(m);
+  free_model->opt.disableflags |= mjDSBL_CONTACT;
+  ContactDynamics free_dynamics(dynamics.shared_scenario(),
+                                std::shared_ptr<const mjModel>(free_model.release(), MjModelDeleter{}), dynamics.options());
+  std::vector<IntervalJacobians> jac(static_cast<size_t>(T));
+  const DynamicsMemory free_memory = free_dynamics.InitialMemory();
+  const std::vector<VirtualContactParameters> no_theta(static_cast<size_t>(free_dynamics.num_pairs()));
+  for (int i = 0; i < T; ++i) {
+    LinearizeInterval(free_dynamics, reference.x[static_cast<size_t>(i)], reference.u[static_cast<size_t>(i)], no_theta,
+                      free_memory, LinearizationOptions{}, jac[static_cast<size_t>(i)]);
+  }
+  const std::vector<Eigen::MatrixXd> gains =
+      TrackingGains(jac, options.tracking_position_scale, options.tracking_velocity_scale, lim.torque);
+
+  // A feed-forward realized in plain MuJoCo while tracking the reference states.
+  auto realize = [&](const std::vector<Eigen::VectorXd>& feed_forward, std::vector<Eigen::VectorXd>& u) {
+    u = feed_forward;
+    Eigen::VectorXd x = reference.x.front(), next;
+    DynamicsMemory memory = dynamics.InitialMemory();
+    IntervalReport report;
+    for (int i = 0; i < T; ++i) {
+      const auto k = static_cast<size_t>(i);
+      u[k] = (feed_forward[k] + gains[k] * (x - reference.x[k])).cwiseMax(-lim.torque).cwiseMin(lim.torque);
+      dynamics.Step(x, u[k], {}, memory, next, &report);
+      if (report.numerical_error) return false;
+      x = next;
+    }
+    return true;
+  };
+
+  const int ramp_intervals = static_cast<int>(std::lround(options.ramp_duration / dt));
+  std::vector<Eigen::VectorXd> feed_forward = reference.u;  // tracks the reference exactly: zero feedback
+  std::vector<Eigen::VectorXd> candidate_ff, candidate_u;
+  for (int pass = 0; pass < options.passes && !result.stopped; ++pass) {
+    const int accepted_before = result.braced_phases;
+    for (const auto& [begin, end] : phases) {
+      for (const double alpha : options.blend) {
+        if (stop.ShouldStop()) {
+          result.stopped = true;
+          break;
+        }
+        candidate_ff = feed_forward;
+        for (int i = begin; i < end; ++i) {
+          // Ramped in after a touch-down and out before a lift-off (not at the plan's own start or
+          // end): a step in the contact force is a step in the joint acceleration.
+          double ramp = 1.0;
+          if (begin > 0) ramp = std::min(ramp, (i - begin + 1) / static_cast<double>(ramp_intervals + 1));
+          if (end < T) ramp = std::min(ramp, (end - i) / static_cast<double>(ramp_intervals + 1));
+          const auto k = static_cast<size_t>(i);
+          candidate_ff[k] = feed_forward[k] + alpha * ramp * (u_brace[k] - feed_forward[k]);
+        }
+        if (!realize(candidate_ff, candidate_u)) continue;
+        const double effort = Effort(candidate_u, lim.torque, dt);
+        if (kTrace) {
+          fmt::print(stderr, "refine: phase [{}, {}) alpha {} effort {:.4f} (now {:.4f})\n", begin, end, alpha, effort,
+                     result.effort_after);
+        }
+        if (!(effort < result.effort_after)) continue;
+        ++result.candidates;
+        ValidationReport v = ValidateTrajectory(dynamics, from, candidate_u, target, options.validation);
+        if (kTrace) fmt::print(stderr, "refine:   {}\n", v.message);
+        if (!v.feasible || !(v.replay.cost.effort < result.effort_after)) continue;
+        feed_forward = std::move(candidate_ff);
+        result.effort_after = v.replay.cost.effort;
+        result.trajectory = v.replay;
+        result.validation = std::move(v);
+        ++result.braced_phases;
+        break;
+      }
+      if (result.stopped) break;
+    }
+    if (result.braced_phases == accepted_before) break;  // a pass that kept nothing: the next would not either
+  }
+  result.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+  return result;
+}
+
+}  // namespace insat
