@@ -81,6 +81,9 @@ int main(int argc, char** argv) {
                "keep the search's plan as it is (default: RefineBracing lets the surfaces it touches carry load where "
                "that validates with lower effort)");
   app.add_option("--out", out, "write plan.json here (docs/plan-format.md)");
+  std::string out_unrefined;
+  app.add_option("--out-unrefined", out_unrefined,
+                 "also write the search's own plan, before the bracing refinement, as plan.json here");
   app.add_option("--start", start_text, "start configuration q (space-separated, at rest) instead of the 'start' keyframe");
   app.add_flag("--quiet", quiet, "no progress line");
   std::string planner_name = "insat", endpoint_contact = "refuse";
@@ -199,6 +202,22 @@ int main(int argc, char** argv) {
     }
     f << j.dump(1) << "\n";
     fmt::print(stderr, "  wrote {}\n", out);
+  }
+  if (!out_unrefined.empty() && !use_baseline) {
+    std::ofstream f(out_unrefined);
+    if (!f) {
+      fmt::print(stderr, "insat-plan: cannot write {}\n", out_unrefined);
+      return 1;
+    }
+    PlanResult unrefined = result;
+    if (!result.search_trajectory.u.empty()) {
+      unrefined.trajectory = result.search_trajectory;
+      unrefined.validation = result.search_validation;
+    }
+    InsatOptions as_searched = options;
+    as_searched.bracing_refinement = false;
+    f << PlanToJson(unrefined, *scenario, as_searched).dump(1) << "\n";
+    fmt::print(stderr, "  wrote {} (the search's plan before the bracing refinement)\n", out_unrefined);
   }
   return ExitCode(result.status);
 }

@@ -483,6 +483,8 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
             stats.refinement_braced = refined.braced_phases;
             stats.refinement_effort_before = refined.effort_before;
             stats.refinement_seconds = refined.seconds;
+            result.search_trajectory = std::move(result.trajectory);
+            result.search_validation = std::move(result.validation);
             result.trajectory = refined.trajectory;
             result.validation = refined.validation;
           } catch (const std::exception& e) {

@@ -140,6 +140,10 @@ struct PlanResult {
   std::string message;
   Trajectory trajectory;        ///< kSolved: the validated plan x^S → x^G (virtual forces off)
   ValidationReport validation;  ///< kSolved: its validation
+  /// kSolved with InsatOptions::bracing_refinement: the search's own plan before RefineBracing
+  /// (validated too; the same as `trajectory` where the refinement kept nothing). Empty otherwise.
+  Trajectory search_trajectory;
+  ValidationReport search_validation;  ///< ... and its validation
   PlanStats stats;
   bool solved() const { return status == PlanStatus::kSolved; }
 };

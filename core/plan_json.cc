@@ -40,7 +40,8 @@ nlohmann::json PlanToJson(const PlanResult& result, const Scenario& scenario, co
                   {"resolution", options.lattice.resolution},
                   {"beta", options.lattice.surface_band},
                   {"max_segment_distance", options.max_segment_distance},
-                  {"heuristic", options.heuristic == InsatOptions::Heuristic::kStaticPath ? "static-path" : "euclidean"}};
+                  {"heuristic", options.heuristic == InsatOptions::Heuristic::kStaticPath ? "static-path" : "euclidean"},
+                  {"bracing_refinement", options.bracing_refinement}};
   j["stats"] = {{"expansions", s.expansions},
                 {"generated", s.generated},
                 {"pruned", s.pruned},

@@ -113,6 +113,10 @@ int main(int argc, char** argv) {
                  "instead of optimizing: RefineBracing on plan.json (from the start to the goal, held --hold "
                  "intervals); --out writes the refined plan's q, qd, u and contact as plan.json fields")
       ->check(CLI::ExistingFile);
+  double refine_ramp = -1.0;
+  app.add_option("--refine-ramp", refine_ramp, "with --refine-bracing: BracingRefinementOptions::ramp_duration [s] (default: the option's)");
+  int refine_passes = -1;
+  app.add_option("--refine-passes", refine_passes, "with --refine-bracing: BracingRefinementOptions::passes (default: the option's)");
   std::string out_file;
   app.add_option("--out", out_file, "with --refine-bracing: write the refined plan (the input plan.json with q, qd, u, contact replaced)");
   bool dump = false;
@@ -253,6 +257,8 @@ int main(int argc, char** argv) {
     t.x = Rollout(dynamics, StackState(scenario->start()), t.u).x;
     BracingRefinementOptions ro;
     ro.validation = options.validation;
+    if (refine_ramp >= 0) ro.ramp_duration = refine_ramp;
+    if (refine_passes > 0) ro.passes = refine_passes;
     const BracingRefinementResult r = RefineBracing(dynamics, t, to, ro);
     fmt::print("refine-bracing {}: {} contact phases, {} braced ({} candidates validated), effort {:.4f} -> {:.4f} "
                "({:+.1f} %), contact {:.2f} -> {:.2f}, {:.1f} s | {}\n",
