@@ -60,7 +60,9 @@ BracingRefinementResult RefineBracing(ContactDynamics& dynamics, const Trajector
   if (!result.validation.feasible) {
     throw std::invalid_argument("RefineBracing: the plan does not validate: " + result.validation.message);
   }
-  const Trajectory& reference = result.validation.replay;  // the plan's own states, replayed here
+  // The states the candidates track: the plan's own replay, then the latest kept candidate's (whose
+  // realized torques become the feed-forward, so that realizing it again reproduces it exactly).
+  Trajectory reference = result.validation.replay;
   result.trajectory = reference;
   result.effort_before = result.effort_after = Effort(reference.u, lim.torque, dt);
 
@@ -174,7 +176,8 @@ BracingRefinementResult RefineBracing(ContactDynamics& dynamics, const Trajector
         ValidationReport v = ValidateTrajectory(dynamics, from, candidate_u, target, options.validation);
         if (kTrace) fmt::print(stderr, "refine:   {}\n", v.message);
         if (!v.feasible || !(v.replay.cost.effort < result.effort_after)) continue;
-        feed_forward = std::move(candidate_ff);
+        feed_forward = candidate_u;
+        reference = v.replay;
         result.effort_after = v.replay.cost.effort;
         result.trajectory = v.replay;
         result.validation = std::move(v);

@@ -12,11 +12,12 @@
 // minimum effort (core/static_torque.h: BraceRequiredTorque, the cold seed's bracing QP). The
 // refinement walks the plan's contact phases (maximal runs of intervals touching a surface) in
 // time order and, for each, tries the feed-forward u + α (u_brace − u_free) for α in `blend`
-// (largest first), tracking the plan's own states with time-varying LQR gains from the free-space
+// (largest first), tracking the plan's states with time-varying LQR gains from the free-space
 // linearization (as the seed's LQR round: gains through MuJoCo's contacts destabilize braced
 // rollouts). A candidate is kept only if its realized torques validate (ValidateTrajectory: plain
 // MuJoCo, open loop, every limit, the goal held) with lower effort Σ dt ‖u/u_lim‖² (Eq. 8's
-// torque term) than the plan so far. The result is never worse than the input and is validated
+// torque term) than the plan so far; a kept candidate becomes the plan the next ones start from
+// (its realized torques and states). The result is never worse than the input and is validated
 // like any plan. Deterministic: no threads, no randomness.
 
 #include <vector>
