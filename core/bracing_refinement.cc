@@ -81,15 +81,7 @@ BracingRefinementResult RefineBracing(ContactDynamics& dynamics, const Trajector
     const Eigen::VectorXd q = reference.x[static_cast<size_t>(i)].head(n);
     const Eigen::VectorXd qd = reference.x[static_cast<size_t>(i)].tail(n);
     const Eigen::VectorXd qdd = (reference.x[static_cast<size_t>(i) + 1].tail(n) - qd) / dt;
-    std::copy_n(q.data(), n, d.qpos);
-    std::copy_n(qd.data(), n, d.qvel);
-    std::copy_n(qdd.data(), n, d.qacc);
-    mj_kinematics(&m, &d);
-    mj_comPos(&m, &d);
-    mj_crb(&m, &d);
-    mj_comVel(&m, &d);
-    Eigen::VectorXd u_free(n);
-    mj_rne(&m, &d, 1, u_free.data());  // M(q) q̈ + C(q, q̇) q̇ + G(q) (Eq. 2 with Ω = 0)
+    const Eigen::VectorXd u_free = InverseDynamics(m, d, q, qd, qdd);  // Eq. 2 with Ω = 0
     const BracingTorqueCheck braced =
         BraceRequiredTorque(scenario, d, q, u_free, bracing, nullptr, options.kinetic_friction ? &qd : nullptr);
     if (braced.contacts == 0 || !braced.message.empty()) continue;

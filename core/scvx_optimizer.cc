@@ -167,15 +167,7 @@ ScvxOptimizer::Seed ScvxOptimizer::ColdSeed(const State& from, const SegmentTarg
     seed.x_ref[i].resize(2 * n);
     seed.x_ref[i] << q, qd;
     if (i == intervals) break;
-    std::copy_n(q.data(), n, d.qpos);
-    std::copy_n(qd.data(), n, d.qvel);
-    std::copy_n(qdd.data(), n, d.qacc);
-    mj_kinematics(&m, &d);
-    mj_comPos(&m, &d);
-    mj_crb(&m, &d);
-    mj_comVel(&m, &d);
-    seed.u[i].resize(n);
-    mj_rne(&m, &d, 1, seed.u[i].data());  // M(q) q̈ + C(q, q̇) q̇ + G(q), no contact (Eq. 2 with Ω = 0)
+    seed.u[i] = InverseDynamics(m, d, q, qd, qdd);  // M(q) q̈ + C(q, q̇) q̇ + G(q), no contact (Eq. 2 with Ω = 0)
     mj_fullM(&m, mass.data(), d.qM);
     if ((seed.u[i].cwiseAbs().array() > options_.seed_bracing_fraction * ulim.array()).any()) {
       // Beyond a limit in free space: let the surfaces within reach of q_ref carry what they can

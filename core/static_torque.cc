@@ -29,6 +29,25 @@ Eigen::VectorXd GravityTorque(const mjModel& model, mjData& data, const Eigen::V
   return g;
 }
 
+Eigen::VectorXd InverseDynamics(const mjModel& model, mjData& data, const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
+                                const Eigen::VectorXd& qdd) {
+  if (q.size() != model.nq || qd.size() != model.nv || qdd.size() != model.nv) {
+    throw std::invalid_argument(fmt::format("InverseDynamics: q, q̇, q̈ have sizes {}, {}, {}; the model has nq = {}, nv = {}",
+                                            q.size(), qd.size(), qdd.size(), model.nq, model.nv));
+  }
+  InstallMujocoErrorHandlers();
+  std::copy_n(q.data(), model.nq, data.qpos);
+  std::copy_n(qd.data(), model.nv, data.qvel);
+  std::copy_n(qdd.data(), model.nv, data.qacc);
+  mj_kinematics(&model, &data);
+  mj_comPos(&model, &data);
+  mj_crb(&model, &data);
+  mj_comVel(&model, &data);
+  Eigen::VectorXd tau(model.nv);
+  mj_rne(&model, &data, 1, tau.data());
+  return tau;
+}
+
 StaticTorqueCheck CheckStaticTorque(const Scenario& scenario, mjData& data, const Eigen::VectorXd& q) {
   StaticTorqueCheck check;
   check.gravity = GravityTorque(scenario.model(), data, q);

@@ -15,6 +15,11 @@ namespace insat {
 /// (Eq. 2 with q̇ = q̈ = 0 and no contact). Uses `data` as scratch.
 Eigen::VectorXd GravityTorque(const mjModel& model, mjData& data, const Eigen::VectorXd& q);
 
+/// Free-space inverse dynamics M(q) q̈ + C(q, q̇) q̇ + G(q) [N·m] (Eq. 2 with no contact), by RNE.
+/// Leaves `data` at (q, q̇) with the joint-space inertia M(q) in data.qM (mj_fullM reads it).
+Eigen::VectorXd InverseDynamics(const mjModel& model, mjData& data, const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
+                                const Eigen::VectorXd& qdd);
+
 struct StaticTorqueCheck {
   Eigen::VectorXd gravity;  ///< G(q) [N·m]
   Eigen::VectorXd margin;   ///< τ_lim − |G(q)| per joint [N·m]; negative where the limit is exceeded

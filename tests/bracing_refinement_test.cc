@@ -23,12 +23,9 @@ Trajectory HoldWithGravityTorque(ContactDynamics& dynamics, int intervals) {
   const int n = scenario.dof();
   MjDataPtr data = MakeData(m);
   const Eigen::VectorXd q0 = scenario.start().q;
-  const Eigen::VectorXd g = GravityTorque(m, *data, q0);
+  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(n);
+  const Eigen::VectorXd g = InverseDynamics(m, *data, q0, zero, zero);  // G(q0), with M(q0) in data->qM
   std::vector<mjtNum> dense(static_cast<size_t>(n) * n);
-  std::copy_n(q0.data(), n, data->qpos);
-  mj_kinematics(&m, data.get());
-  mj_comPos(&m, data.get());
-  mj_crb(&m, data.get());  // the joint-space inertia M(q0)
   mj_fullM(&m, dense.data(), data->qM);
   const Eigen::Map<const Eigen::Matrix<mjtNum, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> M(dense.data(), n, n);
   const double w = 10.0;

@@ -21,6 +21,25 @@ TEST_CASE("single-link gravity torque equals m g l cos(theta)", "[static_torque]
   }
 }
 
+TEST_CASE("inverse dynamics: G(q) at rest, M(q) q̈ added, M(q) left in qM", "[static_torque]") {
+  const Scenario dut = Scenario::Load(test::TestModelPath("two_link_table"));
+  const mjModel& m = dut.model();
+  MjDataPtr data = MakeData(m);
+  Eigen::VectorXd q(2), qdd(2);
+  q << 0.4, -0.9;
+  qdd << 1.5, -2.0;
+  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(2);
+  const Eigen::VectorXd g = GravityTorque(m, *data, q);
+  CHECK((InverseDynamics(m, *data, q, zero, zero) - g).cwiseAbs().maxCoeff() < 1e-12);
+  const Eigen::VectorXd tau = InverseDynamics(m, *data, q, zero, qdd);
+  std::vector<mjtNum> dense(4);
+  mj_fullM(&m, dense.data(), data->qM);
+  const Eigen::Map<const Eigen::Matrix<mjtNum, 2, 2, Eigen::RowMajor>> M(dense.data());
+  CHECK(M(0, 0) > 0.0);
+  CHECK((tau - g - M * qdd).cwiseAbs().maxCoeff() < 1e-9);
+  CHECK_THROWS_WITH(InverseDynamics(m, *data, q, Eigen::VectorXd::Zero(3), qdd), Catch::Contains("sizes"));
+}
+
 TEST_CASE("static torque check: margin and worst joint", "[static_torque]") {
   const Scenario dut = Scenario::Load(test::TestModelPath("single_link"));  // limit 20 N·m, m g l = 9.81
   MjDataPtr data = MakeData(dut.model());
