@@ -254,7 +254,9 @@ int main(int argc, char** argv) {
       t.u.push_back(ui);
     }
     const SegmentTarget to{scenario->goal().q, scenario->goal().qd, hold};
-    t.x = Rollout(dynamics, StackState(scenario->start()), t.u).x;
+    const RolloutResult replay = Rollout(dynamics, StackState(scenario->start()), t.u);
+    t.x = replay.x;
+    for (const auto& report : replay.reports) t.contact.push_back(report.surfaces_touched);
     BracingRefinementOptions ro;
     ro.validation = options.validation;
     if (refine_ramp >= 0) ro.ramp_duration = refine_ramp;
