@@ -106,17 +106,8 @@ BracingRefinementResult RefineBracing(ContactDynamics& dynamics, const Trajector
   }
 
   // Tracking gains from the free-space dynamics linearized along the replay.
-  MjModelPtr free_model = CopyModel(m);
-  free_model->opt.disableflags |= mjDSBL_CONTACT;
-  ContactDynamics free_dynamics(dynamics.shared_scenario(),
-                                std::shared_ptr<const mjModel>(free_model.release(), MjModelDeleter{}), dynamics.options());
-  std::vector<IntervalJacobians> jac(static_cast<size_t>(T));
-  const DynamicsMemory free_memory = free_dynamics.InitialMemory();
-  const std::vector<VirtualContactParameters> no_theta(static_cast<size_t>(free_dynamics.num_pairs()));
-  for (int i = 0; i < T; ++i) {
-    LinearizeInterval(free_dynamics, reference.x[static_cast<size_t>(i)], reference.u[static_cast<size_t>(i)], no_theta,
-                      free_memory, LinearizationOptions{}, jac[static_cast<size_t>(i)]);
-  }
+  std::vector<IntervalJacobians> jac;
+  LinearizeAlong(*MakeFreeSpaceDynamics(dynamics), reference.x, reference.u, LinearizationOptions{}, jac);
   const std::vector<Eigen::MatrixXd> gains =
       TrackingGains(jac, options.tracking_position_scale, options.tracking_velocity_scale, lim.torque);
 

@@ -212,4 +212,12 @@ Eigen::VectorXd StackState(const State& x) {
   return s;
 }
 
+std::unique_ptr<ContactDynamics> MakeFreeSpaceDynamics(const ContactDynamics& dynamics) {
+  MjModelPtr copy = CopyModel(dynamics.model());
+  copy->opt.disableflags |= mjDSBL_CONTACT;
+  return std::make_unique<ContactDynamics>(dynamics.shared_scenario(),
+                                           std::shared_ptr<const mjModel>(copy.release(), MjModelDeleter{}),
+                                           dynamics.options());
+}
+
 }  // namespace insat

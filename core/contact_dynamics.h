@@ -127,4 +127,8 @@ RolloutResult Rollout(ContactDynamics& dynamics, const Eigen::VectorXd& x0, cons
 /// [q; q̇] of a State.
 Eigen::VectorXd StackState(const State& x);
 
+/// The same scenario and options on a copy of `dynamics`' model with MuJoCo's contacts disabled
+/// (mjDSBL_CONTACT): the free-space dynamics, e.g. for tracking gains that do not see contacts.
+std::unique_ptr<ContactDynamics> MakeFreeSpaceDynamics(const ContactDynamics& dynamics);
+
 }  // namespace insat

@@ -190,6 +190,28 @@ InsatPlanner::Attempt InsatPlanner::TryAncestor(Worker& worker, int a, const Seg
   return attempt;
 }
 
+std::string InsatPlanner::RefinePlan(PlanResult& result, const SegmentTarget& goal, const StopCondition& stop) {
+  BracingRefinementOptions refinement = options_.refinement;
+  refinement.validation = options_.segment.validation;  // x^G's tolerance
+  BracingRefinementResult refined;
+  try {
+    // The workers are idle between expansions: the coordinator uses the first one's dynamics.
+    refined = RefineBracing(workers_.front()->whole->dynamics(), result.trajectory, goal, refinement, stop);
+  } catch (const std::exception& e) {
+    return e.what();  // the search's plan stays: it is validated
+  }
+  PlanStats& stats = result.stats;
+  stats.refinement_phases = refined.phases;
+  stats.refinement_braced = refined.braced_phases;
+  stats.refinement_effort_before = refined.effort_before;
+  stats.refinement_seconds = refined.seconds;
+  result.search_trajectory = std::move(result.trajectory);
+  result.search_validation = std::move(result.validation);
+  result.trajectory = std::move(refined.trajectory);
+  result.validation = std::move(refined.validation);
+  return {};
+}
+
 PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback& progress) {
   const auto t_start = Clock::now();
   PlanResult result;
@@ -473,27 +495,13 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
         result.validation = std::move(edge.validation);
         stats.best_heuristic = 0.0;
         stats.open_size = open_size();
+        std::string message = "validated plan from start to goal (virtual forces off)";
         if (options_.bracing_refinement) {
-          BracingRefinementOptions refinement = options_.refinement;
-          refinement.validation = options_.segment.validation;  // x^G's tolerance
-          try {
-            const BracingRefinementResult refined =
-                RefineBracing(workers_.front()->whole->dynamics(), result.trajectory, edge.target, refinement, stop);
-            stats.refinement_phases = refined.phases;
-            stats.refinement_braced = refined.braced_phases;
-            stats.refinement_effort_before = refined.effort_before;
-            stats.refinement_seconds = refined.seconds;
-            result.search_trajectory = std::move(result.trajectory);
-            result.search_validation = std::move(result.validation);
-            result.trajectory = refined.trajectory;
-            result.validation = refined.validation;
-          } catch (const std::exception& e) {
-            // The search's plan stays (it is validated); the refinement could not start from it.
-            return finish(PlanStatus::kSolved, fmt::format("validated plan from start to goal (virtual forces off); "
-                                                           "bracing refinement skipped: {}", e.what()));
+          if (std::string skipped = RefinePlan(result, edge.target, stop); !skipped.empty()) {
+            message += "; bracing refinement skipped: " + skipped;
           }
         }
-        return finish(PlanStatus::kSolved, "validated plan from start to goal (virtual forces off)");
+        return finish(PlanStatus::kSolved, std::move(message));
       }
       const double cost = EffortCost(edge.trajectory, scenario_->limits());
       const Lattice::Cell cell = lattice_.CellOf(cfg.q);

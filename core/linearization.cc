@@ -101,6 +101,20 @@ void LinearizeInterval(ContactDynamics& dynamics, const Eigen::VectorXd& x, cons
   if (nominal_report) *nominal_report = std::move(report);
 }
 
+int LinearizeAlong(ContactDynamics& dynamics, const std::vector<Eigen::VectorXd>& x, const std::vector<Eigen::VectorXd>& u,
+                   const LinearizationOptions& options, std::vector<IntervalJacobians>& out) {
+  if (x.size() < u.size()) throw std::invalid_argument("LinearizeAlong: fewer states than torques");
+  const std::vector<VirtualContactParameters> no_theta(static_cast<size_t>(dynamics.num_pairs()));
+  const DynamicsMemory memory = dynamics.InitialMemory();
+  out.resize(u.size());
+  int rollouts = 0;
+  for (size_t i = 0; i < u.size(); ++i) {
+    LinearizeInterval(dynamics, x[i], u[i], no_theta, memory, options, out[i]);
+    rollouts += out[i].rollouts;
+  }
+  return rollouts;
+}
+
 std::vector<Eigen::MatrixXd> TrackingGains(const std::vector<IntervalJacobians>& J, double position_scale,
                                            double velocity_scale, const Eigen::VectorXd& torque_limit) {
   const Eigen::Index n = torque_limit.size();

@@ -41,6 +41,12 @@ void LinearizeInterval(ContactDynamics& dynamics, const Eigen::VectorXd& x, cons
                        const LinearizationOptions& options, IntervalJacobians& out,
                        IntervalReport* nominal_report = nullptr);
 
+/// Linearizes every interval i of a trajectory (states x_0..x_T, torques u_0..u_{T−1}) with the
+/// virtual forces off, each from `dynamics`' initial memory (meant for the free-space dynamics,
+/// which carry no contact memory). `out` gets T Jacobians; returns the interval rollouts spent.
+int LinearizeAlong(ContactDynamics& dynamics, const std::vector<Eigen::VectorXd>& x, const std::vector<Eigen::VectorXd>& u,
+                   const LinearizationOptions& options, std::vector<IntervalJacobians>& out);
+
 /// Time-varying LQR tracking gains K_i (u_i = u_ref,i + K_i (x_i − x_ref,i)) on the linearization
 /// J_0..J_{T−1}: the backward Riccati recursion with Q = diag(1/position_scale², 1/velocity_scale²)
 /// on the state error, R = diag(1/u_lim²) on the torque, and Q as the terminal cost.

@@ -433,12 +433,8 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
   };
 
   std::vector<IntervalJacobians> jac(T);
+  // The tracking gains K_i of the candidate rollouts: time-varying LQR on the linearization.
   std::vector<Eigen::MatrixXd> gains(T);
-  // Time-varying LQR on the linearization: the tracking gains K_i of the candidate rollouts.
-  auto ComputeTrackingGains = [&](const std::vector<IntervalJacobians>& J, std::vector<Eigen::MatrixXd>& K) {
-    K = TrackingGains(J, opt.tracking_position_scale, opt.tracking_velocity_scale, lim.torque);
-  };
-  std::vector<IntervalJacobians> seed_jac(T);
   std::vector<Eigen::MatrixXd> seed_gains(T);
   // A warm start with no SCvx iterations (the planner's O_w at --whole-iterations 0) is only
   // validated: its virtual-force rollout is needed only to report a failure.
@@ -467,21 +463,12 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
   // Tracking gains from the free-space dynamics (contact disabled) linearized along an iterate.
   auto FreeSpaceTrackingGains = [&](const Iterate& it, std::vector<Eigen::MatrixXd>& K) {
     const auto t0 = Clock::now();
-    if (!free_dynamics_) {
-      MjModelPtr copy = CopyModel(dynamics_.model());
-      copy->opt.disableflags |= mjDSBL_CONTACT;
-      free_dynamics_ = std::make_unique<ContactDynamics>(
-          dynamics_.shared_scenario(), std::shared_ptr<const mjModel>(copy.release(), MjModelDeleter{}), dynamics_.options());
-    }
-    const std::vector<VirtualContactParameters> no_theta(P);
-    const DynamicsMemory free_memory = free_dynamics_->InitialMemory();
-    for (int i = 0; i < T; ++i) {
-      LinearizeInterval(*free_dynamics_, it.rollout.x[i], it.u[i], no_theta, free_memory, opt.linearization, seed_jac[i]);
-      stats.interval_rollouts += seed_jac[i].rollouts;
-      ++stats.linearized_intervals;
-    }
+    if (!free_dynamics_) free_dynamics_ = MakeFreeSpaceDynamics(dynamics_);
+    std::vector<IntervalJacobians> free_jac;
+    stats.interval_rollouts += LinearizeAlong(*free_dynamics_, it.rollout.x, it.u, opt.linearization, free_jac);
+    stats.linearized_intervals += T;
     stats.linearize_seconds += Since(t0);
-    ComputeTrackingGains(seed_jac, K);
+    K = TrackingGains(free_jac, opt.tracking_position_scale, opt.tracking_velocity_scale, lim.torque);
   };
   for (int round = 0; !seed && !have_feasible && round < opt.seed_lqr_rounds; ++round) {
     if (stop.ShouldStop()) break;
@@ -526,7 +513,7 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
       if (opt.free_space_tracking_gains) {
         FreeSpaceTrackingGains(cur, gains);
       } else {
-        ComputeTrackingGains(jac, gains);
+        gains = TrackingGains(jac, opt.tracking_position_scale, opt.tracking_velocity_scale, lim.torque);
       }
       validation_gains = &gains;
       need_linearization = false;

@@ -89,8 +89,9 @@ struct ScvxOptions {
   /// that destabilize braced rollouts (see scvx_optimizer.cc). Costs a second linearization per step.
   bool free_space_tracking_gains = false;
   double seed_tracking_frequency = 10.0;  ///< [rad/s] PD bandwidth of the cold seed's rollout
-  /// Cold seed: rounds of re-tracking its reference with time-varying LQR gains (tracking_*_scale)
-  /// on the contact dynamics linearized along the previous rollout (0: the PD rollout alone).
+  /// Cold seed that did not validate: rounds of re-tracking its reference with time-varying LQR gains
+  /// (tracking_*_scale) on the free-space dynamics linearized along the previous rollout (0: the PD
+  /// rollout alone).
   int seed_lqr_rounds = 1;
   /// Cold seed: where the free-space inverse-dynamics torque exceeds this fraction of a limit, the
   /// feed-forward is the bracing one (core/static_torque.h: BraceRequiredTorque) at q_ref.

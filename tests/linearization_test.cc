@@ -96,3 +96,36 @@ TEST_CASE("pairs out of the detection range get exactly zero columns and cost no
   CHECK(J.C.isZero(0.0));
   CHECK(J.rollouts == 1 + 4 + 2);
 }
+
+TEST_CASE("free-space dynamics and linearization along a trajectory", "[linearization]") {
+  Fixture f;
+  // The free-space copy ignores the table: a link pressed into it falls through.
+  const std::unique_ptr<ContactDynamics> free = MakeFreeSpaceDynamics(f.dynamics);
+  CHECK((free->model().opt.disableflags & mjDSBL_CONTACT) != 0);
+  CHECK((f.dynamics.model().opt.disableflags & mjDSBL_CONTACT) == 0);
+  const std::vector<Eigen::VectorXd> u(12, Eigen::VectorXd::Zero(2));  // no torque: the arm drops onto the table
+  const RolloutResult with_table = Rollout(f.dynamics, f.x, u);
+  const RolloutResult without = Rollout(*free, f.x, u);
+  CHECK((with_table.x.back() - without.x.back()).cwiseAbs().maxCoeff() > 1e-3);
+
+  // LinearizeAlong is LinearizeInterval at every interval from the initial memory, virtual forces off.
+  std::vector<IntervalJacobians> along;
+  const int rollouts = LinearizeAlong(*free, without.x, u, {}, along);
+  REQUIRE(along.size() == u.size());
+  int expected = 0;
+  const std::vector<VirtualContactParameters> off(static_cast<size_t>(free->num_pairs()));
+  for (size_t i = 0; i < u.size(); ++i) {
+    IntervalJacobians one;
+    LinearizeInterval(*free, without.x[i], u[i], off, free->InitialMemory(), {}, one);
+    CHECK(along[i].A == one.A);
+    CHECK(along[i].B == one.B);
+    expected += one.rollouts;
+  }
+  CHECK(rollouts == expected);
+  const std::vector<Eigen::MatrixXd> K = TrackingGains(along, 0.01, 0.1, f.scenario->limits().torque);
+  REQUIRE(K.size() == u.size());
+  CHECK(K.front().rows() == 2);
+  CHECK(K.front().cols() == 4);
+  CHECK(K.front().allFinite());
+  CHECK_THROWS_AS(LinearizeAlong(*free, {f.x}, u, {}, along), std::invalid_argument);
+}
