@@ -70,6 +70,11 @@ int main(int argc, char** argv) {
   app.add_option("--heuristic", heuristic, "euclidean (the paper's) or static-path (a static lattice search first; experience-graph heuristic)")
       ->check(CLI::IsMember({"euclidean", "static-path"}))->capture_default_str();
   app.add_option("--static-eps", options.static_path_epsilon, "epsilon of the static path search")->check(CLI::Range(1.0, 1e6))->capture_default_str();
+  std::string static_direction = "forward";
+  app.add_option("--static-direction", static_direction,
+                 "static path search from the start (forward) or from the goal (backward: for goals in a narrow passage)")
+      ->check(CLI::IsMember({"forward", "backward"}))
+      ->capture_default_str();
   app.add_option("--static-expansions", options.static_path_max_expansions, "budget of the static path search")->check(CLI::PositiveNumber)->capture_default_str();
   app.add_option("--static-contact-cost", options.static_path_contact_cost,
                  "static path search: added per step that ends in contact [rad] (0: path length alone; > 0 prefers free space)")
@@ -101,6 +106,7 @@ int main(int argc, char** argv) {
   const bool use_baseline = planner_name == "baseline";
   if (endpoint_contact == "allow") baseline.endpoint_contact = BaselineOptions::EndpointContact::kAllowResting;
   if (heuristic == "static-path") options.heuristic = InsatOptions::Heuristic::kStaticPath;
+  if (static_direction == "backward") options.static_path_direction = SearchDirection::kBackward;
   if (no_refinement) options.bracing_refinement = false;
 
   std::shared_ptr<const Scenario> scenario;

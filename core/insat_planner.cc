@@ -260,7 +260,8 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
   StaticPath static_path;
   if (options_.heuristic == InsatOptions::Heuristic::kStaticPath) {
     static_path = FindStaticPath(lattice_, scratch, options_.static_path_epsilon, options_.static_path_max_expansions,
-                                 [&] { return stop.ShouldStop(); }, options_.static_path_contact_cost);
+                                 [&] { return stop.ShouldStop(); }, options_.static_path_contact_cost,
+                                 options_.static_path_direction);
     stats.static_path_expansions = static_path.expansions;
     stats.static_path_seconds = static_path.seconds;
     stats.static_path_evaluations = static_path.evaluations;

@@ -82,6 +82,8 @@ struct InsatOptions {
   enum class Heuristic { kEuclidean, kStaticPath };
   Heuristic heuristic = Heuristic::kEuclidean;
   double static_path_epsilon = 2.0;        ///< ε of the static search
+  /// kBackward searches from the goal (FindStaticPath): for goals in a narrow passage.
+  SearchDirection static_path_direction = SearchDirection::kForward;
   int static_path_max_expansions = 500000; ///< its budget
   double static_path_contact_cost = 0.0;  ///< [rad] added per static step in contact (FindStaticPath)
   double static_path_inflation = 10.0;     ///< ≥ 1: cost per rad off the path (how strongly it attracts)

@@ -227,8 +227,29 @@ double StaticPath::Heuristic(const Eigen::VectorXd& x, double inflation) const {
   return best;
 }
 
+namespace {
+// Joint-space path length from each node of a path to its end.
+std::vector<double> CostToGo(const std::vector<Eigen::VectorXd>& q) {
+  std::vector<double> cost(q.size(), 0.0);
+  for (size_t k = q.size() - 1; k-- > 0;) cost[k] = cost[k + 1] + (q[k + 1] - q[k]).norm();
+  return cost;
+}
+}  // namespace
+
 StaticPath FindStaticPath(const Lattice& lattice, mjData& scratch, double epsilon, int max_expansions,
-                          const std::function<bool()>& stop, double contact_cost) {
+                          const std::function<bool()>& stop, double contact_cost, SearchDirection direction) {
+  if (direction == SearchDirection::kBackward) {
+    const Scenario& forward = lattice.scenario();
+    const Lattice reversed(std::make_shared<const Scenario>(forward.WithStartGoal(forward.goal(), forward.start())),
+                           lattice.options());
+    StaticPath path = FindStaticPath(reversed, scratch, epsilon, max_expansions, stop, contact_cost, SearchDirection::kForward);
+    if (path.outcome == StaticPath::Outcome::kFound) {
+      // goal … a node within one step of the start, start  →  start … goal; path length to the goal.
+      std::reverse(path.q.begin(), path.q.end());
+      path.cost_to_go = CostToGo(path.q);
+    }
+    return path;
+  }
   const auto t0 = std::chrono::steady_clock::now();
   const Scenario& scenario = lattice.scenario();
   StaticPath path;
@@ -315,8 +336,7 @@ StaticPath FindStaticPath(const Lattice& lattice, mjData& scratch, double epsilo
     for (int a = goal_node; a >= 0; a = nodes[static_cast<size_t>(a)].parent) path.q.push_back(nodes[static_cast<size_t>(a)].q);
     std::reverse(path.q.begin(), path.q.end());
     path.q.push_back(scenario.goal().q);
-    path.cost_to_go.assign(path.q.size(), 0.0);
-    for (size_t k = path.q.size() - 1; k-- > 0;) path.cost_to_go[k] = path.cost_to_go[k + 1] + (path.q[k + 1] - path.q[k]).norm();
+    path.cost_to_go = CostToGo(path.q);
   } else if (open.empty() && path.outcome != StaticPath::Outcome::kStopped) {
     path.outcome = StaticPath::Outcome::kExhausted;
   }

@@ -106,7 +106,15 @@ struct StaticPath {
 /// `contact_cost` [rad] is added to every step that ends in contact with a surface (0: path length
 /// alone): where free space and contact both connect, it prefers free space (sliding and pivoting
 /// edges are the hardest for the trajectory optimizer), where only contact does, it still uses it.
+///
+/// `direction` kBackward searches from the goal towards the start (on a lattice anchored at the goal,
+/// h = ‖q − q_start‖) and returns the path reversed, start … goal, like kForward. Where the goal lies
+/// in a narrow passage (a tube the arm must lie in) the forward search fills the wide space in front
+/// of the passage's mouth, while the backward one starts in the passage, where few successors are
+/// valid, and leaves it along the way that works.
+enum class SearchDirection { kForward, kBackward };
 StaticPath FindStaticPath(const Lattice& lattice, mjData& scratch, double epsilon, int max_expansions,
-                          const std::function<bool()>& stop = {}, double contact_cost = 0.0);
+                          const std::function<bool()>& stop = {}, double contact_cost = 0.0,
+                          SearchDirection direction = SearchDirection::kForward);
 
 }  // namespace insat

@@ -304,6 +304,22 @@ TEST_CASE("the static path search connects start and goal through valid lattice 
   // On the path the heuristic is the cost to go; off it, never below the cheapest detour.
   CHECK(path.Heuristic(path.q.front(), 100.0) == Approx(path.cost_to_go.front()));
 
+  // Backward (from the goal): the same kind of path, start … goal, its cost to go the path length.
+  const StaticPath backward = FindStaticPath(lattice, *d, 2.0, 10000, {}, 0.0, SearchDirection::kBackward);
+  REQUIRE(backward.outcome == StaticPath::Outcome::kFound);
+  REQUIRE(backward.q.size() >= 2);
+  CHECK((backward.q.front() - scenario->start().q).norm() == 0.0);
+  CHECK((backward.q.back() - scenario->goal().q).norm() == 0.0);
+  for (size_t k = 0; k + 1 < backward.q.size(); ++k) {
+    CHECK(lattice.Evaluate(backward.q[k + 1], *d).valid());
+    CHECK((backward.q[k + 1] - backward.q[k]).cwiseAbs().maxCoeff() <= lattice.options().resolution + 1e-9);
+    CHECK(backward.cost_to_go[k] == Approx(backward.cost_to_go[k + 1] + (backward.q[k + 1] - backward.q[k]).norm()));
+  }
+  CHECK(backward.cost_to_go.back() == 0.0);
+  // Its lattice is anchored at the goal: its nodes are goal + δ·k, not the forward search's start + δ·k.
+  const Eigen::VectorXd offset = (backward.q[backward.q.size() - 2] - scenario->goal().q) / lattice.options().resolution;
+  CHECK((offset - offset.array().round().matrix()).norm() < 1e-9);
+
   // The torque-limited pendulum: the lattice between hanging and upright is empty.
   auto pendulum = Load(test::TestModelPath("pendulum"));
   Lattice pendulum_lattice(pendulum, {});
