@@ -177,6 +177,10 @@ int main(int argc, char** argv) {
              "{} expansions, {} successors ({} pruned, {} projected onto a surface), {} optimizations ({} succeeded)\n",
              s.wall_seconds, s.optimization_seconds, s.lattice_seconds, s.threads, s.search_seconds, s.expansions, s.generated, s.pruned,
              s.projected, s.optimizations, s.optimizations_succeeded);
+  if (!use_baseline && s.optimization_seconds > 0.0) {
+    fmt::print(stderr, "  of the optimization: {:.2f} s in O_w; {:.2f} s cold seeds, {:.2f} s rollouts and validations, {:.2f} s linearizations, {:.2f} s QPs\n",
+               s.whole_optimization_seconds, s.seed_seconds, s.rollout_seconds, s.linearize_seconds, s.qp_seconds);
+  }
   if (options.heuristic == InsatOptions::Heuristic::kStaticPath) {
     fmt::print(stderr, "  static path search: {} expansions ({} lattice checks) in {:.1f} s, {}\n", s.static_path_expansions,
                s.static_path_evaluations, s.static_path_seconds,

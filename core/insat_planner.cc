@@ -105,6 +105,8 @@ struct InsatPlanner::Edge {
   ValidationReport validation;
   int segment_runs = 0, whole_runs = 0, succeeded = 0;
   double seconds = 0.0;          // in the walk's attempts (speculative ones included)
+  OptimizerStats optimizer;      // their O and O_w runs, summed (the time split)
+  double whole_seconds = 0.0;    // in O_w
   double lattice_seconds = 0.0;  // in Lattice::Evaluate
   std::string error;             // an exception caught on a worker
   std::string last_failure;      // diagnostics: why the walk's last failed optimization failed
@@ -118,6 +120,8 @@ struct InsatPlanner::Attempt {
   ValidationReport validation;
   int segment_runs = 0, whole_runs = 0, succeeded = 0;
   double seconds = 0.0;
+  OptimizerStats optimizer;      // O's and O_w's stats, summed
+  double whole_seconds = 0.0;    // O_w's wall time
   std::string error;
   std::string failure;           // diagnostics: why it failed (validation message)
 };
@@ -166,6 +170,7 @@ InsatPlanner::Attempt InsatPlanner::TryAncestor(Worker& worker, int a, const Seg
   const State from = ancestor.trajectory ? ancestor.trajectory->final_state() : scenario_->start();
   ++attempt.segment_runs;
   const OptimizationResult phi = worker.segment->Optimize(from, target, stop);  // φ = O(x_a, x_s')
+  attempt.optimizer = phi.stats;
   if (!phi.feasible()) attempt.failure = "O: " + (phi.validation.message.empty() ? phi.message : phi.validation.message);
   if (phi.feasible()) {
     ++attempt.succeeded;
@@ -176,6 +181,8 @@ InsatPlanner::Attempt InsatPlanner::TryAncestor(Worker& worker, int a, const Seg
     } else {
       ++attempt.whole_runs;
       const OptimizationResult whole = worker.whole->OptimizeWarm(*ancestor.trajectory, phi.trajectory, target, stop);
+      attempt.optimizer += whole.stats;
+      attempt.whole_seconds = whole.stats.wall_seconds;
       if (whole.feasible()) {
         ++attempt.succeeded;
         attempt.found = true;
@@ -446,6 +453,8 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
       Edge& edge = edges[static_cast<size_t>(attempt.successor)];
       const int best = first_success[static_cast<size_t>(attempt.successor)].load();
       edge.seconds += attempt.seconds;
+      edge.optimizer += attempt.optimizer;
+      edge.whole_seconds += attempt.whole_seconds;
       if (!attempt.error.empty()) {
         if (edge.error.empty()) edge.error = attempt.error;
         continue;
@@ -487,6 +496,11 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
       stats.whole_optimizations += edge.whole_runs;
       stats.optimizations_succeeded += edge.succeeded;
       stats.optimization_seconds += edge.seconds;
+      stats.seed_seconds += edge.optimizer.seed_seconds;
+      stats.rollout_seconds += edge.optimizer.rollout_seconds;
+      stats.linearize_seconds += edge.optimizer.linearize_seconds;
+      stats.qp_seconds += edge.optimizer.qp_seconds;
+      stats.whole_optimization_seconds += edge.whole_seconds;
       if (!edge.found) {
         ++stats.edges_without_trajectory;
         continue;

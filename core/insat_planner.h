@@ -120,6 +120,11 @@ struct PlanStats {
   double refinement_effort_before = 0.0;  ///< ... Σ dt‖u/u_lim‖² of the search's plan
   double refinement_seconds = 0.0;
   double optimization_seconds = 0.0;  ///< in GenerateTrajectory, summed over workers
+  /// Of optimization_seconds, in the optimizers' parts (OptimizerStats, summed over O and O_w of every
+  /// attempt): cold seeds (inverse dynamics, bracing QPs, the horizon choice), rollouts and plain-MuJoCo
+  /// validations, finite-difference linearizations, QP solves. The rest is the optimizers' bookkeeping.
+  double seed_seconds = 0.0, rollout_seconds = 0.0, linearize_seconds = 0.0, qp_seconds = 0.0;
+  double whole_optimization_seconds = 0.0;  ///< of optimization_seconds, in O_w (the rest in O)
   double lattice_seconds = 0.0;       ///< in successor checks (projection, static torque), summed over workers
   double search_seconds = 0.0;        ///< coordinator time outside the workers
   double wall_seconds = 0.0;

@@ -65,6 +65,11 @@ nlohmann::json PlanToJson(const PlanResult& result, const Scenario& scenario, co
                 {"refinement_effort_before", s.refinement_effort_before},
                 {"refinement_seconds", s.refinement_seconds},
                 {"optimization_seconds", s.optimization_seconds},
+                {"whole_optimization_seconds", s.whole_optimization_seconds},
+                {"seed_seconds", s.seed_seconds},
+                {"rollout_seconds", s.rollout_seconds},
+                {"linearize_seconds", s.linearize_seconds},
+                {"qp_seconds", s.qp_seconds},
                 {"lattice_seconds", s.lattice_seconds},
                 {"search_seconds", s.search_seconds},
                 {"wall_seconds", s.wall_seconds}};

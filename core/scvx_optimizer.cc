@@ -208,6 +208,7 @@ OptimizationResult ScvxOptimizer::DoOptimize(const State& from, const WarmStart*
   Seed best_seed;
   const int longest = std::min(static_cast<int>(std::ceil(options_.torque_horizon_max_factor * automatic)),
                                std::max(automatic, static_cast<int>(std::ceil(options_.max_duration / dynamics_.control_interval()))));
+  const auto t_seeds = Clock::now();
   for (int intervals = automatic; intervals <= longest; intervals = static_cast<int>(std::ceil(factor * automatic - 1e-9))) {
     Seed candidate = ColdSeed(from, to, intervals + to.hold_intervals);
     const double peak = candidate.peak_torque_ratio;
@@ -219,25 +220,12 @@ OptimizationResult ScvxOptimizer::DoOptimize(const State& from, const WarmStart*
     if (peak <= options_.seed_torque_fraction) break;
     factor *= options_.torque_horizon_growth;
   }
+  total.seed_seconds += Since(t_seeds);
   factor = best_factor;
   for (int attempt = 0; attempt <= options_.horizon_retries; ++attempt, factor *= options_.horizon_growth) {
     const int intervals = std::max(1, static_cast<int>(std::ceil(factor * automatic - 1e-9)));
     result = SolveWithHorizon(from, nullptr, to, stop, intervals, attempt == 0 ? &best_seed : nullptr);
-    const OptimizerStats& s = result.stats;
-    total.iterations += s.iterations;
-    total.accepted += s.accepted;
-    total.rollouts += s.rollouts;
-    total.linearized_intervals += s.linearized_intervals;
-    total.interval_rollouts += s.interval_rollouts;
-    total.qp_iterations += s.qp_iterations;
-    total.qp_fallbacks += s.qp_fallbacks;
-    total.rollout_seconds += s.rollout_seconds;
-    total.linearize_seconds += s.linearize_seconds;
-    total.qp_seconds += s.qp_seconds;
-    total.qp_lock_wait_seconds += s.qp_lock_wait_seconds;
-    total.wall_seconds += s.wall_seconds;
-    total.final_trust_region = s.final_trust_region;
-    total.final_virtual_weight = s.final_virtual_weight;
+    total += result.stats;
     if (result.feasible() || result.status == OptimizerStatus::kCancelled ||
         result.status == OptimizerStatus::kTimeout || result.status == OptimizerStatus::kInvalidInput) {
       break;
@@ -277,7 +265,9 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
     if (precomputed != nullptr && static_cast<int>(precomputed->u.size()) == T) {
       cold_seed = std::move(*precomputed);  // DoOptimize built it while choosing the horizon
     } else {
+      const auto t_seed = Clock::now();
       cold_seed = ColdSeed(from, to, T);
+      stats.seed_seconds += Since(t_seed);
     }
     cur.u = cold_seed.u;
     cur.theta.assign(T, std::vector<VirtualContactParameters>(P, opt.initial_virtual));
@@ -381,11 +371,18 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
   // MuJoCo's contact discontinuities) is closed by feedback; the realized torques are the plan and
   // the validator replays them open loop, which reproduces the tracked rollout exactly.
   const std::vector<Eigen::MatrixXd>* validation_gains = nullptr;
-  auto consider = [&](const std::vector<Eigen::VectorXd>& plan_u) {
+  // `plain`: plan_u's own plain-MuJoCo rollout from `from`, if the caller has it. The validator's
+  // checks run on it first; only a candidate they accept is replayed (the replay is the judge; it
+  // reproduces the rollout bit for bit, so a rejected candidate would be rejected again).
+  auto consider = [&](const std::vector<Eigen::VectorXd>& plan_u, const RolloutResult* plain = nullptr) {
     const auto t0 = Clock::now();
-    ValidationReport v = ValidateTrajectory(dynamics_, from, plan_u, to, opt.validation);
+    ValidationReport v;
+    if (plain != nullptr) v = CheckReplay(dynamics_, plan_u, *plain, to, opt.validation);
+    if (plain == nullptr || v.feasible) {
+      v = ValidateTrajectory(dynamics_, from, plan_u, to, opt.validation);
+      ++stats.rollouts;
+    }
     stats.rollout_seconds += Since(t0);
-    ++stats.rollouts;
     if (v.feasible && (!have_feasible || v.replay.cost.effort < best_validation.replay.cost.effort)) {
       best_validation = std::move(v);
       have_feasible = true;
@@ -403,7 +400,7 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
       plain.u = it.u;
       plain.theta.assign(T, {});
       evaluate(plain, &it.rollout.x, validation_gains);
-      if (plain.rollout.numerical_error_interval < 0) found |= consider(plain.u);
+      if (plain.rollout.numerical_error_interval < 0) found |= consider(plain.u, &plain.rollout);
     }
     return found;
   };

@@ -4,6 +4,25 @@
 
 namespace insat {
 
+OptimizerStats& OptimizerStats::operator+=(const OptimizerStats& other) {
+  iterations += other.iterations;
+  accepted += other.accepted;
+  rollouts += other.rollouts;
+  linearized_intervals += other.linearized_intervals;
+  interval_rollouts += other.interval_rollouts;
+  qp_iterations += other.qp_iterations;
+  qp_fallbacks += other.qp_fallbacks;
+  rollout_seconds += other.rollout_seconds;
+  linearize_seconds += other.linearize_seconds;
+  qp_seconds += other.qp_seconds;
+  wall_seconds += other.wall_seconds;
+  seed_seconds += other.seed_seconds;
+  qp_lock_wait_seconds += other.qp_lock_wait_seconds;
+  final_trust_region = other.final_trust_region;
+  final_virtual_weight = other.final_virtual_weight;
+  return *this;
+}
+
 std::string_view ToString(OptimizerStatus status) {
   switch (status) {
     case OptimizerStatus::kConverged: return "converged";

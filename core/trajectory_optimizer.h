@@ -34,8 +34,11 @@ struct OptimizerStats {
   int qp_iterations = 0;       ///< QP solver iterations, summed
   int qp_fallbacks = 0;        ///< QPs the interior-point backend failed on, solved again by Ipopt
   double rollout_seconds = 0, linearize_seconds = 0, qp_seconds = 0, wall_seconds = 0;
+  double seed_seconds = 0;          ///< building cold seeds (ScvxOptimizer::ColdSeed, the horizon choice's included)
   double qp_lock_wait_seconds = 0;  ///< of qp_seconds, waiting for Ipopt's process-wide lock
   double final_trust_region = 0, final_virtual_weight = 0;
+  /// Sums the counts and times of another run (the final_* fields become `other`'s).
+  OptimizerStats& operator+=(const OptimizerStats& other);
 };
 
 struct OptimizationResult {

@@ -19,6 +19,11 @@ Eigen::VectorXd WindowedAcceleration(const std::vector<Eigen::VectorXd>& x, int 
 
 ValidationReport ValidateTrajectory(ContactDynamics& dynamics, const State& from, const std::vector<Eigen::VectorXd>& u,
                                     const SegmentTarget& target, const ValidationOptions& options) {
+  return CheckReplay(dynamics, u, Rollout(dynamics, StackState(from), u), target, options);
+}
+
+ValidationReport CheckReplay(const ContactDynamics& dynamics, const std::vector<Eigen::VectorXd>& u, RolloutResult replay,
+                             const SegmentTarget& target, const ValidationOptions& options) {
   const Scenario& scenario = dynamics.scenario();
   const JointLimits& lim = scenario.limits();
   const int n = scenario.dof();
@@ -35,10 +40,9 @@ ValidationReport ValidateTrajectory(ContactDynamics& dynamics, const State& from
     }
     r.max_torque_ratio = std::max(r.max_torque_ratio, u[i].cwiseAbs().cwiseQuotient(lim.torque).maxCoeff());
   }
-  RolloutResult replay = Rollout(dynamics, StackState(from), u);
   r.replay.dt = dt;
   r.replay.u = u;
-  r.replay.x = replay.x;
+  r.replay.x = std::move(replay.x);
   for (const auto& rep : replay.reports) {
     r.replay.contact.push_back(rep.surfaces_touched);
     r.max_surface_penetration = std::max(r.max_surface_penetration, rep.max_surface_penetration);

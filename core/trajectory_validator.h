@@ -62,4 +62,11 @@ Eigen::VectorXd WindowedAcceleration(const std::vector<Eigen::VectorXd>& x, int 
 ValidationReport ValidateTrajectory(ContactDynamics& dynamics, const State& from, const std::vector<Eigen::VectorXd>& u,
                                     const SegmentTarget& target, const ValidationOptions& options = {});
 
+/// ValidateTrajectory's checks on a replay already computed: `replay` must be Rollout(dynamics,
+/// StackState(from), u) with the virtual contact model off (ValidateTrajectory is exactly this on
+/// its own replay). For an optimizer that has just rolled out u in plain MuJoCo: a candidate it
+/// rejects needs no second replay; one it accepts is still replayed by ValidateTrajectory.
+ValidationReport CheckReplay(const ContactDynamics& dynamics, const std::vector<Eigen::VectorXd>& u, RolloutResult replay,
+                             const SegmentTarget& target, const ValidationOptions& options = {});
+
 }  // namespace insat

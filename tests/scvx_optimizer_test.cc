@@ -221,6 +221,27 @@ TEST_CASE("the validator rejects torques over the limit and names the reason", "
   CHECK(r.max_torque_ratio == Approx(1.6 / 1.5));
 }
 
+TEST_CASE("CheckReplay judges a recorded plain rollout exactly as the validator's own replay", "[scvx][validator]") {
+  auto scenario = Load("pendulum");
+  ContactDynamics dynamics(scenario);
+  std::vector<Eigen::VectorXd> u(40, Eigen::VectorXd::Constant(1, 1.2));
+  const SegmentTarget target = GoalOf(*scenario, 0);
+  const ValidationReport replayed = ValidateTrajectory(dynamics, scenario->start(), u, target);
+  const ValidationReport checked = CheckReplay(dynamics, u, Rollout(dynamics, StackState(scenario->start()), u), target);
+  CHECK(checked.feasible == replayed.feasible);
+  CHECK(checked.message == replayed.message);
+  REQUIRE(checked.replay.x.size() == replayed.replay.x.size());
+  for (size_t i = 0; i < checked.replay.x.size(); ++i) CHECK(checked.replay.x[i] == replayed.replay.x[i]);
+  CHECK(checked.replay.cost.effort == replayed.replay.cost.effort);
+  // It judges the states it is given: a rollout that ends on the target passes where u's does not.
+  CHECK_FALSE(replayed.feasible);
+  RolloutResult at_goal = Rollout(dynamics, StackState(scenario->start()), u);
+  at_goal.x.back() = StackState(scenario->goal());
+  const ValidationReport forged = CheckReplay(dynamics, u, at_goal, target);
+  CHECK_THAT(forged.message, !Catch::Contains("misses the target"));
+  CHECK_THAT(replayed.message, Catch::Contains("misses the target"));
+}
+
 TEST_CASE("the automatic horizon is long enough for the acceleration limits", "[scvx][horizon]") {
   // Gen3: q̈_lim 5 rad/s² on joints 1–4. A 0.2 rad step of joint_2 at 0.35 of its 1.3963 rad/s
   // would take 0.41 s, where the minimum-jerk seed peaks at 6.9 rad/s² (> 5).
