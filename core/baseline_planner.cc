@@ -129,12 +129,19 @@ struct Endpoint {
 
 }  // namespace
 
+MjModelPtr BaselineReplayModel(const Scenario& scenario, const BaselineOptions& options) {
+  MjModelPtr model = CopyModel(scenario.model());
+  if (options.torque_limit_scale != 1.0) model->opt.disableflags |= mjDSBL_CLAMPCTRL;  // torques beyond ctrlrange are applied
+  for (const int g : scenario.contact_surface_geoms()) {
+    model->geom_margin[g] = model->geom_gap[g] = std::min<mjtNum>(model->geom_margin[g], options.dynamics.touch_distance);
+  }
+  return model;
+}
+
 struct BaselinePlanner::Impl {
   Impl(std::shared_ptr<const Scenario> s, const BaselineOptions& o)
       : scenario(std::move(s)), options(o), checker(*scenario, o.collision_margin), collocation(scenario) {
-    const bool lifted = o.torque_limit_scale != 1.0;
-    replay_model = CopyModel(scenario->model());
-    if (lifted) replay_model->opt.disableflags |= mjDSBL_CLAMPCTRL;  // torques beyond ctrlrange are applied
+    replay_model = BaselineReplayModel(*scenario, o);
     std::shared_ptr<const mjModel> shared(replay_model.release(), MjModelDeleter{});
     dynamics = std::make_unique<ContactDynamics>(scenario, shared, o.dynamics);
     scratch = MakeData(scenario->model());

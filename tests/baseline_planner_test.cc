@@ -25,11 +25,10 @@ std::shared_ptr<const Scenario> Load(const std::string& name) {
   return std::make_shared<const Scenario>(Scenario::Load(test::ScenarioPath(name)));
 }
 
-// Replays a returned plan from the start in plain MuJoCo (ctrl clamping off when the limits were
-// lifted, so the torques are applied as planned) with the validator.
+// Replays a returned plan from the start in plain MuJoCo (BaselineReplayModel: ctrl clamping off when
+// the limits were lifted, so the torques are applied as planned) with the validator.
 ValidationReport Revalidate(std::shared_ptr<const Scenario> scenario, const PlanResult& result, const BaselineOptions& options) {
-  std::shared_ptr<mjModel> model(CopyModel(scenario->model()).release(), MjModelDeleter{});
-  if (options.torque_limit_scale != 1.0) model->opt.disableflags |= mjDSBL_CLAMPCTRL;
+  std::shared_ptr<mjModel> model(BaselineReplayModel(*scenario, options).release(), MjModelDeleter{});
   ContactDynamics dynamics(scenario, model, options.dynamics);
   const SegmentTarget target{scenario->goal().q, scenario->goal().qd, options.goal_hold_intervals};
   return ValidateTrajectory(dynamics, scenario->start(), result.trajectory.u, target, options.validation);
@@ -135,16 +134,15 @@ TEST_CASE("baseline: gen3_shelf_to_table with the torque limits lifted reports b
   CHECK(report.max_torque_ratio > 1.0);  // free space needs more than the real limits (joint_2 at the start)
   CHECK(report.worst_torque_joint == 1);
   CHECK_THAT(result.message, Contains("against the REAL limits"));
-  if (result.solved()) {
-    CHECK_THAT(result.message, Contains("exceeding them by"));
-    const ValidationReport v = Revalidate(scenario, result, options);
-    INFO(v.message);
-    CHECK(v.max_torque_ratio == Approx(report.max_torque_ratio));
-    CHECK_FALSE(v.collision);
-  } else {
-    CHECK(result.status == PlanStatus::kNoPath);
-    CHECK(result.trajectory.u.empty());
-  }
+  // Solved since the replay model's detection margins are cut (BaselineReplayModel): before, a
+  // phantom box–box contact ejected the payload from the shelf in every replay.
+  REQUIRE(result.solved());
+  CHECK_THAT(result.message, Contains("exceeding them by"));
+  const ValidationReport v = Revalidate(scenario, result, options);
+  INFO(v.message);
+  CHECK(v.max_torque_ratio == Approx(report.max_torque_ratio));
+  CHECK_FALSE(v.collision);
+  CHECK(v.max_velocity_ratio <= 1.0 + 1e-9);
 }
 
 TEST_CASE("baseline: a cancelled stop condition returns kCancelled at once") {
