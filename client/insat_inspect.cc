@@ -10,6 +10,7 @@
 #include <fmt/ranges.h>
 
 #include "core/contact_dynamics.h"
+#include "core/lattice.h"
 #include "core/scenario.h"
 #include "core/static_torque.h"
 
@@ -91,6 +92,53 @@ void PrintRollout(const char* label, const Scenario& scenario, const State& from
   fmt::print("    {:.0f} MuJoCo steps in {:.3f} s ({:.0f} steps/s)\n", steps, s.seconds, steps / s.seconds);
 }
 
+// "q1 q2 … qN" → q; throws std::invalid_argument naming the problem.
+Eigen::VectorXd ParseConfiguration(const std::string& text, const Scenario& scenario) {
+  std::vector<double> values;
+  std::string token;
+  for (size_t i = 0; i <= text.size(); ++i) {
+    if (i == text.size() || text[i] == ' ' || text[i] == ',' || text[i] == '\t') {
+      if (token.empty()) continue;
+      size_t used = 0;
+      double v = 0.0;
+      try {
+        v = std::stod(token, &used);
+      } catch (const std::exception&) {
+        used = 0;
+      }
+      if (used != token.size() || !std::isfinite(v)) throw std::invalid_argument(fmt::format("--configuration: '{}' is not a finite number", token));
+      values.push_back(v);
+      token.clear();
+    } else {
+      token += text[i];
+    }
+  }
+  if (static_cast<int>(values.size()) != scenario.dof()) {
+    throw std::invalid_argument(fmt::format("--configuration: {} values for {} joints in '{}'", values.size(), scenario.dof(), text));
+  }
+  return Eigen::Map<const Eigen::VectorXd>(values.data(), static_cast<Eigen::Index>(values.size()));
+}
+
+// The planner's static check of one configuration (Lattice::Evaluate: joint limits, collision,
+// the contact projection, static torque in free space or braced), and what it touches.
+void PrintConfiguration(const Scenario& scenario, const Lattice& lattice, mjData& data, const Eigen::VectorXd& q) {
+  const LatticeConfiguration c = lattice.Evaluate(q, data);
+  fmt::print("  q = {}\n    {}{}", Vec(q), c.valid() ? "valid lattice node" : fmt::format("not a node: {}: {}", ToString(c.verdict), c.reason),
+             c.valid() ? fmt::format(", {}; static torque {:.3f} of the nearest limit ({})", c.in_contact ? "in contact" : "in free space",
+                                     c.torque_ratio, c.in_contact ? "braced, or free space where that holds" : "gravity with the payload")
+                       : std::string());
+  fmt::print("\n");
+  if (c.projected) fmt::print("    projected onto the surface band: q = {} (moved {:.3f} rad, max-norm)\n", Vec(c.q), (c.q - q).cwiseAbs().maxCoeff());
+  const mjModel& m = scenario.model();
+  std::copy_n(c.q.data(), m.nq, data.qpos);
+  mj_fwdPosition(&m, &data);
+  for (int i = 0; i < data.ncon; ++i) {
+    const mjContact& con = data.contact[i];
+    if (con.dist > 0.01 || scenario.is_robot_geom(con.geom1) == scenario.is_robot_geom(con.geom2)) continue;
+    fmt::print("    {} – {}: {:.4f} m\n", ObjectName(m, mjOBJ_GEOM, con.geom1), ObjectName(m, mjOBJ_GEOM, con.geom2), con.dist);
+  }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -105,6 +153,15 @@ int main(int argc, char** argv) {
   app.add_option("--payload", payload, "override the payload mass [kg]")->check(CLI::NonNegativeNumber);
   app.add_option("--substeps", substeps, "MuJoCo steps per control interval")->check(CLI::PositiveNumber)->capture_default_str();
   app.add_option("--virtual-k", k, "virtual stiffness k [N] of every candidate pair for the second rollout")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  std::vector<std::string> configurations;
+  double max_projection = 0.0;
+  app.add_option("--configuration", configurations,
+                 "instead of the rollouts: the planner's static check (Lattice::Evaluate) of this configuration, "
+                 "N space-separated joint values [rad]; repeatable")
+      ->take_all();
+  app.add_option("--max-projection", max_projection, "with --configuration: LatticeOptions::max_projection_distance [rad] (0: no bound)")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
   CLI11_PARSE(app, argc, argv);
@@ -129,6 +186,15 @@ int main(int argc, char** argv) {
     fmt::print("  contact surfaces: {}\n", surfaces.empty() ? std::string("(none: free space)") : fmt::format("{}", fmt::join(surfaces, " ")));
 
     MjDataPtr scratch = MakeData(m);
+    if (!configurations.empty()) {
+      LatticeOptions lattice_options;
+      lattice_options.max_projection_distance = max_projection;
+      const Lattice lattice(scenario, lattice_options);
+      fmt::print("static check of {} configuration(s) (the lattice's: limits, collision, contact projection, static torque):\n",
+                 configurations.size());
+      for (const std::string& text : configurations) PrintConfiguration(*scenario, lattice, *scratch, ParseConfiguration(text, *scenario));
+      return 0;
+    }
     fmt::print("static torque (gravity compensation with the payload):\n");
     PrintStatic("start", *scenario, *scratch, scenario->start());
     PrintStatic("goal", *scenario, *scratch, scenario->goal());

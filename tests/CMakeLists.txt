@@ -74,3 +74,17 @@ add_dependencies(render_test insat-render)
 add_test(NAME evaluation_scripts_test
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/evaluation_scripts_test.sh ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
 set_tests_properties(evaluation_scripts_test PROPERTIES TIMEOUT 300)
+
+# insat-inspect --configuration: the lattice's static check of given configurations, and bad input.
+# hyper9_tube_step: a free-space node near joint2's limit, and the goal with joint2 0.2 rad lower,
+# whose tip goes through the tube floor into the ground.
+add_test(NAME insat_inspect_configuration
+         COMMAND insat-inspect ${PROJECT_SOURCE_DIR}/configs/scenarios/hyper9_tube_step.xml
+                 --configuration "0.5 0.8 0 0 -0.6 0.2 1.2 -0.4 0"
+                 --configuration "0 1.7707963 0 0 -0.4201563 0.4201563 0.8226282 -0.8226282 0")
+set_tests_properties(insat_inspect_configuration PROPERTIES
+                     PASS_REGULAR_EXPRESSION "valid lattice node, in free space; static torque 0\\.976[^\n]*\n.*not a node: collision: wrist_3_geom penetrates ground")
+add_test(NAME insat_inspect_configuration_rejects_bad_input
+         COMMAND insat-inspect ${PROJECT_SOURCE_DIR}/configs/scenarios/hyper9_tube_step.xml --configuration "0 1 x")
+set_tests_properties(insat_inspect_configuration_rejects_bad_input PROPERTIES
+                     PASS_REGULAR_EXPRESSION "'x' is not a finite number")
