@@ -57,6 +57,8 @@ int main(int argc, char** argv) {
   app.add_option("--resolution", options.lattice.resolution, "lattice resolution delta [rad]")->check(CLI::PositiveNumber)->capture_default_str();
   app.add_option("--time-limit", time_limit, "planning time limit [s]")->check(CLI::PositiveNumber)->capture_default_str();
   app.add_option("--max-expansions", options.max_expansions, "stop after this many expansions (0: no limit)")->capture_default_str();
+  app.add_flag("--pair-successors", options.lattice.neighbour_pair_successors,
+               "also the successors q +- delta (e_j - e_j+1) of neighbouring joints (a long arm's translation in a narrow passage)");
   app.add_option("--max-projection", options.lattice.max_projection_distance,
                  "a contact projection may move a successor at most this far [rad, max-norm] (0: no bound)")
       ->check(CLI::NonNegativeNumber)

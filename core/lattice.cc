@@ -61,6 +61,16 @@ std::vector<Eigen::VectorXd> Lattice::Successors(const Eigen::VectorXd& q) const
       out.push_back(std::move(s));
     }
   }
+  if (options_.neighbour_pair_successors) {
+    for (Eigen::Index j = 0; j + 1 < q.size(); ++j) {
+      for (const double sign : {1.0, -1.0}) {
+        Eigen::VectorXd s = q;
+        s[j] += sign * options_.resolution;
+        s[j + 1] -= sign * options_.resolution;
+        out.push_back(std::move(s));
+      }
+    }
+  }
   return out;
 }
 
@@ -246,6 +256,19 @@ StaticPath FindStaticPath(const Lattice& lattice, mjData& scratch, double epsilo
     if (path.outcome == StaticPath::Outcome::kFound) {
       // goal … a node within one step of the start, start  →  start … goal; path length to the goal.
       std::reverse(path.q.begin(), path.q.end());
+      // Its unprojected nodes lie on the goal's lattice (q_goal + δ·k), a constant offset from the
+      // forward one (q_start + δ·k) that the experience-graph heuristic would charge, × inflation, at
+      // every node of the forward search: move them onto the forward lattice, the nearest point,
+      // rounding the same way at every node (projected nodes lie on neither and stay).
+      const double delta = lattice.options().resolution;
+      const Eigen::VectorXd& q_start = forward.start().q;
+      const Eigen::VectorXd& q_goal = forward.goal().q;
+      for (size_t k = 1; k + 1 < path.q.size(); ++k) {
+        Eigen::VectorXd& q = path.q[k];
+        const Eigen::ArrayXd steps = (q - q_goal).array() / delta;
+        if (((steps - steps.round()).abs() > 1e-9).any()) continue;  // projected
+        q = (q_start.array() + delta * ((q - q_start).array() / delta + 0.5).floor()).matrix();
+      }
       path.cost_to_go = CostToGo(path.q);
     }
     return path;

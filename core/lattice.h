@@ -35,6 +35,11 @@ struct LatticeOptions {
   /// successor fails (0: no bound)
   double max_projection_distance = 0.0;
   BracingOptions bracing;         ///< the in-contact static check (its touch_distance defines "in contact")
+  /// Also the 2(N−1) successors q ± δ·(e_j − e_{j+1}) of neighbouring joints: for a chain of parallel
+  /// axes, a step that turns one link and turns the next one back translates the rest of the arm
+  /// (by δ times the link's length) without turning it, the fine coordinated motion of a long arm in
+  /// a narrow passage that single-joint steps cannot make without sweeping the tip far.
+  bool neighbour_pair_successors = false;
   void Validate() const;
 };
 
@@ -64,7 +69,8 @@ class Lattice {
 
   /// The lattice cell of q (nearest lattice point).
   Cell CellOf(const Eigen::VectorXd& q) const;
-  /// The 2N raw successors q ± δ·e_j, in the fixed order +e_0, −e_0, +e_1, −e_1, …
+  /// The 2N raw successors q ± δ·e_j, in the fixed order +e_0, −e_0, +e_1, −e_1, …; with
+  /// neighbour_pair_successors then q ± δ·(e_j − e_{j+1}), j = 0 … N−2, in the same order.
   std::vector<Eigen::VectorXd> Successors(const Eigen::VectorXd& q) const;
   /// Joint limits, collision, contact projection and static torque at q.
   LatticeConfiguration Evaluate(const Eigen::VectorXd& q, mjData& scratch) const;

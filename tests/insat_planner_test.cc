@@ -286,6 +286,14 @@ TEST_CASE("a contact cost makes the static path prefer free space where both con
   CHECK(contact_nodes(costly) < contact_nodes(plain));
 }
 
+namespace {
+double CostToGoOf(const std::vector<Eigen::VectorXd>& q) {
+  double length = 0.0;
+  for (size_t k = 0; k + 1 < q.size(); ++k) length += (q[k + 1] - q[k]).norm();
+  return length;
+}
+}  // namespace
+
 TEST_CASE("the static path search connects start and goal through valid lattice nodes, or says it cannot") {
   auto scenario = LedgeInstance();
   Lattice lattice(scenario, {});
@@ -316,9 +324,41 @@ TEST_CASE("the static path search connects start and goal through valid lattice 
     CHECK(backward.cost_to_go[k] == Approx(backward.cost_to_go[k + 1] + (backward.q[k + 1] - backward.q[k]).norm()));
   }
   CHECK(backward.cost_to_go.back() == 0.0);
-  // Its lattice is anchored at the goal: its nodes are goal + δ·k, not the forward search's start + δ·k.
-  const Eigen::VectorXd offset = (backward.q[backward.q.size() - 2] - scenario->goal().q) / lattice.options().resolution;
-  CHECK((offset - offset.array().round().matrix()).norm() < 1e-9);
+  // Where the goal is off the forward lattice (δ = 0.23 here), the backward search's unprojected nodes
+  // (on the goal's lattice, q_goal + δ·k) are moved onto the forward one (q_start + δ·k): none stays
+  // on the goal's lattice, and the heuristic does not charge the lattices' offset at every node.
+  LatticeOptions odd;
+  odd.resolution = 0.23;
+  const Lattice odd_lattice(scenario, odd);
+  auto on = [&](const Eigen::VectorXd& q, const Eigen::VectorXd& anchor) {
+    const Eigen::ArrayXd k = (q - anchor).array() / odd.resolution;
+    return ((k - k.round()).abs() < 1e-9).all();
+  };
+  REQUIRE_FALSE(on(scenario->goal().q, scenario->start().q));
+  const StaticPath snapped = FindStaticPath(odd_lattice, *d, 2.0, 20000, {}, 0.0, SearchDirection::kBackward);
+  REQUIRE(snapped.outcome == StaticPath::Outcome::kFound);
+  int on_forward = 0;
+  for (size_t k = 1; k + 1 < snapped.q.size(); ++k) {
+    CHECK_FALSE(on(snapped.q[k], scenario->goal().q));
+    on_forward += on(snapped.q[k], scenario->start().q) ? 1 : 0;
+  }
+  CHECK(on_forward > 0);
+  CHECK(snapped.cost_to_go.front() == Approx(CostToGoOf(snapped.q)));
+
+  // Neighbouring-joint pairs: 2(N−1) more successors, q ± δ(e_j − e_{j+1}), after the 2N single ones.
+  LatticeOptions pairs;
+  pairs.neighbour_pair_successors = true;
+  const Lattice pair_lattice(scenario, pairs);
+  const Eigen::VectorXd& q0 = scenario->start().q;
+  const auto single = lattice.Successors(q0), both = pair_lattice.Successors(q0);
+  const int n = scenario->dof();
+  REQUIRE(both.size() == single.size() + 2 * static_cast<size_t>(n - 1));
+  for (size_t i = 0; i < single.size(); ++i) CHECK(both[i] == single[i]);
+  Eigen::VectorXd step = Eigen::VectorXd::Zero(n);
+  step[0] = pairs.resolution;
+  step[1] = -pairs.resolution;
+  CHECK(both[single.size()] == q0 + step);
+  CHECK(both[single.size() + 1] == q0 - step);
 
   // The torque-limited pendulum: the lattice between hanging and upright is empty.
   auto pendulum = Load(test::TestModelPath("pendulum"));
