@@ -42,6 +42,7 @@ nlohmann::json PlanToJson(const PlanResult& result, const Scenario& scenario, co
                   {"max_segment_distance", options.max_segment_distance},
                   {"heuristic", options.heuristic == InsatOptions::Heuristic::kStaticPath ? "static-path" : "euclidean"},
                   {"static_path_direction", options.static_path_direction == SearchDirection::kBackward ? "backward" : "forward"},
+                  {"pair_successors", options.lattice.neighbour_pair_successors},
                   {"bracing_refinement", options.bracing_refinement}};
   j["stats"] = {{"expansions", s.expansions},
                 {"generated", s.generated},
