@@ -133,7 +133,10 @@ MjModelPtr BaselineReplayModel(const Scenario& scenario, const BaselineOptions& 
   MjModelPtr model = CopyModel(scenario.model());
   if (options.torque_limit_scale != 1.0) model->opt.disableflags |= mjDSBL_CLAMPCTRL;  // torques beyond ctrlrange are applied
   for (const int g : scenario.contact_surface_geoms()) {
-    model->geom_margin[g] = model->geom_gap[g] = std::min<mjtNum>(model->geom_margin[g], options.dynamics.touch_distance);
+    // margin − gap is the distance at which MuJoCo's contact constraint starts: kept as it is.
+    const mjtNum constraint_margin = model->geom_margin[g] - model->geom_gap[g];
+    model->geom_gap[g] = std::min<mjtNum>(model->geom_gap[g], options.dynamics.touch_distance);
+    model->geom_margin[g] = model->geom_gap[g] + constraint_margin;
   }
   return model;
 }

@@ -101,8 +101,8 @@ struct BaselineReport {
 /// The model the baseline's plans are replayed and validated on: the scenario's, with MuJoCo's ctrl
 /// clamping off where the torque limits are lifted, and the contact surfaces' detection margin
 /// (Scenario adds contact_detection_range to their margin and gap, for the virtual contact model the
-/// baseline does not use) cut to options.dynamics.touch_distance. margin = gap creates no contact
-/// constraint, so MuJoCo's contact dynamics are the same; but MuJoCo 2.2's box–box collider, run on
+/// baseline does not use) cut to options.dynamics.touch_distance, margin − gap (where MuJoCo's contact
+/// constraint starts) unchanged, so MuJoCo's contact dynamics are the same; but MuJoCo 2.2's box–box collider, run on
 /// boxes up to 8 cm apart, returns phantom contacts as deep as a box is wide for nearly parallel faces
 /// (google-deepmind/mujoco#3476, fixed upstream in 2026): one ejected the payload from the shelf in
 /// a lifted gen3_shelf_to_table replay (docs/results.md).
