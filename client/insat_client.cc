@@ -23,6 +23,7 @@
 #include <fmt/format.h>
 
 #include "client/execute_command.h"
+#include "client/parse_vector.h"
 #include "client/task_client.h"
 #include "server/messages.h"
 
@@ -45,23 +46,6 @@ int ExitCode(std::int8_t status) {
     case plan_t::INVALID_REQUEST: return 7;
   }
   return 6;
-}
-
-std::vector<double> ParseVector(const std::string& text, const char* what) {
-  std::istringstream in(text);
-  std::vector<double> v;
-  std::string token;
-  while (in >> token) {
-    try {
-      size_t used = 0;
-      v.push_back(std::stod(token, &used));
-      if (used != token.size()) throw std::invalid_argument(token);
-    } catch (const std::exception&) {
-      throw std::invalid_argument(fmt::format("{}: '{}' is not a number", what, token));
-    }
-  }
-  if (v.empty()) throw std::invalid_argument(fmt::format("{} needs joint values", what));
-  return v;
 }
 
 void PrintSummary(const plan_t& p) {

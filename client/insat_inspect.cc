@@ -9,6 +9,7 @@
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
+#include "client/parse_vector.h"
 #include "core/contact_dynamics.h"
 #include "core/lattice.h"
 #include "core/scenario.h"
@@ -92,27 +93,9 @@ void PrintRollout(const char* label, const Scenario& scenario, const State& from
   fmt::print("    {:.0f} MuJoCo steps in {:.3f} s ({:.0f} steps/s)\n", steps, s.seconds, steps / s.seconds);
 }
 
-// "q1 q2 … qN" → q; throws std::invalid_argument naming the problem.
+// "q1 q2 … qN" → q with N = the scenario's joints; throws std::invalid_argument naming the problem.
 Eigen::VectorXd ParseConfiguration(const std::string& text, const Scenario& scenario) {
-  std::vector<double> values;
-  std::string token;
-  for (size_t i = 0; i <= text.size(); ++i) {
-    if (i == text.size() || text[i] == ' ' || text[i] == ',' || text[i] == '\t') {
-      if (token.empty()) continue;
-      size_t used = 0;
-      double v = 0.0;
-      try {
-        v = std::stod(token, &used);
-      } catch (const std::exception&) {
-        used = 0;
-      }
-      if (used != token.size() || !std::isfinite(v)) throw std::invalid_argument(fmt::format("--configuration: '{}' is not a finite number", token));
-      values.push_back(v);
-      token.clear();
-    } else {
-      token += text[i];
-    }
-  }
+  const std::vector<double> values = ParseVector(text, "--configuration");
   if (static_cast<int>(values.size()) != scenario.dof()) {
     throw std::invalid_argument(fmt::format("--configuration: {} values for {} joints in '{}'", values.size(), scenario.dof(), text));
   }

@@ -17,6 +17,7 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include "client/parse_vector.h"
 #include "core/baseline_planner.h"
 #include "core/insat_planner.h"
 #include "core/plan_json.h"
@@ -115,11 +116,11 @@ int main(int argc, char** argv) {
   try {
     Scenario loaded = Scenario::Load(file);
     if (!start_text.empty()) {
-      std::istringstream in(start_text);
-      State start{Eigen::VectorXd::Zero(loaded.dof()), Eigen::VectorXd::Zero(loaded.dof())};
-      for (int j = 0; j < loaded.dof(); ++j) {
-        if (!(in >> start.q[j])) throw std::invalid_argument(fmt::format("--start needs {} numbers", loaded.dof()));
+      const std::vector<double> q = ParseVector(start_text, "--start");
+      if (static_cast<int>(q.size()) != loaded.dof()) {
+        throw std::invalid_argument(fmt::format("--start needs {} numbers, got {}", loaded.dof(), q.size()));
       }
+      State start{Eigen::Map<const Eigen::VectorXd>(q.data(), loaded.dof()), Eigen::VectorXd::Zero(loaded.dof())};
       loaded = loaded.WithStartGoal(start, std::nullopt);
     }
     scenario = std::make_shared<const Scenario>(std::move(loaded));

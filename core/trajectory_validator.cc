@@ -22,7 +22,7 @@ ValidationReport ValidateTrajectory(ContactDynamics& dynamics, const State& from
   return CheckReplay(dynamics, u, Rollout(dynamics, StackState(from), u), target, options);
 }
 
-ValidationReport CheckReplay(const ContactDynamics& dynamics, const std::vector<Eigen::VectorXd>& u, RolloutResult replay,
+ValidationReport CheckReplay(const ContactDynamics& dynamics, const std::vector<Eigen::VectorXd>& u, const RolloutResult& replay,
                              const SegmentTarget& target, const ValidationOptions& options) {
   const Scenario& scenario = dynamics.scenario();
   const JointLimits& lim = scenario.limits();
@@ -42,7 +42,7 @@ ValidationReport CheckReplay(const ContactDynamics& dynamics, const std::vector<
   }
   r.replay.dt = dt;
   r.replay.u = u;
-  r.replay.x = std::move(replay.x);
+  r.replay.x = replay.x;
   for (const auto& rep : replay.reports) {
     r.replay.contact.push_back(rep.surfaces_touched);
     r.max_surface_penetration = std::max(r.max_surface_penetration, rep.max_surface_penetration);

@@ -66,7 +66,7 @@ ValidationReport ValidateTrajectory(ContactDynamics& dynamics, const State& from
 /// StackState(from), u) with the virtual contact model off (ValidateTrajectory is exactly this on
 /// its own replay). For an optimizer that has just rolled out u in plain MuJoCo: a candidate it
 /// rejects needs no second replay; one it accepts is still replayed by ValidateTrajectory.
-ValidationReport CheckReplay(const ContactDynamics& dynamics, const std::vector<Eigen::VectorXd>& u, RolloutResult replay,
+ValidationReport CheckReplay(const ContactDynamics& dynamics, const std::vector<Eigen::VectorXd>& u, const RolloutResult& replay,
                              const SegmentTarget& target, const ValidationOptions& options = {});
 
 }  // namespace insat
