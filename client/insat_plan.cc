@@ -83,6 +83,25 @@ int main(int argc, char** argv) {
                  "static path search: added per step that ends in contact [rad] (0: path length alone; > 0 prefers free space)")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
+  std::string static_search = "lattice";
+  app.add_option("--static-search", static_search,
+                 "how the static path is searched: lattice (weighted A* on INSAT's lattice) or sampling (a bidirectional RRT "
+                 "with constrained straight steps, for long arms in narrow passages)")
+      ->check(CLI::IsMember({"lattice", "sampling"}))
+      ->capture_default_str();
+  app.add_option("--static-samples", options.static_rrt.max_samples, "sampling static search: its budget of samples")
+      ->check(CLI::PositiveNumber)->capture_default_str();
+  app.add_option("--static-step", options.static_rrt.step, "sampling static search: max-norm of one step [rad]")
+      ->check(CLI::PositiveNumber)->capture_default_str();
+  app.add_option("--static-snap", options.static_rrt.snap_distance,
+                 "sampling static search: a free-space step over the torque limit is put down on a surface this near [m] (0: never)")
+      ->check(CLI::NonNegativeNumber)->capture_default_str();
+  app.add_option("--static-torque-ratio", options.static_rrt.max_torque_ratio,
+                 "sampling static search: its nodes' static torque at most this fraction of a limit")
+      ->check(CLI::Range(0.01, 1.0))->capture_default_str();
+  app.add_option("--static-seed", options.static_rrt.seed, "sampling static search: the seed of its samples")->capture_default_str();
+  app.add_flag("--path-successors", options.static_path_successors,
+               "experience-graph shortcut successors: each expansion also tries the static path's next node");
   app.add_option("--static-inflation", options.static_path_inflation, "experience-graph inflation: cost per rad off the static path")->check(CLI::Range(1.0, 1e6))->capture_default_str();
   bool no_refinement = false;
   app.add_flag("--no-bracing-refinement", no_refinement,
@@ -110,6 +129,10 @@ int main(int argc, char** argv) {
   if (endpoint_contact == "allow") baseline.endpoint_contact = BaselineOptions::EndpointContact::kAllowResting;
   if (heuristic == "static-path") options.heuristic = InsatOptions::Heuristic::kStaticPath;
   if (static_direction == "backward") options.static_path_direction = SearchDirection::kBackward;
+  if (static_search == "sampling") {
+    options.static_path_search = InsatOptions::StaticPathSearch::kSampling;
+    options.static_rrt.spacing = std::max(options.lattice.resolution, options.static_rrt.step);  // one lattice step
+  }
   if (no_refinement) options.bracing_refinement = false;
 
   std::shared_ptr<const Scenario> scenario;

@@ -14,6 +14,7 @@ add_library(insat_core
   interior_point_qp_solver.cc
   scvx_optimizer.cc
   lattice.cc
+  static_rrt.cc
   insat_planner.cc
   plan_json.cc
 )

@@ -64,6 +64,7 @@ void InsatOptions::Validate() const {
     throw std::invalid_argument("InsatOptions: static_path_epsilon and static_path_inflation must be >= 1, max expansions >= 1, contact cost >= 0");
   }
   lattice.Validate();
+  static_rrt.Validate();
   if (!(max_segment_distance >= 0.0)) throw std::invalid_argument("InsatOptions: max_segment_distance must be >= 0");
   if (!(reopen_margin >= 0.0 && reopen_margin < 1.0)) throw std::invalid_argument("InsatOptions: reopen_margin must be in [0, 1)");
   if (goal_hold_intervals < 0) throw std::invalid_argument("InsatOptions: goal_hold_intervals must be >= 0");
@@ -266,9 +267,13 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
   // The heuristic: the paper's straight line, or the experience-graph heuristic of a static path.
   StaticPath static_path;
   if (options_.heuristic == InsatOptions::Heuristic::kStaticPath) {
-    static_path = FindStaticPath(lattice_, scratch, options_.static_path_epsilon, options_.static_path_max_expansions,
-                                 [&] { return stop.ShouldStop(); }, options_.static_path_contact_cost,
-                                 options_.static_path_direction);
+    if (options_.static_path_search == InsatOptions::StaticPathSearch::kSampling) {
+      static_path = FindStaticPathRrt(lattice_, scratch, options_.static_rrt, [&] { return stop.ShouldStop(); });
+    } else {
+      static_path = FindStaticPath(lattice_, scratch, options_.static_path_epsilon, options_.static_path_max_expansions,
+                                   [&] { return stop.ShouldStop(); }, options_.static_path_contact_cost,
+                                   options_.static_path_direction);
+    }
     stats.static_path_expansions = static_path.expansions;
     stats.static_path_seconds = static_path.seconds;
     stats.static_path_evaluations = static_path.evaluations;
@@ -362,7 +367,23 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
     std::vector<int> ancestors;  // start … s
     for (int a = s; a >= 0; a = nodes_[static_cast<size_t>(a)].parent) ancestors.push_back(a);
     std::reverse(ancestors.begin(), ancestors.end());
-    const std::vector<Eigen::VectorXd> successors = lattice_.Successors(nodes_[static_cast<size_t>(s)].q);
+    std::vector<Eigen::VectorXd> successors = lattice_.Successors(nodes_[static_cast<size_t>(s)].q);
+    int path_successor = -1;  // its index in `successors`
+    if (options_.static_path_successors && static_path.outcome == StaticPath::Outcome::kFound) {
+      // The experience-graph shortcut: the path's node after the one nearest s.
+      const Eigen::VectorXd& q_s = nodes_[static_cast<size_t>(s)].q;
+      size_t nearest = 0;
+      for (size_t k = 1; k < static_path.q.size(); ++k) {
+        if ((static_path.q[k] - q_s).norm() < (static_path.q[nearest] - q_s).norm()) nearest = k;
+      }
+      if (nearest + 1 < static_path.q.size()) {
+        const Eigen::VectorXd& next = static_path.q[nearest + 1];
+        if ((next - q_s).cwiseAbs().maxCoeff() <= options_.max_segment_distance) {
+          path_successor = static_cast<int>(successors.size());
+          successors.push_back(next);
+        }
+      }
+    }
     const int n_successors = static_cast<int>(successors.size());
     std::vector<Edge> edges(successors.size());
     const auto t_run = Clock::now();
@@ -474,6 +495,10 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
       }
     }
 
+    if (path_successor >= 0) {
+      ++stats.path_successors;
+      stats.path_successors_reached += edges[static_cast<size_t>(path_successor)].found ? 1 : 0;
+    }
     // Fold the results back in the fixed successor order.
     for (Edge& edge : edges) {
       ++stats.generated;

@@ -48,6 +48,7 @@
 #include "core/planner.h"
 #include "core/scenario.h"
 #include "core/scvx_optimizer.h"
+#include "core/static_rrt.h"
 #include "core/stop_condition.h"
 #include "core/task_runner.h"
 #include "core/trajectory.h"
@@ -87,6 +88,18 @@ struct InsatOptions {
   int static_path_max_expansions = 500000; ///< its budget
   double static_path_contact_cost = 0.0;  ///< [rad] added per static step in contact (FindStaticPath)
   double static_path_inflation = 10.0;     ///< ≥ 1: cost per rad off the path (how strongly it attracts)
+  /// How the static path is searched: kLattice, FindStaticPath over INSAT's own lattice (weighted A*,
+  /// the options above); kSampling, FindStaticPathRrt (core/static_rrt.h: a bidirectional RRT with
+  /// constrained straight steps), for long arms whose way to the goal needs many joints turning
+  /// together (a narrow passage).
+  enum class StaticPathSearch { kLattice, kSampling };
+  StaticPathSearch static_path_search = StaticPathSearch::kLattice;
+  StaticRrtOptions static_rrt;             ///< kSampling's options
+  /// Experience-graph shortcut successors (Phillips et al., RSS 2012): every expansion also gets, as
+  /// one more successor, the static path's node after the path node nearest it (when within
+  /// max_segment_distance): the search can take the path's coordinated steps, which single-joint
+  /// lattice steps only approximate. Only with a static path found. Off: the lattice's successors.
+  bool static_path_successors = false;
   /// After the search: RefineBracing on the plan (core/bracing_refinement.h), which lets the surfaces
   /// the plan touches carry load where that validates with lower effort. Off: the search's own plan.
   bool bracing_refinement = true;
@@ -114,6 +127,8 @@ struct PlanStats {
   int static_path_expansions = 0;     ///< kStaticPath: expansions of the static search
   int static_path_evaluations = 0;    ///< kStaticPath: its Lattice::Evaluate calls
   int static_path_nodes = 0;          ///< kStaticPath: nodes of the path found (0: none, Euclidean used)
+  int path_successors = 0;            ///< static_path_successors: shortcut successors generated
+  int path_successors_reached = 0;    ///< ... of those, reached by a validated trajectory
   double static_path_seconds = 0.0;
   int refinement_phases = 0;          ///< bracing_refinement: contact phases of the search's plan
   int refinement_braced = 0;          ///< ... phase candidates kept (RefineBracing's braced_phases)

@@ -150,6 +150,57 @@ bool Lattice::Project(Eigen::VectorXd& q, mjData& d) const {
   return false;
 }
 
+bool Lattice::Snap(Eigen::VectorXd& q, mjData& d, double reach) const {
+  const mjModel& m = scenario_->model();
+  const double beta = options_.surface_band, target = -0.5 * beta;
+  std::vector<mjtNum> jacp(3 * static_cast<size_t>(m.nv));
+  for (int iter = 0; iter < options_.projection_iterations; ++iter) {
+    std::copy_n(q.data(), m.nq, d.qpos);
+    std::fill_n(d.qvel, m.nv, 0.0);
+    mj_fwdPosition(&m, &d);
+    // The nearest robot–surface pair (MuJoCo reports them up to the surfaces' margin).
+    int nearest = -1;
+    for (int i = 0; i < d.ncon; ++i) {
+      const mjContact& con = d.contact[i];
+      const bool r1 = scenario_->is_robot_geom(con.geom1), r2 = scenario_->is_robot_geom(con.geom2);
+      if (r1 == r2 || !scenario_->is_contact_surface(r1 ? con.geom2 : con.geom1)) continue;
+      if (nearest < 0 || con.dist < d.contact[nearest].dist) nearest = i;
+    }
+    if (nearest < 0) return false;
+    const mjContact& con = d.contact[nearest];
+    if (iter == 0 && con.dist > reach) return false;
+    if (con.dist <= 0.0 && con.dist >= -beta) return true;  // in the band
+    const int robot = scenario_->is_robot_geom(con.geom1) ? con.geom1 : con.geom2;
+    const double sign = robot == con.geom2 ? 1.0 : -1.0;  // normal out of the surface, into the robot
+    const Eigen::Vector3d normal = sign * Eigen::Vector3d(con.frame[0], con.frame[1], con.frame[2]);
+    mj_jac(&m, &d, jacp.data(), nullptr, con.pos, m.geom_bodyid[robot]);
+    const Eigen::Map<const Eigen::Matrix<mjtNum, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> J(jacp.data(), 3, m.nv);
+    const Eigen::VectorXd row = J.transpose() * normal;  // d(dist)/dq
+    const double norm2 = row.squaredNorm();
+    if (!(norm2 > 1e-12)) return false;
+    Eigen::VectorXd step = row * ((target - con.dist) / norm2);  // least-norm step to the band's middle
+    const double largest = step.cwiseAbs().maxCoeff();
+    if (!std::isfinite(largest)) return false;
+    if (largest > options_.projection_max_step) step *= options_.projection_max_step / largest;
+    q += step;
+  }
+  return false;
+}
+
+LatticeConfiguration Lattice::EvaluateOrSnap(const Eigen::VectorXd& q, mjData& scratch, double reach,
+                                              double max_torque_ratio) const {
+  LatticeConfiguration c = Evaluate(q, scratch);
+  const bool overloaded = c.verdict == LatticeVerdict::kTorqueLimit || (c.valid() && c.torque_ratio > max_torque_ratio);
+  if (reach <= 0.0 || !overloaded || c.in_contact) return c;
+  Eigen::VectorXd snapped = q;
+  if (!Snap(snapped, scratch, reach)) return c;
+  if (options_.max_projection_distance > 0 && (snapped - q).cwiseAbs().maxCoeff() > options_.max_projection_distance) return c;
+  LatticeConfiguration s = Evaluate(snapped, scratch);
+  if (!s.valid()) return c;
+  s.projected = true;
+  return s;
+}
+
 LatticeConfiguration Lattice::Evaluate(const Eigen::VectorXd& q_in, mjData& scratch) const {
   InstallMujocoErrorHandlers();
   const JointLimits& lim = scenario_->limits();

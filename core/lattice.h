@@ -74,6 +74,15 @@ class Lattice {
   std::vector<Eigen::VectorXd> Successors(const Eigen::VectorXd& q) const;
   /// Joint limits, collision, contact projection and static torque at q.
   LatticeConfiguration Evaluate(const Eigen::VectorXd& q, mjData& scratch) const;
+  /// Evaluate, and where q is in free space with a static torque ratio above `max_torque_ratio` (or
+  /// fails the torque check) while a contact surface lies within `reach` [m] of the robot: q moved
+  /// onto that nearest surface first (least-norm joint steps along its normal, like the projection,
+  /// to the middle of the band), then Evaluate of the result — the arm put down on the surface it
+  /// hangs just above, so it can be braced there (returned where that is valid, with `projected`;
+  /// otherwise the first verdict). Used by the sampling static path search (core/static_rrt.h), whose
+  /// straight steps leave a sliding contact as often as they press into it. `reach` 0: Evaluate.
+  LatticeConfiguration EvaluateOrSnap(const Eigen::VectorXd& q, mjData& scratch, double reach,
+                                      double max_torque_ratio = 1.0) const;
   /// h(q) = ‖q − q_goal‖ (paper Sec. V-A).
   double Heuristic(const Eigen::VectorXd& q) const;
   /// Within one lattice step of the goal (max-norm ≤ δ): the next segment targets x^G exactly.
@@ -88,6 +97,8 @@ class Lattice {
   };
   Contacts Inspect(const Eigen::VectorXd& q, mjData& d) const;
   bool Project(Eigen::VectorXd& q, mjData& d) const;
+  /// Moves q so that its robot–surface pair nearest within `reach` lies in the band (EvaluateOrSnap).
+  bool Snap(Eigen::VectorXd& q, mjData& d, double reach) const;
 
   std::shared_ptr<const Scenario> scenario_;
   LatticeOptions options_;
