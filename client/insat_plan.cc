@@ -100,6 +100,12 @@ int main(int argc, char** argv) {
                  "sampling static search: its nodes' static torque at most this fraction of a limit")
       ->check(CLI::Range(0.01, 1.0))->capture_default_str();
   app.add_option("--static-seed", options.static_rrt.seed, "sampling static search: the seed of its samples")->capture_default_str();
+  app.add_option("--static-restarts", options.static_path_restarts,
+                 "sampling static search: when the search's best h has not improved for --static-stall expansions, "
+                 "sample another static path (the next seed) and search afresh, at most this many times")
+      ->check(CLI::NonNegativeNumber)->capture_default_str();
+  app.add_option("--static-stall", options.static_path_stall_expansions, "see --static-restarts [expansions]")
+      ->check(CLI::PositiveNumber)->capture_default_str();
   app.add_flag("--path-successors", options.static_path_successors,
                "experience-graph shortcut successors: each expansion also tries the static path's next node");
   app.add_option("--static-inflation", options.static_path_inflation, "experience-graph inflation: cost per rad off the static path")->check(CLI::Range(1.0, 1e6))->capture_default_str();
@@ -129,10 +135,7 @@ int main(int argc, char** argv) {
   if (endpoint_contact == "allow") baseline.endpoint_contact = BaselineOptions::EndpointContact::kAllowResting;
   if (heuristic == "static-path") options.heuristic = InsatOptions::Heuristic::kStaticPath;
   if (static_direction == "backward") options.static_path_direction = SearchDirection::kBackward;
-  if (static_search == "sampling") {
-    options.static_path_search = InsatOptions::StaticPathSearch::kSampling;
-    options.static_rrt.spacing = std::max(options.lattice.resolution, options.static_rrt.step);  // one lattice step
-  }
+  if (static_search == "sampling") options.static_path_search = InsatOptions::StaticPathSearch::kSampling;
   if (no_refinement) options.bracing_refinement = false;
 
   std::shared_ptr<const Scenario> scenario;
@@ -208,9 +211,17 @@ int main(int argc, char** argv) {
                s.whole_optimization_seconds, s.seed_seconds, s.rollout_seconds, s.linearize_seconds, s.qp_seconds);
   }
   if (options.heuristic == InsatOptions::Heuristic::kStaticPath) {
-    fmt::print(stderr, "  static path search: {} expansions ({} lattice checks) in {:.1f} s, {}\n", s.static_path_expansions,
-               s.static_path_evaluations, s.static_path_seconds,
+    const bool sampling = options.static_path_search == InsatOptions::StaticPathSearch::kSampling;
+    fmt::print(stderr, "  static path search ({}): {} {} ({} lattice checks) in {:.1f} s, {}\n", sampling ? "sampling" : "lattice",
+               s.static_path_expansions, sampling ? "samples" : "expansions", s.static_path_evaluations, s.static_path_seconds,
                s.static_path_nodes > 0 ? fmt::format("path of {} nodes", s.static_path_nodes) : std::string("no path (Euclidean heuristic used)"));
+    if (s.static_path_restarts > 0) {
+      fmt::print(stderr, "  static path restarts: {} (no better h for {} expansions on the path before)\n", s.static_path_restarts,
+                 options.static_path_stall_expansions);
+    }
+    if (options.static_path_successors) {
+      fmt::print(stderr, "  shortcut successors onto the static path: {} tried, {} reached\n", s.path_successors, s.path_successors_reached);
+    }
   }
   if (result.solved()) {
     fmt::print(stderr, "  plan: {:.2f} s, {} intervals, max |u|/u_lim {:.3f}, goal error {:.4f} rad, in contact {:.0f}% of the time\n",

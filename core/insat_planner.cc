@@ -71,6 +71,9 @@ void InsatOptions::Validate() const {
   if (!(waypoint_tolerance >= 0.0) || !(waypoint_tolerance < 0.5 * lattice.resolution)) {
     throw std::invalid_argument("InsatOptions: waypoint_tolerance must be in [0, resolution/2)");
   }
+  if (static_path_restarts < 0 || static_path_stall_expansions < 1) {
+    throw std::invalid_argument("InsatOptions: static_path_restarts must be >= 0 and static_path_stall_expansions >= 1");
+  }
   if (max_segment_attempts < 0) throw std::invalid_argument("InsatOptions: max_segment_attempts must be >= 0");
   if (max_expansions < 0) throw std::invalid_argument("InsatOptions: max_expansions must be >= 0");
   segment.Validate();
@@ -264,321 +267,342 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
                   fmt::format("goal: {}", goal_cfg.projected ? "penetrates a contact surface deeper than beta" : goal_cfg.reason));
   }
 
-  // The heuristic: the paper's straight line, or the experience-graph heuristic of a static path.
-  StaticPath static_path;
-  if (options_.heuristic == InsatOptions::Heuristic::kStaticPath) {
-    if (options_.static_path_search == InsatOptions::StaticPathSearch::kSampling) {
-      static_path = FindStaticPathRrt(lattice_, scratch, options_.static_rrt, [&] { return stop.ShouldStop(); });
-    } else {
-      static_path = FindStaticPath(lattice_, scratch, options_.static_path_epsilon, options_.static_path_max_expansions,
-                                   [&] { return stop.ShouldStop(); }, options_.static_path_contact_cost,
-                                   options_.static_path_direction);
-    }
-    stats.static_path_expansions = static_path.expansions;
-    stats.static_path_seconds = static_path.seconds;
-    stats.static_path_evaluations = static_path.evaluations;
-    if (trace) {
-      for (size_t k = 0; k < static_path.q.size(); ++k) {
-        std::string qs;
-        for (Eigen::Index j = 0; j < static_path.q[k].size(); ++j) qs += fmt::format(" {:.3f}", static_path.q[k][j]);
-        fmt::print(stderr, "[insat] static path {:2d} q=[{} ] cost-to-go {:.3f}\n", k, qs, static_path.cost_to_go[k]);
-      }
-    }
-    switch (static_path.outcome) {
-      case StaticPath::Outcome::kFound:
-        stats.static_path_nodes = static_cast<int>(static_path.q.size());
-        break;
-      case StaticPath::Outcome::kExhausted:
-        return finish(PlanStatus::kNoPath,
-                      fmt::format("no statically feasible lattice path from start to goal ({} nodes searched)", static_path.expansions));
-      case StaticPath::Outcome::kStopped:
-        if (stop.cancelled()) return finish(PlanStatus::kCancelled, "cancelled during the static path search");
-        return finish(PlanStatus::kTimeout, "time limit reached during the static path search");
-      case StaticPath::Outcome::kBudget:
-        break;  // the Euclidean heuristic
-    }
-  }
-  auto heuristic = [&](const Eigen::VectorXd& q) {
-    return static_path.outcome == StaticPath::Outcome::kFound ? static_path.Heuristic(q, options_.static_path_inflation)
-                                                              : lattice_.Heuristic(q);
-  };
-
-  // OPEN: (key, insertion order, node); the insertion order breaks ties deterministically.
-  using Entry = std::tuple<double, std::int64_t, int>;
-  std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> open;
-  std::int64_t pushes = 0;
-  std::map<Lattice::Cell, std::vector<int>> cells;  // a cell's copies (the last is the current one)
-  auto push = [&](int id) {
-    Node& node = nodes_[static_cast<size_t>(id)];
-    node.key = node.g + options_.epsilon * node.h;
-    open.emplace(node.key, pushes++, id);
-  };
-  {
-    Node start;
-    start.cell = lattice_.CellOf(xs.q);
-    start.q = xs.q;
-    start.g = 0.0;
-    start.h = heuristic(xs.q);
-    nodes_.push_back(std::move(start));
-    cells[nodes_[0].cell].push_back(0);
-    push(0);
-    stats.best_heuristic = nodes_[0].h;
-  }
-  // The live OPEN size: entries of nodes neither closed nor superseded.
-  auto open_size = [&] {
-    int count = 0;
-    for (const Node& n : nodes_) count += (!n.closed && std::isfinite(n.g)) ? 1 : 0;
-    return count;
-  };
-
-  while (true) {
-    if (stop.cancelled()) return finish(PlanStatus::kCancelled, "cancelled");
-    if (stop.timed_out()) return finish(PlanStatus::kTimeout, fmt::format("time limit reached after {} expansions", stats.expansions));
-    if (options_.max_expansions > 0 && stats.expansions >= options_.max_expansions) {
-      return finish(PlanStatus::kNoPath, fmt::format("expansion limit {} reached", options_.max_expansions));
-    }
-    // Pop the best live entry.
-    int s = -1;
-    while (!open.empty()) {
-      const auto [key, order, id] = open.top();
-      open.pop();
-      const Node& node = nodes_[static_cast<size_t>(id)];
-      if (!node.closed && key == node.key) {
-        s = id;
-        break;
-      }
-    }
-    if (s < 0) {
-      stats.open_size = 0;
-      return finish(PlanStatus::kNoPath,
-                    fmt::format("OPEN is empty after {} expansions: no dynamically feasible path on this lattice "
-                                "(closest node {:.3f} rad from the goal)", stats.expansions, stats.best_heuristic));
-    }
-    nodes_[static_cast<size_t>(s)].closed = true;
-    ++stats.expansions;
-    if (trace) {
-      const Node& e = nodes_[static_cast<size_t>(s)];
-      std::string qs;
-      for (Eigen::Index j = 0; j < e.q.size(); ++j) qs += fmt::format(" {:.3f}", e.q[j]);
-      fmt::print(stderr, "[insat] expand #{} node {} q=[{} ] g={:.4f} h={:.4f} key={:.4f} T={}\n", stats.expansions, s, qs, e.g,
-                 e.h, e.key, e.trajectory ? e.trajectory->intervals() : 0);
-    }
-
-    std::vector<int> ancestors;  // start … s
-    for (int a = s; a >= 0; a = nodes_[static_cast<size_t>(a)].parent) ancestors.push_back(a);
-    std::reverse(ancestors.begin(), ancestors.end());
-    std::vector<Eigen::VectorXd> successors = lattice_.Successors(nodes_[static_cast<size_t>(s)].q);
-    int path_successor = -1;  // its index in `successors`
-    if (options_.static_path_successors && static_path.outcome == StaticPath::Outcome::kFound) {
-      // The experience-graph shortcut: the path's node after the one nearest s.
-      const Eigen::VectorXd& q_s = nodes_[static_cast<size_t>(s)].q;
-      size_t nearest = 0;
-      for (size_t k = 1; k < static_path.q.size(); ++k) {
-        if ((static_path.q[k] - q_s).norm() < (static_path.q[nearest] - q_s).norm()) nearest = k;
-      }
-      if (nearest + 1 < static_path.q.size()) {
-        const Eigen::VectorXd& next = static_path.q[nearest + 1];
-        if ((next - q_s).cwiseAbs().maxCoeff() <= options_.max_segment_distance) {
-          path_successor = static_cast<int>(successors.size());
-          successors.push_back(next);
-        }
-      }
-    }
-    const int n_successors = static_cast<int>(successors.size());
-    std::vector<Edge> edges(successors.size());
-    const auto t_run = Clock::now();
-    // (1) The successors' lattice checks (projection, static torque).
-    runner_->Run(n_successors, [&](int j, int w) {
-      Edge& edge = edges[static_cast<size_t>(j)];
-      try {
-        const auto t_lattice = Clock::now();
-        edge.configuration = lattice_.Evaluate(successors[static_cast<size_t>(j)], *workers_[static_cast<size_t>(w)]->scratch);
-        edge.lattice_seconds = Since(t_lattice);
-      } catch (const std::exception& e) {
-        edge.error = e.what();
-      } catch (...) {
-        edge.error = "unknown exception";
-      }
-    });
-    // (2) GenerateTrajectory's ancestor walks: the ancestors from the start towards s, farthest
-    // first (Alg. 1), skipping those farther than max_segment_distance from s'; with
-    // max_segment_attempts, the farthest (attempts − 1) and s itself. One task per attempt, handed
-    // out rank by rank.
-    size_t longest_walk = 0;
-    for (Edge& edge : edges) {
-      const LatticeConfiguration& cfg = edge.configuration;
-      if (!edge.error.empty() || !cfg.valid()) continue;
-      edge.goal = lattice_.NearGoal(cfg.q);
-      edge.target = edge.goal ? SegmentTarget{xg.q, xg.qd, options_.goal_hold_intervals} : SegmentTarget{cfg.q, std::nullopt, 0};
-      for (const int a : ancestors) {
-        if ((nodes_[static_cast<size_t>(a)].q - edge.target.q).cwiseAbs().maxCoeff() <= options_.max_segment_distance) {
-          edge.walk.push_back(a);
-        }
-      }
-      if (options_.max_segment_attempts > 0 && static_cast<int>(edge.walk.size()) > options_.max_segment_attempts) {
-        const int parent = edge.walk.back();
-        edge.walk.resize(static_cast<size_t>(options_.max_segment_attempts - 1));
-        edge.walk.push_back(parent);
-      }
-      longest_walk = std::max(longest_walk, edge.walk.size());
-    }
-    std::vector<Attempt> attempts;
-    for (size_t rank = 0; rank < longest_walk; ++rank) {
-      for (int j = 0; j < n_successors; ++j) {
-        if (rank < edges[static_cast<size_t>(j)].walk.size()) {
-          Attempt a;
-          a.successor = j;
-          a.rank = static_cast<int>(rank);
-          attempts.push_back(std::move(a));
-        }
-      }
-    }
-    // Per successor, the rank of the farthest ancestor that succeeded so far; the first successor
-    // (in order) that reached the goal. Successors after it cannot change the result.
-    std::vector<std::atomic<int>> first_success(successors.size());
-    for (auto& f : first_success) f.store(std::numeric_limits<int>::max());
-    std::atomic<int> first_goal{std::numeric_limits<int>::max()};
-    auto lower_to = [](std::atomic<int>& value, int v) {
-      int current = value.load();
-      while (v < current && !value.compare_exchange_weak(current, v)) {
-      }
-    };
-    runner_->Run(static_cast<int>(attempts.size()), [&](int t, int w) {
-      Attempt& attempt = attempts[static_cast<size_t>(t)];
-      const int j = attempt.successor;
-      if (j > first_goal.load() || first_success[static_cast<size_t>(j)].load() < attempt.rank || stop.ShouldStop()) return;
-      const Edge& edge = edges[static_cast<size_t>(j)];
-      try {
-        Attempt done = TryAncestor(*workers_[static_cast<size_t>(w)], edge.walk[static_cast<size_t>(attempt.rank)], edge.target,
-                                   edge.goal, stop);
-        done.successor = j;
-        done.rank = attempt.rank;
-        attempt = std::move(done);
-        if (attempt.found) {
-          lower_to(first_success[static_cast<size_t>(j)], attempt.rank);
-          if (edge.goal) lower_to(first_goal, j);
-        }
-      } catch (const std::exception& e) {
-        attempt.ran = true;
-        attempt.error = e.what();
-      } catch (...) {
-        attempt.ran = true;
-        attempt.error = "unknown exception";
-      }
-    });
-    worker_wall += Since(t_run);
-    // Each walk's result: its farthest successful ancestor. The attempts up to it are the sequential
-    // walk's; those beyond it that ran anyway are speculative.
-    for (Attempt& attempt : attempts) {
-      if (!attempt.ran) continue;
-      Edge& edge = edges[static_cast<size_t>(attempt.successor)];
-      const int best = first_success[static_cast<size_t>(attempt.successor)].load();
-      edge.seconds += attempt.seconds;
-      edge.optimizer += attempt.optimizer;
-      edge.whole_seconds += attempt.whole_seconds;
-      if (!attempt.error.empty()) {
-        if (edge.error.empty()) edge.error = attempt.error;
-        continue;
-      }
-      if (attempt.rank > best) {
-        stats.speculative_optimizations += attempt.segment_runs + attempt.whole_runs;
-        continue;
-      }
-      edge.segment_runs += attempt.segment_runs;
-      edge.whole_runs += attempt.whole_runs;
-      edge.succeeded += attempt.succeeded;
-      if (!attempt.failure.empty()) edge.last_failure = attempt.failure;
-      if (attempt.rank == best) {
-        edge.found = true;
-        edge.trajectory = std::move(attempt.trajectory);
-        edge.validation = std::move(attempt.validation);
-      }
-    }
-
-    if (path_successor >= 0) {
-      ++stats.path_successors;
-      stats.path_successors_reached += edges[static_cast<size_t>(path_successor)].found ? 1 : 0;
-    }
-    // Fold the results back in the fixed successor order.
-    for (Edge& edge : edges) {
-      ++stats.generated;
-      stats.lattice_seconds += edge.lattice_seconds;
-      if (!edge.error.empty()) return finish(PlanStatus::kInternalError, "a worker failed: " + edge.error);
-      const LatticeConfiguration& cfg = edge.configuration;
-      if (trace) {
-        fmt::print(stderr, "    edge: {}{}{} runs {}+{} ok {} {:.2f}s {}\n", cfg.valid() ? "valid" : cfg.reason,
-                   cfg.projected ? " projected" : "", cfg.in_contact ? " contact" : "", edge.segment_runs, edge.whole_runs,
-                   edge.succeeded, edge.seconds, edge.found ? "FOUND" : "- " + edge.last_failure);
-      }
-      if (!cfg.valid()) {
-        ++stats.pruned;
-        continue;
-      }
-      stats.projected += cfg.projected ? 1 : 0;
-      stats.contact_nodes += cfg.in_contact ? 1 : 0;
-      stats.optimizations += edge.segment_runs + edge.whole_runs;
-      stats.segment_optimizations += edge.segment_runs;
-      stats.whole_optimizations += edge.whole_runs;
-      stats.optimizations_succeeded += edge.succeeded;
-      stats.optimization_seconds += edge.seconds;
-      stats.seed_seconds += edge.optimizer.seed_seconds;
-      stats.rollout_seconds += edge.optimizer.rollout_seconds;
-      stats.linearize_seconds += edge.optimizer.linearize_seconds;
-      stats.qp_seconds += edge.optimizer.qp_seconds;
-      stats.whole_optimization_seconds += edge.whole_seconds;
-      if (!edge.found) {
-        ++stats.edges_without_trajectory;
-        continue;
-      }
-      if (edge.goal) {
-        result.trajectory = std::move(edge.trajectory);
-        result.validation = std::move(edge.validation);
-        stats.best_heuristic = 0.0;
-        stats.open_size = open_size();
-        std::string message = "validated plan from start to goal (virtual forces off)";
-        if (options_.bracing_refinement) {
-          if (std::string skipped = RefinePlan(result, edge.target, stop); !skipped.empty()) {
-            message += "; bracing refinement skipped: " + skipped;
-          }
-        }
-        return finish(PlanStatus::kSolved, std::move(message));
-      }
-      const double cost = EffortCost(edge.trajectory, scenario_->limits());
-      const Lattice::Cell cell = lattice_.CellOf(cfg.q);
-      std::vector<int>& copies = cells[cell];
-      int id = -1;
-      if (copies.empty()) {
-        id = static_cast<int>(nodes_.size());
-        nodes_.emplace_back();
+  // Rounds: one, or with static_path_restarts, another static path (the next seed) and a fresh
+  // search whenever the best h has not improved for static_path_stall_expansions expansions.
+  for (int round = 0;; ++round) {
+    nodes_.clear();
+    // The heuristic: the paper's straight line, or the experience-graph heuristic of a static path.
+    StaticPath static_path;
+    if (options_.heuristic == InsatOptions::Heuristic::kStaticPath) {
+      if (options_.static_path_search == InsatOptions::StaticPathSearch::kSampling) {
+        StaticRrtOptions sampling = options_.static_rrt;
+        sampling.spacing = std::max(options_.lattice.resolution, sampling.step);  // path nodes one lattice step apart
+        sampling.seed += static_cast<std::uint64_t>(round);
+        static_path = FindStaticPathRrt(lattice_, scratch, sampling, [&] { return stop.ShouldStop(); });
       } else {
-        Node& current = nodes_[static_cast<size_t>(copies.back())];
-        if (!current.closed) {
-          if (cost < current.g) id = copies.back();
-        } else {
-          double best = kInf;
-          for (const int c : copies) best = std::min(best, nodes_[static_cast<size_t>(c)].g);
-          if (cost < (1.0 - options_.reopen_margin) * best) {  // a fresh copy with g = ∞ (Alg. 1)
-            id = static_cast<int>(nodes_.size());
-            nodes_.emplace_back();
-            ++stats.reopened;
+        static_path = FindStaticPath(lattice_, scratch, options_.static_path_epsilon, options_.static_path_max_expansions,
+                                     [&] { return stop.ShouldStop(); }, options_.static_path_contact_cost,
+                                     options_.static_path_direction);
+      }
+      stats.static_path_expansions += static_path.expansions;
+      stats.static_path_seconds += static_path.seconds;
+      stats.static_path_evaluations += static_path.evaluations;
+      if (trace) {
+        for (size_t k = 0; k < static_path.q.size(); ++k) {
+          std::string qs;
+          for (Eigen::Index j = 0; j < static_path.q[k].size(); ++j) qs += fmt::format(" {:.3f}", static_path.q[k][j]);
+          fmt::print(stderr, "[insat] static path {:2d} q=[{} ] cost-to-go {:.3f}\n", k, qs, static_path.cost_to_go[k]);
+        }
+      }
+      switch (static_path.outcome) {
+        case StaticPath::Outcome::kFound:
+          stats.static_path_nodes = static_cast<int>(static_path.q.size());
+          break;
+        case StaticPath::Outcome::kExhausted:
+          return finish(PlanStatus::kNoPath,
+                        fmt::format("no statically feasible lattice path from start to goal ({} nodes searched)", static_path.expansions));
+        case StaticPath::Outcome::kStopped:
+          if (stop.cancelled()) return finish(PlanStatus::kCancelled, "cancelled during the static path search");
+          return finish(PlanStatus::kTimeout, "time limit reached during the static path search");
+        case StaticPath::Outcome::kBudget:
+          break;  // the Euclidean heuristic
+      }
+    }
+    auto heuristic = [&](const Eigen::VectorXd& q) {
+      return static_path.outcome == StaticPath::Outcome::kFound ? static_path.Heuristic(q, options_.static_path_inflation)
+                                                                : lattice_.Heuristic(q);
+    };
+
+    // OPEN: (key, insertion order, node); the insertion order breaks ties deterministically.
+    using Entry = std::tuple<double, std::int64_t, int>;
+    std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> open;
+    std::int64_t pushes = 0;
+    std::map<Lattice::Cell, std::vector<int>> cells;  // a cell's copies (the last is the current one)
+    auto push = [&](int id) {
+      Node& node = nodes_[static_cast<size_t>(id)];
+      node.key = node.g + options_.epsilon * node.h;
+      open.emplace(node.key, pushes++, id);
+    };
+    {
+      Node start;
+      start.cell = lattice_.CellOf(xs.q);
+      start.q = xs.q;
+      start.g = 0.0;
+      start.h = heuristic(xs.q);
+      nodes_.push_back(std::move(start));
+      cells[nodes_[0].cell].push_back(0);
+      push(0);
+      stats.best_heuristic = nodes_[0].h;
+    }
+    const bool may_restart = options_.static_path_search == InsatOptions::StaticPathSearch::kSampling &&
+                             static_path.outcome == StaticPath::Outcome::kFound && round < options_.static_path_restarts;
+    int improved_at = stats.expansions;  // the expansion that last lowered the best h
+    // The live OPEN size: entries of nodes neither closed nor superseded.
+    auto open_size = [&] {
+      int count = 0;
+      for (const Node& n : nodes_) count += (!n.closed && std::isfinite(n.g)) ? 1 : 0;
+      return count;
+    };
+
+    while (true) {
+      if (stop.cancelled()) return finish(PlanStatus::kCancelled, "cancelled");
+      if (stop.timed_out()) return finish(PlanStatus::kTimeout, fmt::format("time limit reached after {} expansions", stats.expansions));
+      if (options_.max_expansions > 0 && stats.expansions >= options_.max_expansions) {
+        return finish(PlanStatus::kNoPath, fmt::format("expansion limit {} reached", options_.max_expansions));
+      }
+      if (may_restart && stats.expansions - improved_at >= options_.static_path_stall_expansions) break;
+      // Pop the best live entry.
+      int s = -1;
+      while (!open.empty()) {
+        const auto [key, order, id] = open.top();
+        open.pop();
+        const Node& node = nodes_[static_cast<size_t>(id)];
+        if (!node.closed && key == node.key) {
+          s = id;
+          break;
+        }
+      }
+      if (s < 0) {
+        stats.open_size = 0;
+        return finish(PlanStatus::kNoPath,
+                      fmt::format("OPEN is empty after {} expansions: no dynamically feasible path on this lattice "
+                                  "(closest node {:.3f} rad from the goal)", stats.expansions, stats.best_heuristic));
+      }
+      nodes_[static_cast<size_t>(s)].closed = true;
+      ++stats.expansions;
+      if (trace) {
+        const Node& e = nodes_[static_cast<size_t>(s)];
+        std::string qs;
+        for (Eigen::Index j = 0; j < e.q.size(); ++j) qs += fmt::format(" {:.3f}", e.q[j]);
+        fmt::print(stderr, "[insat] expand #{} node {} q=[{} ] g={:.4f} h={:.4f} key={:.4f} T={}\n", stats.expansions, s, qs, e.g,
+                   e.h, e.key, e.trajectory ? e.trajectory->intervals() : 0);
+      }
+
+      std::vector<int> ancestors;  // start … s
+      for (int a = s; a >= 0; a = nodes_[static_cast<size_t>(a)].parent) ancestors.push_back(a);
+      std::reverse(ancestors.begin(), ancestors.end());
+      std::vector<Eigen::VectorXd> successors = lattice_.Successors(nodes_[static_cast<size_t>(s)].q);
+      int path_successor = -1;  // its index in `successors`
+      if (options_.static_path_successors && static_path.outcome == StaticPath::Outcome::kFound) {
+        // The experience-graph shortcut: the path's node after the one nearest s.
+        const Eigen::VectorXd& q_s = nodes_[static_cast<size_t>(s)].q;
+        size_t nearest = 0;
+        for (size_t k = 1; k < static_path.q.size(); ++k) {
+          if ((static_path.q[k] - q_s).norm() < (static_path.q[nearest] - q_s).norm()) nearest = k;
+        }
+        if (nearest + 1 < static_path.q.size()) {
+          const Eigen::VectorXd& next = static_path.q[nearest + 1];
+          if ((next - q_s).cwiseAbs().maxCoeff() <= options_.max_segment_distance) {
+            path_successor = static_cast<int>(successors.size());
+            successors.push_back(next);
           }
         }
       }
-      if (id < 0) continue;
-      Node& node = nodes_[static_cast<size_t>(id)];
-      if (copies.empty() || copies.back() != id) copies.push_back(id);
-      node.cell = cell;
-      node.q = cfg.q;
-      node.parent = s;
-      node.g = cost;
-      node.h = heuristic(cfg.q);
-      node.trajectory = std::make_shared<const Trajectory>(std::move(edge.trajectory));
-      stats.best_heuristic = std::min(stats.best_heuristic, node.h);
-      push(id);
+      const int n_successors = static_cast<int>(successors.size());
+      std::vector<Edge> edges(successors.size());
+      const auto t_run = Clock::now();
+      // (1) The successors' lattice checks (projection, static torque).
+      runner_->Run(n_successors, [&](int j, int w) {
+        Edge& edge = edges[static_cast<size_t>(j)];
+        try {
+          const auto t_lattice = Clock::now();
+          edge.configuration = lattice_.Evaluate(successors[static_cast<size_t>(j)], *workers_[static_cast<size_t>(w)]->scratch);
+          edge.lattice_seconds = Since(t_lattice);
+        } catch (const std::exception& e) {
+          edge.error = e.what();
+        } catch (...) {
+          edge.error = "unknown exception";
+        }
+      });
+      // (2) GenerateTrajectory's ancestor walks: the ancestors from the start towards s, farthest
+      // first (Alg. 1), skipping those farther than max_segment_distance from s'; with
+      // max_segment_attempts, the farthest (attempts − 1) and s itself. One task per attempt, handed
+      // out rank by rank.
+      size_t longest_walk = 0;
+      for (Edge& edge : edges) {
+        const LatticeConfiguration& cfg = edge.configuration;
+        if (!edge.error.empty() || !cfg.valid()) continue;
+        edge.goal = lattice_.NearGoal(cfg.q);
+        edge.target = edge.goal ? SegmentTarget{xg.q, xg.qd, options_.goal_hold_intervals} : SegmentTarget{cfg.q, std::nullopt, 0};
+        for (const int a : ancestors) {
+          if ((nodes_[static_cast<size_t>(a)].q - edge.target.q).cwiseAbs().maxCoeff() <= options_.max_segment_distance) {
+            edge.walk.push_back(a);
+          }
+        }
+        if (options_.max_segment_attempts > 0 && static_cast<int>(edge.walk.size()) > options_.max_segment_attempts) {
+          const int parent = edge.walk.back();
+          edge.walk.resize(static_cast<size_t>(options_.max_segment_attempts - 1));
+          edge.walk.push_back(parent);
+        }
+        longest_walk = std::max(longest_walk, edge.walk.size());
+      }
+      std::vector<Attempt> attempts;
+      for (size_t rank = 0; rank < longest_walk; ++rank) {
+        for (int j = 0; j < n_successors; ++j) {
+          if (rank < edges[static_cast<size_t>(j)].walk.size()) {
+            Attempt a;
+            a.successor = j;
+            a.rank = static_cast<int>(rank);
+            attempts.push_back(std::move(a));
+          }
+        }
+      }
+      // Per successor, the rank of the farthest ancestor that succeeded so far; the first successor
+      // (in order) that reached the goal. Successors after it cannot change the result.
+      std::vector<std::atomic<int>> first_success(successors.size());
+      for (auto& f : first_success) f.store(std::numeric_limits<int>::max());
+      std::atomic<int> first_goal{std::numeric_limits<int>::max()};
+      auto lower_to = [](std::atomic<int>& value, int v) {
+        int current = value.load();
+        while (v < current && !value.compare_exchange_weak(current, v)) {
+        }
+      };
+      runner_->Run(static_cast<int>(attempts.size()), [&](int t, int w) {
+        Attempt& attempt = attempts[static_cast<size_t>(t)];
+        const int j = attempt.successor;
+        if (j > first_goal.load() || first_success[static_cast<size_t>(j)].load() < attempt.rank || stop.ShouldStop()) return;
+        const Edge& edge = edges[static_cast<size_t>(j)];
+        try {
+          Attempt done = TryAncestor(*workers_[static_cast<size_t>(w)], edge.walk[static_cast<size_t>(attempt.rank)], edge.target,
+                                     edge.goal, stop);
+          done.successor = j;
+          done.rank = attempt.rank;
+          attempt = std::move(done);
+          if (attempt.found) {
+            lower_to(first_success[static_cast<size_t>(j)], attempt.rank);
+            if (edge.goal) lower_to(first_goal, j);
+          }
+        } catch (const std::exception& e) {
+          attempt.ran = true;
+          attempt.error = e.what();
+        } catch (...) {
+          attempt.ran = true;
+          attempt.error = "unknown exception";
+        }
+      });
+      worker_wall += Since(t_run);
+      // Each walk's result: its farthest successful ancestor. The attempts up to it are the sequential
+      // walk's; those beyond it that ran anyway are speculative.
+      for (Attempt& attempt : attempts) {
+        if (!attempt.ran) continue;
+        Edge& edge = edges[static_cast<size_t>(attempt.successor)];
+        const int best = first_success[static_cast<size_t>(attempt.successor)].load();
+        edge.seconds += attempt.seconds;
+        edge.optimizer += attempt.optimizer;
+        edge.whole_seconds += attempt.whole_seconds;
+        if (!attempt.error.empty()) {
+          if (edge.error.empty()) edge.error = attempt.error;
+          continue;
+        }
+        if (attempt.rank > best) {
+          stats.speculative_optimizations += attempt.segment_runs + attempt.whole_runs;
+          continue;
+        }
+        edge.segment_runs += attempt.segment_runs;
+        edge.whole_runs += attempt.whole_runs;
+        edge.succeeded += attempt.succeeded;
+        if (!attempt.failure.empty()) edge.last_failure = attempt.failure;
+        if (attempt.rank == best) {
+          edge.found = true;
+          edge.trajectory = std::move(attempt.trajectory);
+          edge.validation = std::move(attempt.validation);
+        }
+      }
+
+      if (path_successor >= 0) {
+        ++stats.path_successors;
+        stats.path_successors_reached += edges[static_cast<size_t>(path_successor)].found ? 1 : 0;
+      }
+      // Fold the results back in the fixed successor order.
+      for (Edge& edge : edges) {
+        ++stats.generated;
+        stats.lattice_seconds += edge.lattice_seconds;
+        if (!edge.error.empty()) return finish(PlanStatus::kInternalError, "a worker failed: " + edge.error);
+        const LatticeConfiguration& cfg = edge.configuration;
+        if (trace) {
+          fmt::print(stderr, "    edge: {}{}{} runs {}+{} ok {} {:.2f}s {}\n", cfg.valid() ? "valid" : cfg.reason,
+                     cfg.projected ? " projected" : "", cfg.in_contact ? " contact" : "", edge.segment_runs, edge.whole_runs,
+                     edge.succeeded, edge.seconds, edge.found ? "FOUND" : "- " + edge.last_failure);
+        }
+        if (!cfg.valid()) {
+          ++stats.pruned;
+          continue;
+        }
+        stats.projected += cfg.projected ? 1 : 0;
+        stats.contact_nodes += cfg.in_contact ? 1 : 0;
+        stats.optimizations += edge.segment_runs + edge.whole_runs;
+        stats.segment_optimizations += edge.segment_runs;
+        stats.whole_optimizations += edge.whole_runs;
+        stats.optimizations_succeeded += edge.succeeded;
+        stats.optimization_seconds += edge.seconds;
+        stats.seed_seconds += edge.optimizer.seed_seconds;
+        stats.rollout_seconds += edge.optimizer.rollout_seconds;
+        stats.linearize_seconds += edge.optimizer.linearize_seconds;
+        stats.qp_seconds += edge.optimizer.qp_seconds;
+        stats.whole_optimization_seconds += edge.whole_seconds;
+        if (!edge.found) {
+          ++stats.edges_without_trajectory;
+          continue;
+        }
+        if (edge.goal) {
+          result.trajectory = std::move(edge.trajectory);
+          result.validation = std::move(edge.validation);
+          stats.best_heuristic = 0.0;
+          stats.open_size = open_size();
+          std::string message = "validated plan from start to goal (virtual forces off)";
+          if (options_.bracing_refinement) {
+            if (std::string skipped = RefinePlan(result, edge.target, stop); !skipped.empty()) {
+              message += "; bracing refinement skipped: " + skipped;
+            }
+          }
+          return finish(PlanStatus::kSolved, std::move(message));
+        }
+        const double cost = EffortCost(edge.trajectory, scenario_->limits());
+        const Lattice::Cell cell = lattice_.CellOf(cfg.q);
+        std::vector<int>& copies = cells[cell];
+        int id = -1;
+        if (copies.empty()) {
+          id = static_cast<int>(nodes_.size());
+          nodes_.emplace_back();
+        } else {
+          Node& current = nodes_[static_cast<size_t>(copies.back())];
+          if (!current.closed) {
+            if (cost < current.g) id = copies.back();
+          } else {
+            double best = kInf;
+            for (const int c : copies) best = std::min(best, nodes_[static_cast<size_t>(c)].g);
+            if (cost < (1.0 - options_.reopen_margin) * best) {  // a fresh copy with g = ∞ (Alg. 1)
+              id = static_cast<int>(nodes_.size());
+              nodes_.emplace_back();
+              ++stats.reopened;
+            }
+          }
+        }
+        if (id < 0) continue;
+        Node& node = nodes_[static_cast<size_t>(id)];
+        if (copies.empty() || copies.back() != id) copies.push_back(id);
+        node.cell = cell;
+        node.q = cfg.q;
+        node.parent = s;
+        node.g = cost;
+        node.h = heuristic(cfg.q);
+        node.trajectory = std::make_shared<const Trajectory>(std::move(edge.trajectory));
+        if (node.h < stats.best_heuristic) {
+          stats.best_heuristic = node.h;
+          improved_at = stats.expansions;
+        }
+        push(id);
+      }
+      stats.open_size = open_size();
+      if (progress) {
+        progress({stats.expansions, stats.open_size, stats.optimizations, stats.best_heuristic, Since(t_start)});
+      }
     }
-    stats.open_size = open_size();
-    if (progress) {
-      progress({stats.expansions, stats.open_size, stats.optimizations, stats.best_heuristic, Since(t_start)});
+    // The search stalled on this static path: the next round samples another.
+    ++stats.static_path_restarts;
+    if (trace) {
+      fmt::print(stderr, "[insat] no better h for {} expansions: a new static path (seed {})\n",
+                 options_.static_path_stall_expansions, options_.static_rrt.seed + static_cast<std::uint64_t>(round) + 1);
     }
   }
 }

@@ -21,7 +21,9 @@
 //    search needs feasibility; effort is what the weighted-A* key then compares;
 //  - optional: edges to lattice nodes other than the goal validate within waypoint_tolerance of the
 //    node (the edge to x^G within the goal tolerance, always), and at most max_segment_attempts
-//    ancestors are tried per successor.
+//    ancestors are tried per successor;
+//  - optional: the experience-graph heuristic of a static path (lattice or sampling search), and
+//    shortcut successors onto that path (static_path_successors).
 //
 // Parallelism (multithreaded INSAT, PINSAT): the coordinator (the thread calling Plan) alone owns
 // OPEN/CLOSED. An expansion's work runs on a TaskRunner's workers, each with its own mjModel copy,
@@ -100,6 +102,13 @@ struct InsatOptions {
   /// max_segment_distance): the search can take the path's coordinated steps, which single-joint
   /// lattice steps only approximate. Only with a static path found. Off: the lattice's successors.
   bool static_path_successors = false;
+  /// kSampling only: when the best h of the search has not improved for static_path_stall_expansions
+  /// expansions, sample another static path (the next seed) and search afresh, at most this many
+  /// times (0: never). The sampled path is one of many; where one of its edges cannot be made
+  /// dynamically (a touch-down from a hold near the torque limit), another path may avoid it.
+  /// Counted in expansions, never in seconds: the plan does not depend on timing or threads.
+  int static_path_restarts = 0;
+  int static_path_stall_expansions = 40;
   /// After the search: RefineBracing on the plan (core/bracing_refinement.h), which lets the surfaces
   /// the plan touches carry load where that validates with lower effort. Off: the search's own plan.
   bool bracing_refinement = true;
@@ -127,6 +136,7 @@ struct PlanStats {
   int static_path_expansions = 0;     ///< kStaticPath: expansions of the static search
   int static_path_evaluations = 0;    ///< kStaticPath: its Lattice::Evaluate calls
   int static_path_nodes = 0;          ///< kStaticPath: nodes of the path found (0: none, Euclidean used)
+  int static_path_restarts = 0;       ///< static_path_restarts: fresh searches on another sampled path
   int path_successors = 0;            ///< static_path_successors: shortcut successors generated
   int path_successors_reached = 0;    ///< ... of those, reached by a validated trajectory
   double static_path_seconds = 0.0;

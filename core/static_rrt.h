@@ -35,12 +35,14 @@ struct StaticRrtOptions {
   double snap_distance = 0.03;    ///< [m] a free-space step that fails the torque check is put down
                                   ///< on a surface this near (0: never)
   double max_projection = 0.1;    ///< [rad] max-norm: a step moved farther than this by its projection fails
-  /// A step whose static torque (free space, or braced in contact) needs more than this fraction of
-  /// a limit fails: a path along the torque limit leaves its edges no torque to accelerate with, and
-  /// touching down from a hold at the limit is what the trajectory optimizer cannot do.
+  /// A step whose static torque (free space; braced in contact) needs more than this fraction of a
+  /// limit fails (a free-space one is first put down on a surface within snap_distance): a path
+  /// along the torque limit leaves its edges no torque to accelerate with, and touching down from a
+  /// hold at the limit is the edge the trajectory optimizer cannot make.
   double max_torque_ratio = 0.95;
   int shortcut_attempts = 300;    ///< random shortcuts tried on the path found
   double spacing = 0.2;           ///< [rad] max-norm between consecutive nodes of the returned path
+                                  ///< (InsatPlanner uses its lattice resolution δ)
   std::uint64_t seed = 1;         ///< the sampler's seed
   void Validate() const;
 };

@@ -32,6 +32,12 @@ target_include_directories(insat_plan_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(insat_plan_test PRIVATE INSAT_SOURCE_DIR="${PROJECT_SOURCE_DIR}" INSAT_BINARY_DIR="${PROJECT_BINARY_DIR}")
 add_dependencies(insat_plan_test insat-plan)
 catch_discover_tests(insat_plan_test TEST_PREFIX "insat_plan_test:" PROPERTIES TIMEOUT 1500 COST 10000)
+# hyper9_tube_step solved with 2 threads (about a minute on 2 cores; scheduled early, like insat_plan_test).
+add_executable(static_rrt_test static_rrt_test.cc $<TARGET_OBJECTS:insat_test_main>)
+target_link_libraries(static_rrt_test PRIVATE insat_core insat_workers Catch2::Catch2 fmt::fmt)
+target_compile_definitions(static_rrt_test PRIVATE INSAT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_include_directories(static_rrt_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+catch_discover_tests(static_rrt_test TEST_PREFIX "static_rrt_test:" PROPERTIES TIMEOUT 1200 COST 5000)
 insat_add_test(robot_bridge_test)
 target_link_libraries(robot_bridge_test PRIVATE insat_robot)
 
