@@ -228,7 +228,6 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
   PlanResult result;
   PlanStats& stats = result.stats;
   stats.threads = threads();
-  nodes_.clear();
   double worker_wall = 0.0;  // time the coordinator spent waiting on the workers
   auto finish = [&](PlanStatus status, std::string message) {
     result.status = status;
@@ -386,10 +385,7 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
       if (options_.static_path_successors && static_path.outcome == StaticPath::Outcome::kFound) {
         // The experience-graph shortcut: the path's node after the one nearest s.
         const Eigen::VectorXd& q_s = nodes_[static_cast<size_t>(s)].q;
-        size_t nearest = 0;
-        for (size_t k = 1; k < static_path.q.size(); ++k) {
-          if ((static_path.q[k] - q_s).norm() < (static_path.q[nearest] - q_s).norm()) nearest = k;
-        }
+        const size_t nearest = static_path.Nearest(q_s);
         if (nearest + 1 < static_path.q.size()) {
           const Eigen::VectorXd& next = static_path.q[nearest + 1];
           if ((next - q_s).cwiseAbs().maxCoeff() <= options_.max_segment_distance) {

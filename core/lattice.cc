@@ -80,11 +80,35 @@ bool Lattice::NearGoal(const Eigen::VectorXd& q) const {
   return (q - scenario_->goal().q).cwiseAbs().maxCoeff() <= options_.resolution * (1.0 + 1e-9);
 }
 
-Lattice::Contacts Lattice::Inspect(const Eigen::VectorXd& q, mjData& d) const {
+void Lattice::Pose(const Eigen::VectorXd& q, mjData& d) const {
   const mjModel& m = scenario_->model();
   std::copy_n(q.data(), m.nq, d.qpos);
   std::fill_n(d.qvel, m.nv, 0.0);
   mj_fwdPosition(&m, &d);
+}
+
+Eigen::VectorXd Lattice::DistanceGradient(const mjContact& con, mjData& d, std::vector<mjtNum>& jacp) const {
+  const mjModel& m = scenario_->model();
+  const int robot = scenario_->is_robot_geom(con.geom1) ? con.geom1 : con.geom2;
+  const double sign = robot == con.geom2 ? 1.0 : -1.0;  // normal out of the surface, into the robot
+  const Eigen::Vector3d normal = sign * Eigen::Vector3d(con.frame[0], con.frame[1], con.frame[2]);
+  jacp.resize(3 * static_cast<size_t>(m.nv));
+  mj_jac(&m, &d, jacp.data(), nullptr, con.pos, m.geom_bodyid[robot]);
+  const Eigen::Map<const Eigen::Matrix<mjtNum, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> J(jacp.data(), 3, m.nv);
+  return J.transpose() * normal;
+}
+
+bool Lattice::TakeStep(Eigen::VectorXd& q, Eigen::VectorXd step) const {
+  const double largest = step.cwiseAbs().maxCoeff();
+  if (!std::isfinite(largest)) return false;
+  if (largest > options_.projection_max_step) step *= options_.projection_max_step / largest;
+  q += step;
+  return true;
+}
+
+Lattice::Contacts Lattice::Inspect(const Eigen::VectorXd& q, mjData& d) const {
+  const mjModel& m = scenario_->model();
+  Pose(q, d);
   Contacts c;
   for (int i = 0; i < d.ncon; ++i) {
     const mjContact& con = d.contact[i];
@@ -105,14 +129,11 @@ Lattice::Contacts Lattice::Inspect(const Eigen::VectorXd& q, mjData& d) const {
 }
 
 bool Lattice::Project(Eigen::VectorXd& q, mjData& d) const {
-  const mjModel& m = scenario_->model();
   const int n = scenario_->dof();
   const double beta = options_.surface_band, target = -0.5 * beta;
-  std::vector<mjtNum> jacp(3 * static_cast<size_t>(m.nv));
+  std::vector<mjtNum> jacp;  // DistanceGradient's
   for (int iter = 0; iter < options_.projection_iterations; ++iter) {
-    std::copy_n(q.data(), m.nq, d.qpos);
-    std::fill_n(d.qvel, m.nv, 0.0);
-    mj_fwdPosition(&m, &d);
+    Pose(q, d);
     // Rows: the surface contacts deeper than the band's middle; d(dist)/dq = n_outᵀ J(contact point).
     std::vector<Eigen::VectorXd> rows;
     std::vector<double> rhs;
@@ -121,15 +142,10 @@ bool Lattice::Project(Eigen::VectorXd& q, mjData& d) const {
       const mjContact& con = d.contact[i];
       const bool r1 = scenario_->is_robot_geom(con.geom1), r2 = scenario_->is_robot_geom(con.geom2);
       if (r1 == r2) continue;
-      const int robot = r1 ? con.geom1 : con.geom2, other = r1 ? con.geom2 : con.geom1;
-      if (!scenario_->is_contact_surface(other)) continue;
+      if (!scenario_->is_contact_surface(r1 ? con.geom2 : con.geom1)) continue;
       deepest = std::min(deepest, static_cast<double>(con.dist));
       if (con.dist >= target) continue;
-      const double sign = robot == con.geom2 ? 1.0 : -1.0;  // normal out of the surface, into the robot
-      const Eigen::Vector3d normal = sign * Eigen::Vector3d(con.frame[0], con.frame[1], con.frame[2]);
-      mj_jac(&m, &d, jacp.data(), nullptr, con.pos, m.geom_bodyid[robot]);
-      const Eigen::Map<const Eigen::Matrix<mjtNum, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> J(jacp.data(), 3, m.nv);
-      rows.push_back(J.transpose() * normal);
+      rows.push_back(DistanceGradient(con, d, jacp));
       rhs.push_back(target - con.dist);
     }
     if (-deepest <= beta) return true;  // inside X^S (or free)
@@ -141,23 +157,16 @@ bool Lattice::Project(Eigen::VectorXd& q, mjData& d) const {
     }
     // Least-norm step with a little damping (contacts of one capsule on a face are nearly parallel rows).
     const Eigen::MatrixXd AAt = A * A.transpose() + 1e-6 * Eigen::MatrixXd::Identity(A.rows(), A.rows());
-    Eigen::VectorXd step = A.transpose() * AAt.ldlt().solve(b);
-    const double largest = step.cwiseAbs().maxCoeff();
-    if (!std::isfinite(largest)) return false;
-    if (largest > options_.projection_max_step) step *= options_.projection_max_step / largest;
-    q += step;
+    if (!TakeStep(q, A.transpose() * AAt.ldlt().solve(b))) return false;
   }
   return false;
 }
 
 bool Lattice::Snap(Eigen::VectorXd& q, mjData& d, double reach) const {
-  const mjModel& m = scenario_->model();
   const double beta = options_.surface_band, target = -0.5 * beta;
-  std::vector<mjtNum> jacp(3 * static_cast<size_t>(m.nv));
+  std::vector<mjtNum> jacp;  // DistanceGradient's
   for (int iter = 0; iter < options_.projection_iterations; ++iter) {
-    std::copy_n(q.data(), m.nq, d.qpos);
-    std::fill_n(d.qvel, m.nv, 0.0);
-    mj_fwdPosition(&m, &d);
+    Pose(q, d);
     // The nearest robot–surface pair (MuJoCo reports them up to the surfaces' margin).
     int nearest = -1;
     for (int i = 0; i < d.ncon; ++i) {
@@ -170,19 +179,10 @@ bool Lattice::Snap(Eigen::VectorXd& q, mjData& d, double reach) const {
     const mjContact& con = d.contact[nearest];
     if (iter == 0 && con.dist > reach) return false;
     if (con.dist <= 0.0 && con.dist >= -beta) return true;  // in the band
-    const int robot = scenario_->is_robot_geom(con.geom1) ? con.geom1 : con.geom2;
-    const double sign = robot == con.geom2 ? 1.0 : -1.0;  // normal out of the surface, into the robot
-    const Eigen::Vector3d normal = sign * Eigen::Vector3d(con.frame[0], con.frame[1], con.frame[2]);
-    mj_jac(&m, &d, jacp.data(), nullptr, con.pos, m.geom_bodyid[robot]);
-    const Eigen::Map<const Eigen::Matrix<mjtNum, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> J(jacp.data(), 3, m.nv);
-    const Eigen::VectorXd row = J.transpose() * normal;  // d(dist)/dq
+    const Eigen::VectorXd row = DistanceGradient(con, d, jacp);  // d(dist)/dq
     const double norm2 = row.squaredNorm();
     if (!(norm2 > 1e-12)) return false;
-    Eigen::VectorXd step = row * ((target - con.dist) / norm2);  // least-norm step to the band's middle
-    const double largest = step.cwiseAbs().maxCoeff();
-    if (!std::isfinite(largest)) return false;
-    if (largest > options_.projection_max_step) step *= options_.projection_max_step / largest;
-    q += step;
+    if (!TakeStep(q, row * ((target - con.dist) / norm2))) return false;  // least-norm, to the band's middle
   }
   return false;
 }
@@ -282,20 +282,30 @@ LatticeConfiguration Lattice::Evaluate(const Eigen::VectorXd& q_in, mjData& scra
   return c;
 }
 
+size_t StaticPath::Nearest(const Eigen::VectorXd& x) const {
+  size_t nearest = 0;
+  double best = std::numeric_limits<double>::infinity();
+  for (size_t k = 0; k < q.size(); ++k) {
+    const double d = (x - q[k]).norm();
+    if (d < best) {
+      best = d;
+      nearest = k;
+    }
+  }
+  return nearest;
+}
+
 double StaticPath::Heuristic(const Eigen::VectorXd& x, double inflation) const {
   double best = std::numeric_limits<double>::infinity();
   for (size_t k = 0; k < q.size(); ++k) best = std::min(best, inflation * (x - q[k]).norm() + cost_to_go[k]);
   return best;
 }
 
-namespace {
-// Joint-space path length from each node of a path to its end.
-std::vector<double> CostToGo(const std::vector<Eigen::VectorXd>& q) {
+std::vector<double> StaticPath::CostToGo(const std::vector<Eigen::VectorXd>& q) {
   std::vector<double> cost(q.size(), 0.0);
   for (size_t k = q.size() - 1; k-- > 0;) cost[k] = cost[k + 1] + (q[k + 1] - q[k]).norm();
   return cost;
 }
-}  // namespace
 
 StaticPath FindStaticPath(const Lattice& lattice, mjData& scratch, double epsilon, int max_expansions,
                           const std::function<bool()>& stop, double contact_cost, SearchDirection direction) {
@@ -320,7 +330,7 @@ StaticPath FindStaticPath(const Lattice& lattice, mjData& scratch, double epsilo
         if (((steps - steps.round()).abs() > 1e-9).any()) continue;  // projected
         q = (q_start.array() + delta * ((q - q_start).array() / delta + 0.5).floor()).matrix();
       }
-      path.cost_to_go = CostToGo(path.q);
+      path.cost_to_go = StaticPath::CostToGo(path.q);
     }
     return path;
   }
@@ -410,7 +420,7 @@ StaticPath FindStaticPath(const Lattice& lattice, mjData& scratch, double epsilo
     for (int a = goal_node; a >= 0; a = nodes[static_cast<size_t>(a)].parent) path.q.push_back(nodes[static_cast<size_t>(a)].q);
     std::reverse(path.q.begin(), path.q.end());
     path.q.push_back(scenario.goal().q);
-    path.cost_to_go = CostToGo(path.q);
+    path.cost_to_go = StaticPath::CostToGo(path.q);
   } else if (open.empty() && path.outcome != StaticPath::Outcome::kStopped) {
     path.outcome = StaticPath::Outcome::kExhausted;
   }

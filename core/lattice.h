@@ -95,6 +95,12 @@ class Lattice {
     std::string collision_name;
     bool touching = false;
   };
+  /// q into d (at rest) and its kinematics and contacts (mj_fwdPosition).
+  void Pose(const Eigen::VectorXd& q, mjData& d) const;
+  /// d(dist)/dq of a robot–surface contact of the posed d: n_outᵀ J(contact point).
+  Eigen::VectorXd DistanceGradient(const mjContact& contact, mjData& d, std::vector<mjtNum>& jacp) const;
+  /// q += step, scaled down to projection_max_step (max-norm); false if the step is not finite.
+  bool TakeStep(Eigen::VectorXd& q, Eigen::VectorXd step) const;
   Contacts Inspect(const Eigen::VectorXd& q, mjData& d) const;
   bool Project(Eigen::VectorXd& q, mjData& d) const;
   /// Moves q so that its robot–surface pair nearest within `reach` lies in the band (EvaluateOrSnap).
@@ -115,6 +121,10 @@ struct StaticPath {
   double seconds = 0.0;
   /// Experience-graph heuristic (Phillips et al., RSS 2012): min_k (inflation·‖q − q_k‖ + cost_to_go_k).
   double Heuristic(const Eigen::VectorXd& q, double inflation) const;
+  /// The index of the path node nearest q (Euclidean; the first of equals).
+  size_t Nearest(const Eigen::VectorXd& q) const;
+  /// Joint-space path length from each node of a path to its end (cost_to_go of that path).
+  static std::vector<double> CostToGo(const std::vector<Eigen::VectorXd>& q);
 };
 
 /// Weighted A* over the lattice with Lattice::Evaluate as the only check (limits, collision,

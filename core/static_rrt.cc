@@ -177,12 +177,9 @@ StaticPath FindStaticPathRrt(const Lattice& lattice, mjData& scratch, const Stat
       if (j < i + 2) continue;
       std::optional<std::vector<Eigen::VectorXd>> straight = search.Straight(found[i], found[j]);
       if (!straight) continue;
-      const std::vector<Eigen::VectorXd> line = [&] {
-        std::vector<Eigen::VectorXd> l{found[i]};
-        l.insert(l.end(), straight->begin(), straight->end());
-        return l;
-      }();
-      if (Length(line, 0, line.size() - 1) >= Length(found, i, j)) continue;
+      double length = (straight->front() - found[i]).norm();  // the straight motion's, found[i] … found[j]
+      for (size_t k = 0; k + 1 < straight->size(); ++k) length += ((*straight)[k + 1] - (*straight)[k]).norm();
+      if (length >= Length(found, i, j)) continue;
       std::vector<Eigen::VectorXd> shorter(found.begin(), found.begin() + static_cast<std::ptrdiff_t>(i) + 1);
       shorter.insert(shorter.end(), straight->begin(), straight->end());
       shorter.insert(shorter.end(), found.begin() + static_cast<std::ptrdiff_t>(j) + 1, found.end());
@@ -201,10 +198,8 @@ StaticPath FindStaticPathRrt(const Lattice& lattice, mjData& scratch, const Stat
       kept.push_back(found[next]);
       k = next;
     }
-    kept.back() = scenario.goal().q;
-    path.q = std::move(kept);
-    path.cost_to_go.assign(path.q.size(), 0.0);
-    for (size_t i = path.q.size() - 1; i-- > 0;) path.cost_to_go[i] = path.cost_to_go[i + 1] + (path.q[i + 1] - path.q[i]).norm();
+    path.q = std::move(kept);  // ends with the goal tree's root, q_goal
+    path.cost_to_go = StaticPath::CostToGo(path.q);
     path.outcome = StaticPath::Outcome::kFound;
   } else if (path.outcome != StaticPath::Outcome::kStopped) {
     path.outcome = StaticPath::Outcome::kBudget;

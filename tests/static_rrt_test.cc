@@ -26,7 +26,8 @@ std::shared_ptr<const Scenario> Hyper9() {
 }
 
 // The options of scripts/reproduce's hyper9 run (insat-plan --heuristic static-path --static-search
-// sampling --path-successors --segment-iterations 0 --whole-iterations 0 --waypoint-tolerance 0.05).
+// sampling --path-successors --segment-iterations 0 --whole-iterations 0 --waypoint-tolerance 0.05),
+// without its --static-restarts 3 (seed 1's path is followed in the first round).
 InsatOptions Hyper9Options() {
   InsatOptions options = InsatOptions::Defaults();
   options.heuristic = InsatOptions::Heuristic::kStaticPath;
