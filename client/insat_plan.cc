@@ -109,6 +109,14 @@ int main(int argc, char** argv) {
   app.add_flag("--path-successors", options.static_path_successors,
                "experience-graph shortcut successors: each expansion also tries the static path's next node");
   app.add_option("--static-inflation", options.static_path_inflation, "experience-graph inflation: cost per rad off the static path")->check(CLI::Range(1.0, 1e6))->capture_default_str();
+  bool no_reuse = false;
+  app.add_flag("--no-reuse-attempts", no_reuse,
+               "run every ancestor-walk attempt even where an identical one ran before (default: take the earlier "
+               "result; the plan is the same, for measuring the memo)");
+  bool full_replays = false;
+  app.add_flag("--full-replays", full_replays,
+               "replay every failing candidate to its end (default: stop a validation replay at its first violated "
+               "limit; the verdicts and so the plan are the same, for measuring)");
   bool no_refinement = false;
   app.add_flag("--no-bracing-refinement", no_refinement,
                "keep the search's plan as it is (default: RefineBracing lets the surfaces it touches carry load where "
@@ -137,6 +145,10 @@ int main(int argc, char** argv) {
   if (static_direction == "backward") options.static_path_direction = SearchDirection::kBackward;
   if (static_search == "sampling") options.static_path_search = InsatOptions::StaticPathSearch::kSampling;
   if (no_refinement) options.bracing_refinement = false;
+  if (no_reuse) options.reuse_attempts = false;
+  if (full_replays) {
+    for (ScvxOptions* o : {&options.segment, &options.whole}) o->validation.stop_at_first_violation = false;
+  }
 
   std::shared_ptr<const Scenario> scenario;
   try {
@@ -206,6 +218,9 @@ int main(int argc, char** argv) {
              "{} expansions, {} successors ({} pruned, {} projected onto a surface), {} optimizations ({} succeeded)\n",
              s.wall_seconds, s.optimization_seconds, s.lattice_seconds, s.threads, s.search_seconds, s.expansions, s.generated, s.pruned,
              s.projected, s.optimizations, s.optimizations_succeeded);
+  if (s.optimizations_reused > 0) {
+    fmt::print(stderr, "  of the optimizations, {} reused from identical earlier attempts (not run again)\n", s.optimizations_reused);
+  }
   if (!use_baseline && s.optimization_seconds > 0.0) {
     fmt::print(stderr, "  of the optimization: {:.2f} s in O_w; {:.2f} s cold seeds, {:.2f} s rollouts and validations, {:.2f} s linearizations, {:.2f} s QPs\n",
                s.whole_optimization_seconds, s.seed_seconds, s.rollout_seconds, s.linearize_seconds, s.qp_seconds);

@@ -182,7 +182,8 @@ void ContactDynamics::RecordContacts(DynamicsMemory& memory, IntervalReport* rep
 }
 
 RolloutResult Rollout(ContactDynamics& dynamics, const Eigen::VectorXd& x0, const std::vector<Eigen::VectorXd>& u,
-                      const std::vector<std::vector<VirtualContactParameters>>& theta, bool record_memory) {
+                      const std::vector<std::vector<VirtualContactParameters>>& theta, bool record_memory,
+                      const RolloutStopTest& stop) {
   if (!theta.empty() && theta.size() != u.size()) {
     throw std::invalid_argument(fmt::format("Rollout: {} controls but {} virtual parameter sets", u.size(), theta.size()));
   }
@@ -200,6 +201,10 @@ RolloutResult Rollout(ContactDynamics& dynamics, const Eigen::VectorXd& x0, cons
     result.x.push_back(next);
     if (result.reports[i].numerical_error) {
       result.numerical_error_interval = static_cast<int>(i);
+      break;
+    }
+    if (stop && stop(result, static_cast<int>(i))) {
+      result.stopped_interval = static_cast<int>(i);
       break;
     }
   }

@@ -18,6 +18,7 @@
 // shared read-only (each worker normally holds its own copy, see workers/worker_context.h).
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <span>
 #include <string>
@@ -117,12 +118,18 @@ struct RolloutResult {
   std::vector<IntervalReport> reports;     ///< T interval reports
   std::vector<DynamicsMemory> memory;      ///< T memories at the start of each interval (if recorded)
   int numerical_error_interval = -1;       ///< first interval with a numerical error, or -1
+  int stopped_interval = -1;               ///< the interval after which a stop test ended the rollout, or -1
 };
 
+/// Asked after interval i (x[i + 1] and reports[i] just computed): true ends the rollout there.
+using RolloutStopTest = std::function<bool(const RolloutResult& rollout, int interval)>;
+
 /// Rolls out T = u.size() intervals from x0 with zero initial memory. `theta` is empty (no
-/// virtual forces) or has T entries of num_pairs() parameters each.
+/// virtual forces) or has T entries of num_pairs() parameters each. With `stop`, the rollout ends
+/// early where it says so (RolloutResult::stopped_interval; x then has fewer than T + 1 states).
 RolloutResult Rollout(ContactDynamics& dynamics, const Eigen::VectorXd& x0, const std::vector<Eigen::VectorXd>& u,
-                      const std::vector<std::vector<VirtualContactParameters>>& theta = {}, bool record_memory = false);
+                      const std::vector<std::vector<VirtualContactParameters>>& theta = {}, bool record_memory = false,
+                      const RolloutStopTest& stop = {});
 
 /// [q; q̇] of a State.
 Eigen::VectorXd StackState(const State& x);

@@ -48,6 +48,7 @@ InsatOptions InsatOptions::Defaults() {
   for (ScvxOptions* s : {&o.segment, &o.whole}) {
     s->qp_backend = ScvxOptions::QpBackend::kInteriorPoint;
     s->stop_at_first_feasible = true;
+    s->validation.stop_at_first_violation = true;  // the search needs verdicts, not whole failed replays
   }
   // Budgets in iterations, never in seconds: a plan must not depend on timing or the thread count.
   // Most edges validate from the cold seed (0 iterations); a failing edge costs the whole budget.
@@ -95,6 +96,7 @@ struct InsatPlanner::Node {
   int parent = -1;
   double g = kInf, h = 0.0, key = kInf;
   std::shared_ptr<const Trajectory> trajectory;  // null at the start
+  std::int64_t trajectory_serial = 0;            // names `trajectory` in the attempt memo (0: the start)
   bool closed = false;
 };
 
@@ -120,6 +122,7 @@ struct InsatPlanner::Edge {
 struct InsatPlanner::Attempt {
   int successor = 0, rank = 0;   // the edge and the ancestor's place in its walk
   bool ran = false, found = false;
+  bool reused = false;           // taken from the memo, not run
   Trajectory trajectory;
   ValidationReport validation;
   int segment_runs = 0, whole_runs = 0, succeeded = 0;
@@ -265,6 +268,17 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
     return finish(PlanStatus::kInvalidGoal,
                   fmt::format("goal: {}", goal_cfg.projected ? "penetrates a contact surface deeper than beta" : goal_cfg.reason));
   }
+
+  // The attempt memo (reuse_attempts): (the ancestor's trajectory serial, x^G or not, the target q,
+  // bit for bit) → the attempt's outcome. Serials are never reused, so it outlives the rounds (the
+  // start's attempts hold in every round).
+  using AttemptKey = std::tuple<std::int64_t, bool, std::vector<double>>;
+  std::map<AttemptKey, Attempt> memo;
+  std::int64_t trajectory_serials = 0;
+  auto memo_key = [&](int a, const Edge& edge) {
+    const Eigen::VectorXd& q = edge.target.q;
+    return AttemptKey{nodes_[static_cast<size_t>(a)].trajectory_serial, edge.goal, std::vector<double>(q.data(), q.data() + q.size())};
+  };
 
   // Rounds: one, or with static_path_restarts, another static path (the next seed) and a fresh
   // search whenever the best h has not improved for static_path_stall_expansions expansions.
@@ -453,10 +467,27 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
         while (v < current && !value.compare_exchange_weak(current, v)) {
         }
       };
+      // Attempts made before (reuse_attempts) take the memo's outcome, as if run here first.
+      if (options_.reuse_attempts) {
+        for (Attempt& attempt : attempts) {
+          const Edge& edge = edges[static_cast<size_t>(attempt.successor)];
+          const auto it = memo.find(memo_key(edge.walk[static_cast<size_t>(attempt.rank)], edge));
+          if (it == memo.end()) continue;
+          const int j = attempt.successor, rank = attempt.rank;
+          attempt = it->second;
+          attempt.successor = j;
+          attempt.rank = rank;
+          attempt.reused = true;
+          if (attempt.found) {
+            lower_to(first_success[static_cast<size_t>(j)], rank);
+            if (edge.goal) lower_to(first_goal, j);
+          }
+        }
+      }
       runner_->Run(static_cast<int>(attempts.size()), [&](int t, int w) {
         Attempt& attempt = attempts[static_cast<size_t>(t)];
         const int j = attempt.successor;
-        if (j > first_goal.load() || first_success[static_cast<size_t>(j)].load() < attempt.rank || stop.ShouldStop()) return;
+        if (attempt.reused || j > first_goal.load() || first_success[static_cast<size_t>(j)].load() < attempt.rank || stop.ShouldStop()) return;
         const Edge& edge = edges[static_cast<size_t>(j)];
         try {
           Attempt done = TryAncestor(*workers_[static_cast<size_t>(w)], edge.walk[static_cast<size_t>(attempt.rank)], edge.target,
@@ -491,8 +522,18 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
           continue;
         }
         if (attempt.rank > best) {
-          stats.speculative_optimizations += attempt.segment_runs + attempt.whole_runs;
+          if (!attempt.reused) stats.speculative_optimizations += attempt.segment_runs + attempt.whole_runs;
           continue;
+        }
+        if (attempt.reused) {
+          stats.optimizations_reused += attempt.segment_runs + attempt.whole_runs;
+        } else if (options_.reuse_attempts && !stop.ShouldStop()) {
+          // Only the sequential walk's attempts are kept: the memo is the same for any thread count.
+          Attempt& kept = memo[memo_key(edge.walk[static_cast<size_t>(attempt.rank)], edge)];
+          kept = attempt;
+          kept.seconds = kept.whole_seconds = 0.0;
+          kept.optimizer = OptimizerStats{};
+          if (!kept.found) kept.trajectory = Trajectory{};
         }
         edge.segment_runs += attempt.segment_runs;
         edge.whole_runs += attempt.whole_runs;
@@ -583,6 +624,7 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
         node.g = cost;
         node.h = heuristic(cfg.q);
         node.trajectory = std::make_shared<const Trajectory>(std::move(edge.trajectory));
+        node.trajectory_serial = ++trajectory_serials;
         if (node.h < stats.best_heuristic) {
           stats.best_heuristic = node.h;
           improved_at = stats.expansions;

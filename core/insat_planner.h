@@ -102,6 +102,12 @@ struct InsatOptions {
   /// max_segment_distance): the search can take the path's coordinated steps, which single-joint
   /// lattice steps only approximate. Only with a static path found. Off: the lattice's successors.
   bool static_path_successors = false;
+  /// Memo of the ancestor walks' attempts: O(x_a, q_s') and O_w depend only on the ancestor's stored
+  /// trajectory, the target and whether it is x^G, so an attempt made again from a later expansion
+  /// (siblings share ancestors and reach the same projected targets) takes the earlier result instead
+  /// of optimizing again. Bit-identical plans either way; only the sequential walk's attempts are kept
+  /// (not the speculative ones), so what is reused does not depend on the thread count.
+  bool reuse_attempts = true;
   /// kSampling only: when the best h of the search has not improved for static_path_stall_expansions
   /// expansions, sample another static path (the next seed) and search afresh, at most this many
   /// times (0: never). The sampled path is one of many; where one of its edges cannot be made
@@ -128,6 +134,9 @@ struct PlanStats {
   int optimizations = 0;       ///< O and O_w runs
   int optimizations_succeeded = 0;
   int speculative_optimizations = 0;  ///< run in parallel beyond a farther ancestor's success (not in the counts above)
+  /// reuse_attempts: of `optimizations`, those answered from the memo of an identical earlier attempt
+  /// (not run again; their time is not in the seconds below)
+  int optimizations_reused = 0;
   int segment_optimizations = 0, whole_optimizations = 0;
   int edges_without_trajectory = 0;  ///< successors for which GenerateTrajectory found nothing
   int reopened = 0;            ///< fresh copies of CLOSED cells

@@ -48,6 +48,7 @@ nlohmann::json PlanToJson(const PlanResult& result, const Scenario& scenario, co
                   {"path_successors", options.static_path_successors},
                   {"static_path_restarts", options.static_path_restarts},
                   {"static_path_stall_expansions", options.static_path_stall_expansions},
+                  {"reuse_attempts", options.reuse_attempts},
                   {"bracing_refinement", options.bracing_refinement}};
   j["stats"] = {{"expansions", s.expansions},
                 {"generated", s.generated},
@@ -57,6 +58,7 @@ nlohmann::json PlanToJson(const PlanResult& result, const Scenario& scenario, co
                 {"optimizations", s.optimizations},
                 {"optimizations_succeeded", s.optimizations_succeeded},
                 {"speculative_optimizations", s.speculative_optimizations},
+                {"optimizations_reused", s.optimizations_reused},
                 {"segment_optimizations", s.segment_optimizations},
                 {"whole_optimizations", s.whole_optimizations},
                 {"edges_without_trajectory", s.edges_without_trajectory},

@@ -289,8 +289,10 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
   // arms are open-loop unstable (a held link above the horizontal diverges), so an open-loop
   // shooting rollout amplifies a 1e-4 N·m change ~1000× over a second and the ratio test would
   // reject every useful step. The realized u is an ordinary open-loop torque sequence.
+  // A plain (θ = 0) candidate tracked only to be validated may end at its first violation
+  // (ValidationOptions::stop_at_first_violation: CheckReplay then rejects it; its merit is not needed).
   auto evaluate = [&](Iterate& it, const std::vector<Eigen::VectorXd>* x_ref = nullptr,
-                      const std::vector<Eigen::MatrixXd>* gains = nullptr) {
+                      const std::vector<Eigen::MatrixXd>* gains = nullptr, bool validation_only = false) {
     const auto t0 = Clock::now();
     if (x_ref == nullptr) {
       it.rollout = Rollout(dynamics_, StackState(from), it.u, it.theta, /*record_memory=*/true);
@@ -313,12 +315,17 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
           r.numerical_error_interval = i;
           break;
         }
+        if (validation_only && opt.validation.stop_at_first_violation &&
+            RunningViolation(dynamics_, r.x, i + 1, r.reports[i], opt.validation)) {
+          r.stopped_interval = i;
+          break;
+        }
       }
     }
     stats.rollout_seconds += Since(t0);
     ++stats.rollouts;
     CostBreakdown c;
-    if (it.rollout.numerical_error_interval >= 0) {
+    if (it.rollout.numerical_error_interval >= 0 || it.rollout.stopped_interval >= 0) {
       it.merit = std::numeric_limits<double>::infinity();
       it.cost = c;
       return;
@@ -399,7 +406,7 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
       Iterate plain;
       plain.u = it.u;
       plain.theta.assign(T, {});
-      evaluate(plain, &it.rollout.x, validation_gains);
+      evaluate(plain, &it.rollout.x, validation_gains, /*validation_only=*/true);
       if (plain.rollout.numerical_error_interval < 0) found |= consider(plain.u, &plain.rollout);
     }
     return found;

@@ -17,9 +17,29 @@ Eigen::VectorXd WindowedAcceleration(const std::vector<Eigen::VectorXd>& x, int 
   return (x[static_cast<size_t>(i)].tail(n) - x[static_cast<size_t>(i - back)].tail(n)) / (back * dt);
 }
 
+bool RunningViolation(const ContactDynamics& dynamics, const std::vector<Eigen::VectorXd>& x, int i, const IntervalReport& report,
+                      const ValidationOptions& options) {
+  const JointLimits& lim = dynamics.scenario().limits();
+  const int n = dynamics.dof();
+  const double dt = dynamics.control_interval();
+  const double slack = 1.0 + options.limit_tolerance;
+  const auto q = x[static_cast<size_t>(i)].head(n), qd = x[static_cast<size_t>(i)].tail(n);
+  if (report.collision || report.max_surface_penetration > dynamics.options().surface_band) return true;
+  if (qd.cwiseAbs().cwiseQuotient(lim.velocity).maxCoeff() > slack) return true;
+  const Eigen::VectorXd qdd = WindowedAcceleration(x, i, options.AccelerationWindowIntervals(dt), dt);
+  if (qdd.cwiseAbs().cwiseQuotient(lim.acceleration).maxCoeff() > slack) return true;
+  return ((q - lim.q_max).array() > 1e-9).any() || ((lim.q_min - q).array() > 1e-9).any();
+}
+
 ValidationReport ValidateTrajectory(ContactDynamics& dynamics, const State& from, const std::vector<Eigen::VectorXd>& u,
                                     const SegmentTarget& target, const ValidationOptions& options) {
-  return CheckReplay(dynamics, u, Rollout(dynamics, StackState(from), u), target, options);
+  RolloutStopTest stop;
+  if (options.stop_at_first_violation) {
+    stop = [&](const RolloutResult& r, int i) {
+      return RunningViolation(dynamics, r.x, i + 1, r.reports[static_cast<size_t>(i)], options);
+    };
+  }
+  return CheckReplay(dynamics, u, Rollout(dynamics, StackState(from), u, {}, false, stop), target, options);
 }
 
 ValidationReport CheckReplay(const ContactDynamics& dynamics, const std::vector<Eigen::VectorXd>& u, const RolloutResult& replay,
@@ -83,6 +103,15 @@ ValidationReport CheckReplay(const ContactDynamics& dynamics, const std::vector<
   const double beta = dynamics.options().surface_band;
   if (r.max_surface_penetration > beta) {
     problems.push_back(fmt::format("penetrates a contact surface by {:.4f} m (> beta = {} m)", r.max_surface_penetration, beta));
+  }
+
+  if (replay.stopped_interval >= 0) {
+    // Ended at the first violation (ValidationOptions::stop_at_first_violation): the target is not checked.
+    problems.push_back(fmt::format("replay stopped after interval {} of {}", replay.stopped_interval + 1, u.size()));
+    r.feasible = false;
+    r.message = problems.front();
+    for (size_t k = 1; k < problems.size(); ++k) r.message += "; " + problems[k];
+    return r;
   }
 
   // The target on the final hold states.

@@ -36,6 +36,11 @@ struct ValidationOptions {
   /// onset in MuJoCo's soft contact decelerates a link within ~2 solref time constants (0.04 s), a
   /// transient no finite-gain controller avoids. See docs/ARCHITECTURE.md ("Acceleration limits").
   double acceleration_window = 0.1;
+  /// ValidateTrajectory ends the replay at the first state that breaks a limit checked along the way
+  /// (velocity, windowed acceleration, joint range, a collision, penetration > β; RunningViolation):
+  /// the verdict is the same, but the report covers the replay only up to there (no target check).
+  /// For optimizers and planners that need the verdict, not the rest of a failed replay.
+  bool stop_at_first_violation = false;
   /// Intervals k of the acceleration window for control interval dt.
   int AccelerationWindowIntervals(double dt) const;
 };
@@ -58,14 +63,24 @@ struct ValidationReport {
 /// (q̇_i − q̇_{i−k}) / (k·dt) with k = min(i, window) (the validator's and SCvx's q̈, i ≥ 1).
 Eigen::VectorXd WindowedAcceleration(const std::vector<Eigen::VectorXd>& x, int i, int window, double dt);
 
-/// Replays `u` from `from` with the virtual contact model off and checks the limits.
+/// Whether state i of `x` (i ≥ 1) or the interval that reached it (`report`) breaks a limit that
+/// CheckReplay checks at every state: |q̇| ≤ q̇_lim, the windowed |q̈| ≤ q̈_lim, the joint range, no
+/// collision, surface penetration ≤ β, with CheckReplay's own thresholds (a replay that breaks none
+/// of them anywhere passes these checks of CheckReplay).
+bool RunningViolation(const ContactDynamics& dynamics, const std::vector<Eigen::VectorXd>& x, int i, const IntervalReport& report,
+                      const ValidationOptions& options);
+
+/// Replays `u` from `from` with the virtual contact model off and checks the limits (up to the first
+/// violation with options.stop_at_first_violation).
 ValidationReport ValidateTrajectory(ContactDynamics& dynamics, const State& from, const std::vector<Eigen::VectorXd>& u,
                                     const SegmentTarget& target, const ValidationOptions& options = {});
 
 /// ValidateTrajectory's checks on a replay already computed: `replay` must be Rollout(dynamics,
 /// StackState(from), u) with the virtual contact model off (ValidateTrajectory is exactly this on
 /// its own replay). For an optimizer that has just rolled out u in plain MuJoCo: a candidate it
-/// rejects needs no second replay; one it accepts is still replayed by ValidateTrajectory.
+/// rejects needs no second replay; one it accepts is still replayed by ValidateTrajectory. A replay
+/// whose stop test ended it (RolloutResult::stopped_interval) is reported infeasible, its target
+/// unchecked.
 ValidationReport CheckReplay(const ContactDynamics& dynamics, const std::vector<Eigen::VectorXd>& u, const RolloutResult& replay,
                              const SegmentTarget& target, const ValidationOptions& options = {});
 

@@ -159,6 +159,7 @@ TEST_CASE("the plan does not depend on the number of threads") {
     CHECK(many.stats.threads == threads);
     CHECK(many.stats.expansions == one.stats.expansions);
     CHECK(many.stats.optimizations == one.stats.optimizations);
+    CHECK(many.stats.optimizations_reused == one.stats.optimizations_reused);
     REQUIRE(many.trajectory.intervals() == one.trajectory.intervals());
     bool identical = true;
     for (int i = 0; i < one.trajectory.intervals(); ++i) identical &= (many.trajectory.u[i].array() == one.trajectory.u[i].array()).all();
@@ -173,6 +174,46 @@ TEST_CASE("the plan does not depend on the number of threads") {
       j->erase("stats");
     }
     CHECK(a == b);
+  }
+}
+
+TEST_CASE("attempts reused from the memo change no result and do not depend on the thread count") {
+  // The first 8 expansions of gen3_shelf_to_table with its reproduce options (scripts/reproduce):
+  // siblings reach the same projected targets from shared ancestors, so some attempts repeat.
+  auto scenario = Load(test::ScenarioPath("gen3_shelf_to_table"));
+  InsatOptions options = InsatOptions::Defaults();
+  options.heuristic = InsatOptions::Heuristic::kStaticPath;
+  options.static_path_epsilon = 5.0;
+  options.static_path_contact_cost = 1.0;
+  options.lattice.max_projection_distance = 0.1;
+  options.waypoint_tolerance = 0.05;
+  options.segment.max_iterations = 0;
+  options.whole.max_iterations = 0;
+  options.max_expansions = 8;
+  InsatOptions fresh = options;
+  fresh.reuse_attempts = false;
+  InsatPlanner without(scenario, fresh, std::make_shared<ThreadPool>(2));
+  const PlanResult a = without.Plan(StopCondition::AfterSeconds(300));
+  InsatPlanner with(scenario, options, std::make_shared<ThreadPool>(2));
+  const PlanResult b = with.Plan(StopCondition::AfterSeconds(300));
+  InsatPlanner serial(scenario, options);
+  const PlanResult c = serial.Plan(StopCondition::AfterSeconds(300));
+  INFO(a.message << " / " << b.message << " / " << c.message);
+  for (const PlanResult* r : {&a, &b, &c}) {
+    REQUIRE(r->status == PlanStatus::kNoPath);  // the expansion limit
+    CHECK(r->stats.expansions == 8);
+  }
+  CHECK(a.stats.optimizations_reused == 0);
+  CHECK(b.stats.optimizations_reused > 0);
+  CHECK(b.stats.optimizations_reused < b.stats.optimizations);
+  CHECK(c.stats.optimizations_reused == b.stats.optimizations_reused);  // the memo keeps the sequential walk's attempts only
+  for (const PlanResult* r : {&b, &c}) {
+    CHECK(r->stats.optimizations == a.stats.optimizations);
+    CHECK(r->stats.optimizations_succeeded == a.stats.optimizations_succeeded);
+    CHECK(r->stats.edges_without_trajectory == a.stats.edges_without_trajectory);
+    CHECK(r->stats.reopened == a.stats.reopened);
+    CHECK(r->stats.open_size == a.stats.open_size);
+    CHECK(r->stats.best_heuristic == a.stats.best_heuristic);
   }
 }
 

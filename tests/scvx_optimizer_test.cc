@@ -242,6 +242,38 @@ TEST_CASE("CheckReplay judges a recorded plain rollout exactly as the validator'
   CHECK_THAT(replayed.message, Catch::Contains("misses the target"));
 }
 
+TEST_CASE("a replay stopped at its first violation keeps the verdict; a feasible one is not stopped", "[scvx][validator]") {
+  auto scenario = Load("pendulum");  // |q̇| <= 12 rad/s
+  ContactDynamics dynamics(scenario);
+  ValidationOptions full, stopping;
+  stopping.stop_at_first_violation = true;
+  // Swinging through the bottom just under the velocity limit and pushed on: over it after one interval.
+  const State fast{Eigen::VectorXd::Zero(1), Eigen::VectorXd::Constant(1, 11.99)};
+  const std::vector<Eigen::VectorXd> push(50, Eigen::VectorXd::Constant(1, 1.5));
+  const SegmentTarget target = GoalOf(*scenario, 0);
+  const ValidationReport whole = ValidateTrajectory(dynamics, fast, push, target, full);
+  const ValidationReport stopped = ValidateTrajectory(dynamics, fast, push, target, stopping);
+  CHECK_FALSE(whole.feasible);
+  CHECK_FALSE(stopped.feasible);
+  CHECK_THAT(whole.message, Catch::Contains("velocity") && Catch::Contains("misses the target"));
+  CHECK_THAT(stopped.message, Catch::Contains("velocity") && Catch::Contains("replay stopped after interval 1 of 50") &&
+                                  !Catch::Contains("misses the target"));
+  REQUIRE(stopped.replay.x.size() == 2);
+  CHECK(stopped.replay.x[1] == whole.replay.x[1]);
+  CHECK(RunningViolation(dynamics, whole.replay.x, 1, IntervalReport{}, full));
+  // A trajectory that breaks nothing runs to its end and gets the same report either way.
+  const std::vector<Eigen::VectorXd> rest(30, Eigen::VectorXd::Zero(1));
+  const SegmentTarget stay{scenario->start().q, std::nullopt, 5};
+  const ValidationReport a = ValidateTrajectory(dynamics, scenario->start(), rest, stay, full);
+  const ValidationReport b = ValidateTrajectory(dynamics, scenario->start(), rest, stay, stopping);
+  INFO(a.message);
+  CHECK(a.feasible);
+  CHECK(b.feasible);
+  CHECK(a.message == b.message);
+  REQUIRE(b.replay.x.size() == 31);
+  for (size_t i = 0; i < a.replay.x.size(); ++i) CHECK(a.replay.x[i] == b.replay.x[i]);
+}
+
 TEST_CASE("the automatic horizon is long enough for the acceleration limits", "[scvx][horizon]") {
   // Gen3: q̈_lim 5 rad/s² on joints 1–4. A 0.2 rad step of joint_2 at 0.35 of its 1.3963 rad/s
   // would take 0.41 s, where the minimum-jerk seed peaks at 6.9 rad/s² (> 5).
