@@ -17,18 +17,33 @@ Eigen::VectorXd WindowedAcceleration(const std::vector<Eigen::VectorXd>& x, int 
   return (x[static_cast<size_t>(i)].tail(n) - x[static_cast<size_t>(i - back)].tail(n)) / (back * dt);
 }
 
+namespace {
+
+// The per-state limits of state i ≥ 1 of x = [q; q̇]: max |q̇|/q̇_lim and max windowed |q̈|/q̈_lim over
+// the joints, and whether a joint is out of its range (CheckReplay's and RunningViolation's check).
+struct StateLimits {
+  double velocity_ratio = 0.0, acceleration_ratio = 0.0;
+  bool out_of_range = false;
+};
+StateLimits CheckState(const JointLimits& lim, const std::vector<Eigen::VectorXd>& x, int i, int window, double dt) {
+  const Eigen::Index n = lim.torque.size();
+  const auto q = x[static_cast<size_t>(i)].head(n), qd = x[static_cast<size_t>(i)].tail(n);
+  StateLimits c;
+  c.velocity_ratio = qd.cwiseAbs().cwiseQuotient(lim.velocity).maxCoeff();
+  c.acceleration_ratio = WindowedAcceleration(x, i, window, dt).cwiseAbs().cwiseQuotient(lim.acceleration).maxCoeff();
+  c.out_of_range = ((q - lim.q_max).array() > 1e-9).any() || ((lim.q_min - q).array() > 1e-9).any();
+  return c;
+}
+
+}  // namespace
+
 bool RunningViolation(const ContactDynamics& dynamics, const std::vector<Eigen::VectorXd>& x, int i, const IntervalReport& report,
                       const ValidationOptions& options) {
-  const JointLimits& lim = dynamics.scenario().limits();
-  const int n = dynamics.dof();
+  if (report.collision || report.max_surface_penetration > dynamics.options().surface_band) return true;
   const double dt = dynamics.control_interval();
   const double slack = 1.0 + options.limit_tolerance;
-  const auto q = x[static_cast<size_t>(i)].head(n), qd = x[static_cast<size_t>(i)].tail(n);
-  if (report.collision || report.max_surface_penetration > dynamics.options().surface_band) return true;
-  if (qd.cwiseAbs().cwiseQuotient(lim.velocity).maxCoeff() > slack) return true;
-  const Eigen::VectorXd qdd = WindowedAcceleration(x, i, options.AccelerationWindowIntervals(dt), dt);
-  if (qdd.cwiseAbs().cwiseQuotient(lim.acceleration).maxCoeff() > slack) return true;
-  return ((q - lim.q_max).array() > 1e-9).any() || ((lim.q_min - q).array() > 1e-9).any();
+  const StateLimits c = CheckState(dynamics.scenario().limits(), x, i, options.AccelerationWindowIntervals(dt), dt);
+  return c.velocity_ratio > slack || c.acceleration_ratio > slack || c.out_of_range;
 }
 
 ValidationReport ValidateTrajectory(ContactDynamics& dynamics, const State& from, const std::vector<Eigen::VectorXd>& u,
@@ -78,11 +93,10 @@ ValidationReport CheckReplay(const ContactDynamics& dynamics, const std::vector<
   const int window = options.AccelerationWindowIntervals(dt);
   bool range_violated = false;
   for (size_t i = 1; i < r.replay.x.size(); ++i) {
-    const auto q = r.replay.x[i].head(n), qd = r.replay.x[i].tail(n);
-    r.max_velocity_ratio = std::max(r.max_velocity_ratio, qd.cwiseAbs().cwiseQuotient(lim.velocity).maxCoeff());
-    const Eigen::VectorXd qdd = WindowedAcceleration(r.replay.x, static_cast<int>(i), window, dt);
-    r.max_acceleration_ratio = std::max(r.max_acceleration_ratio, qdd.cwiseAbs().cwiseQuotient(lim.acceleration).maxCoeff());
-    range_violated |= ((q - lim.q_max).array() > 1e-9).any() || ((lim.q_min - q).array() > 1e-9).any();
+    const StateLimits c = CheckState(lim, r.replay.x, static_cast<int>(i), window, dt);
+    r.max_velocity_ratio = std::max(r.max_velocity_ratio, c.velocity_ratio);
+    r.max_acceleration_ratio = std::max(r.max_acceleration_ratio, c.acceleration_ratio);
+    range_violated |= c.out_of_range;
   }
   if (r.max_velocity_ratio > slack) problems.push_back(fmt::format("velocity {:.3f}x its limit", r.max_velocity_ratio));
   if (r.max_acceleration_ratio > slack) {
