@@ -107,7 +107,7 @@ struct InsatPlanner::Edge {
   bool found = false;
   SegmentTarget target;
   std::vector<int> walk;         // the ancestors to try, farthest first
-  Trajectory trajectory;         // the whole validated trajectory start → s'
+  std::shared_ptr<const Trajectory> trajectory;  // the whole validated trajectory start → s'
   ValidationReport validation;
   int segment_runs = 0, whole_runs = 0, succeeded = 0;
   double seconds = 0.0;          // in the walk's attempts (speculative ones included)
@@ -123,7 +123,7 @@ struct InsatPlanner::Attempt {
   int successor = 0, rank = 0;   // the edge and the ancestor's place in its walk
   bool ran = false, found = false;
   bool reused = false;           // taken from the memo, not run
-  Trajectory trajectory;
+  std::shared_ptr<const Trajectory> trajectory;  // found: start → s' (shared with the memo and the node)
   ValidationReport validation;
   int segment_runs = 0, whole_runs = 0, succeeded = 0;
   double seconds = 0.0;
@@ -183,7 +183,7 @@ InsatPlanner::Attempt InsatPlanner::TryAncestor(Worker& worker, int a, const Seg
     ++attempt.succeeded;
     if (!ancestor.trajectory) {  // a is the start: φ is the whole trajectory
       attempt.found = true;
-      attempt.trajectory = phi.trajectory;
+      attempt.trajectory = std::make_shared<const Trajectory>(phi.trajectory);
       attempt.validation = phi.validation;
     } else {
       ++attempt.whole_runs;
@@ -193,7 +193,7 @@ InsatPlanner::Attempt InsatPlanner::TryAncestor(Worker& worker, int a, const Seg
       if (whole.feasible()) {
         ++attempt.succeeded;
         attempt.found = true;
-        attempt.trajectory = whole.trajectory;
+        attempt.trajectory = std::make_shared<const Trajectory>(whole.trajectory);
         attempt.validation = whole.validation;
       } else {
         attempt.failure = "O_w: " + (whole.validation.message.empty() ? whole.message : whole.validation.message);
@@ -530,10 +530,10 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
         } else if (options_.reuse_attempts && !stop.ShouldStop()) {
           // Only the sequential walk's attempts are kept: the memo is the same for any thread count.
           Attempt& kept = memo[memo_key(edge.walk[static_cast<size_t>(attempt.rank)], edge)];
-          kept = attempt;
+          kept = attempt;  // the trajectory is shared, not copied
           kept.seconds = kept.whole_seconds = 0.0;
           kept.optimizer = OptimizerStats{};
-          if (!kept.found) kept.trajectory = Trajectory{};
+          if (!edge.goal) kept.validation.replay = Trajectory{};  // only x^G's report is used (the plan's)
         }
         edge.segment_runs += attempt.segment_runs;
         edge.whole_runs += attempt.whole_runs;
@@ -582,7 +582,7 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
           continue;
         }
         if (edge.goal) {
-          result.trajectory = std::move(edge.trajectory);
+          result.trajectory = *edge.trajectory;
           result.validation = std::move(edge.validation);
           stats.best_heuristic = 0.0;
           stats.open_size = open_size();
@@ -594,7 +594,7 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
           }
           return finish(PlanStatus::kSolved, std::move(message));
         }
-        const double cost = EffortCost(edge.trajectory, scenario_->limits());
+        const double cost = EffortCost(*edge.trajectory, scenario_->limits());
         const Lattice::Cell cell = lattice_.CellOf(cfg.q);
         std::vector<int>& copies = cells[cell];
         int id = -1;
@@ -623,7 +623,7 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
         node.parent = s;
         node.g = cost;
         node.h = heuristic(cfg.q);
-        node.trajectory = std::make_shared<const Trajectory>(std::move(edge.trajectory));
+        node.trajectory = std::move(edge.trajectory);
         node.trajectory_serial = ++trajectory_serials;
         if (node.h < stats.best_heuristic) {
           stats.best_heuristic = node.h;
