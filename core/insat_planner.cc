@@ -175,29 +175,32 @@ InsatPlanner::Attempt InsatPlanner::TryAncestor(Worker& worker, int a, const Seg
   }
   const Node& ancestor = nodes_[static_cast<size_t>(a)];
   const State from = ancestor.trajectory ? ancestor.trajectory->final_state() : scenario_->start();
-  ++attempt.segment_runs;
-  const OptimizationResult phi = worker.segment->Optimize(from, target, stop);  // φ = O(x_a, x_s')
-  attempt.optimizer = phi.stats;
-  if (!phi.feasible()) attempt.failure = "O: " + (phi.validation.message.empty() ? phi.message : phi.validation.message);
-  if (phi.feasible()) {
+  // A validated result: its trajectory, shared from here on (edge, memo, node), and its report
+  // without the replay, which is that same trajectory.
+  auto keep = [&](OptimizationResult& r) {
     ++attempt.succeeded;
-    if (!ancestor.trajectory) {  // a is the start: φ is the whole trajectory
-      attempt.found = true;
-      attempt.trajectory = std::make_shared<const Trajectory>(phi.trajectory);
-      attempt.validation = phi.validation;
+    attempt.found = true;
+    attempt.trajectory = std::make_shared<const Trajectory>(std::move(r.trajectory));
+    attempt.validation = std::move(r.validation);
+    attempt.validation.replay = Trajectory{};
+  };
+  ++attempt.segment_runs;
+  OptimizationResult phi = worker.segment->Optimize(from, target, stop);  // φ = O(x_a, x_s')
+  attempt.optimizer = phi.stats;
+  if (!phi.feasible()) {
+    attempt.failure = "O: " + (phi.validation.message.empty() ? phi.message : phi.validation.message);
+  } else if (!ancestor.trajectory) {  // a is the start: φ is the whole trajectory
+    keep(phi);
+  } else {
+    ++attempt.succeeded;
+    ++attempt.whole_runs;
+    OptimizationResult whole = worker.whole->OptimizeWarm(*ancestor.trajectory, phi.trajectory, target, stop);
+    attempt.optimizer += whole.stats;
+    attempt.whole_seconds = whole.stats.wall_seconds;
+    if (whole.feasible()) {
+      keep(whole);
     } else {
-      ++attempt.whole_runs;
-      const OptimizationResult whole = worker.whole->OptimizeWarm(*ancestor.trajectory, phi.trajectory, target, stop);
-      attempt.optimizer += whole.stats;
-      attempt.whole_seconds = whole.stats.wall_seconds;
-      if (whole.feasible()) {
-        ++attempt.succeeded;
-        attempt.found = true;
-        attempt.trajectory = std::make_shared<const Trajectory>(whole.trajectory);
-        attempt.validation = whole.validation;
-      } else {
-        attempt.failure = "O_w: " + (whole.validation.message.empty() ? whole.message : whole.validation.message);
-      }
+      attempt.failure = "O_w: " + (whole.validation.message.empty() ? whole.message : whole.validation.message);
     }
   }
   attempt.seconds = Since(t0);
@@ -533,7 +536,6 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
           kept = attempt;  // the trajectory is shared, not copied
           kept.seconds = kept.whole_seconds = 0.0;
           kept.optimizer = OptimizerStats{};
-          if (!edge.goal) kept.validation.replay = Trajectory{};  // only x^G's report is used (the plan's)
         }
         edge.segment_runs += attempt.segment_runs;
         edge.whole_runs += attempt.whole_runs;
@@ -584,6 +586,7 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
         if (edge.goal) {
           result.trajectory = *edge.trajectory;
           result.validation = std::move(edge.validation);
+          result.validation.replay = result.trajectory;  // kept once, as the trajectory (TryAncestor)
           stats.best_heuristic = 0.0;
           stats.open_size = open_size();
           std::string message = "validated plan from start to goal (virtual forces off)";

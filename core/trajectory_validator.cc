@@ -122,27 +122,23 @@ ValidationReport CheckReplay(const ContactDynamics& dynamics, const std::vector<
   if (replay.stopped_interval >= 0) {
     // Ended at the first violation (ValidationOptions::stop_at_first_violation): the target is not checked.
     problems.push_back(fmt::format("replay stopped after interval {} of {}", replay.stopped_interval + 1, u.size()));
-    r.feasible = false;
-    r.message = problems.front();
-    for (size_t k = 1; k < problems.size(); ++k) r.message += "; " + problems[k];
-    return r;
-  }
-
-  // The target on the final hold states.
-  const int last = static_cast<int>(r.replay.x.size()) - 1;
-  const int first_hold = std::max(0, last - std::max(0, target.hold_intervals));
-  for (int i = first_hold; i <= last; ++i) {
-    r.goal_error = std::max(r.goal_error, (r.replay.x[i].head(n) - target.q).cwiseAbs().maxCoeff());
-    if (target.qd) {
-      r.goal_velocity_error = std::max(r.goal_velocity_error, (r.replay.x[i].tail(n) - *target.qd).cwiseAbs().maxCoeff());
+  } else {
+    // The target on the final hold states.
+    const int last = static_cast<int>(r.replay.x.size()) - 1;
+    const int first_hold = std::max(0, last - std::max(0, target.hold_intervals));
+    for (int i = first_hold; i <= last; ++i) {
+      r.goal_error = std::max(r.goal_error, (r.replay.x[i].head(n) - target.q).cwiseAbs().maxCoeff());
+      if (target.qd) {
+        r.goal_velocity_error = std::max(r.goal_velocity_error, (r.replay.x[i].tail(n) - *target.qd).cwiseAbs().maxCoeff());
+      }
     }
-  }
-  if (!(r.goal_error <= options.goal_tolerance)) {
-    problems.push_back(fmt::format("misses the target by {:.4f} rad (tolerance {})", r.goal_error, options.goal_tolerance));
-  }
-  if (target.qd && !(r.goal_velocity_error <= options.goal_velocity_tolerance)) {
-    problems.push_back(fmt::format("target velocity off by {:.4f} rad/s (tolerance {})", r.goal_velocity_error,
-                                   options.goal_velocity_tolerance));
+    if (!(r.goal_error <= options.goal_tolerance)) {
+      problems.push_back(fmt::format("misses the target by {:.4f} rad (tolerance {})", r.goal_error, options.goal_tolerance));
+    }
+    if (target.qd && !(r.goal_velocity_error <= options.goal_velocity_tolerance)) {
+      problems.push_back(fmt::format("target velocity off by {:.4f} rad/s (tolerance {})", r.goal_velocity_error,
+                                     options.goal_velocity_tolerance));
+    }
   }
 
   r.replay.cost.max_torque_ratio = r.max_torque_ratio;
