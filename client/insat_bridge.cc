@@ -38,6 +38,7 @@
 #include "client/robot/joint_torque_servo.h"
 #include "client/robot/plan_execution.h"
 #include "client/robot/sim_robot.h"
+#include "core/robustness.h"
 #include "core/mujoco_support.h"
 #include "core/scenario.h"
 #include "insat/execution_t.hpp"
@@ -68,7 +69,7 @@ struct BridgeOptions {
   std::string prefix;
   std::vector<std::string> channel_overrides;
   std::string backend = "sim";
-  double rate = 1000.0;
+  double rate = 0.0;  ///< 0: the scenario's own timestep (the physics the plan was validated in)
   double realtime_factor = 1.0;
   double status_rate = 250.0;
   double settle = 0.5;
@@ -78,6 +79,12 @@ struct BridgeOptions {
   double stale_timeout = 0.05;
   std::string scenario_dir = (fs::path(INSAT_SOURCE_DIR) / "configs" / "scenarios").string();
   std::string scenario_override;  ///< --scenario FILE ("" = each plan's own scenario)
+  bool feedback_law = true;       ///< execute the plan's feedback law (plan_t.K) when it has one
+  bool servo_pd = false;          ///< the joint PD on top of the law while executing
+  // Perturbations of the sim (the robustness the planner checked, shown on the bridge).
+  double perturb_start = 0.0;     ///< [rad] added to every joint of the start, along the surfaces it rests on
+  double payload_scale = 1.0;     ///< the payload's mass (or the tip link's) × this
+  double friction_scale = 1.0;    ///< every friction coefficient × this
 };
 
 // A scenario file named on the command line or in a plan: as given, else relative to the source tree.
@@ -220,6 +227,9 @@ class Bridge {
       throw std::runtime_error(fmt::format("the plan carries a {} kg payload but scenario '{}' has no payload body",
                                            msg.payload_mass, scenario->name()));
     }
+    // The sim as a real arm differs from the model (--payload-scale, --friction-scale).
+    if (options_.payload_scale != 1.0) scenario = scenario->WithBodyMassScale(PerturbedLoadBody(*scenario), options_.payload_scale);
+    if (options_.friction_scale != 1.0) scenario = scenario->WithFrictionScale(options_.friction_scale);
     return std::make_shared<const Scenario>(std::move(*scenario));
   }
 
@@ -237,6 +247,14 @@ class Bridge {
     for (const auto& row : msg.q) p.q.push_back(vec(row));
     for (const auto& row : msg.qd) p.qd.push_back(vec(row));
     for (const auto& row : msg.u) p.u.push_back(vec(row));
+    for (const auto& gain : msg.K) {
+      Eigen::MatrixXd K(static_cast<Eigen::Index>(gain.size()), gain.empty() ? 0 : static_cast<Eigen::Index>(gain.front().size()));
+      for (size_t r = 0; r < gain.size(); ++r) {
+        if (static_cast<Eigen::Index>(gain[r].size()) != K.cols()) return fmt::format("feedback law: K rows of unequal length");
+        K.row(static_cast<Eigen::Index>(r)) = vec(gain[r]).transpose();
+      }
+      p.K.push_back(std::move(K));
+    }
     return CheckPlanLimits(p, s);
   }
 
@@ -319,7 +337,18 @@ class Bridge {
     ro.rate = options_.rate;
     ro.realtime_factor = options_.realtime_factor;
     SimRobot robot(job.scenario, ro);
-    robot.Reset({plan.q.front(), plan.qd.front()});
+    Eigen::VectorXd q0 = plan.q.front();
+    if (options_.perturb_start != 0.0) {
+      q0 = OffsetAlongSurfaces(job.scenario, q0, Eigen::VectorXd::Constant(q0.size(), options_.perturb_start));
+      Log("start perturbed by {:g} rad per joint (along the surfaces it rests on): {:.3e} rad max-norm", options_.perturb_start,
+          (q0 - plan.q.front()).cwiseAbs().maxCoeff());
+    }
+    robot.Reset({q0, plan.qd.front()});
+    const double intervals_per_period = plan.dt / robot.period();
+    if (plan.has_feedback() && options_.feedback_law && std::abs(intervals_per_period - std::round(intervals_per_period)) > 1e-6) {
+      Log("warning: the control interval {:g} s is not a multiple of the servo period {:g} s: the law's intervals are rounded",
+          plan.dt, robot.period());
+    }
     ServoOptions so;
     so.tracking_error_limit = options_.tracking_error_limit;
     so.stale_timeout = options_.stale_timeout;
@@ -358,6 +387,8 @@ class Bridge {
     };
     ExecutionOptions eo;
     eo.settle_seconds = options_.settle;
+    eo.feedback_law = options_.feedback_law;
+    eo.servo_pd = options_.servo_pd;
     const ExecutionReport r = ExecutePlan(robot, servo, plan, eo, on_tick, stop_);
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
 
@@ -423,7 +454,7 @@ class Bridge {
         {"plan_scenario", job.plan_scenario},
         {"payload_mass", job.payload_mass},
         {"backend", robot.name()},
-        {"rate", options_.rate},
+        {"rate", 1.0 / robot.period()},
         {"realtime_factor", options_.realtime_factor},
         {"status_rate", options_.status_rate},
         {"settle", options_.settle},
@@ -480,7 +511,8 @@ int main(int argc, char** argv) {
   BridgeOptions o;
   CLI::App app{
       "insat-bridge: executes INSAT plans (INSAT_PLAN) on a robot backend under joint torque control "
-      "(τ = u_plan + Kp(q_plan − q) + Kd(q̇_plan − q̇)), publishes ROBOT_STATUS / ROBOT_COMMAND at the status rate "
+      "(the plan's feedback law u = clamp(u_plan + K (x − x_plan)) once per control interval; plans without one: "
+      "τ = u_plan + Kp(q_plan − q) + Kd(q̇_plan − q̇)), publishes ROBOT_STATUS / ROBOT_COMMAND at the status rate "
       "and ROBOT_EXECUTION per plan. Refuses plans beyond the robot's limits; holds position on stale commands "
       "(> 50 ms) or tracking errors."};
   app.add_option("--lcm-url", o.lcm_url, "LCM URL (keep traffic on this host: udpm://239.255.76.67:PORT?ttl=0 or memq://)")
@@ -488,7 +520,7 @@ int main(int argc, char** argv) {
   app.add_option("--channel-prefix", o.prefix, "prefix for every channel name (e.g. TEST_)");
   app.add_option("--channel", o.channel_overrides, "rename one channel, KEY=NAME (KEY: default name, e.g. ROBOT_STATUS=ARM_STATUS); repeatable");
   app.add_option("--backend", o.backend, "robot backend: sim (the scenario's MuJoCo model)")->capture_default_str();
-  app.add_option("--rate", o.rate, "servo rate [Hz] (the sim's timestep is 1/rate)")->capture_default_str();
+  app.add_option("--rate", o.rate, "servo rate [Hz] (the sim's timestep is 1/rate; 0: the scenario's own timestep)")->capture_default_str();
   app.add_option("--realtime-factor", o.realtime_factor, "sim pacing: 1 real time, 2 twice as fast, 0 as fast as possible")
       ->capture_default_str();
   app.add_option("--status-rate", o.status_rate, "ROBOT_STATUS / ROBOT_COMMAND rate [Hz] in robot time")->capture_default_str();
@@ -502,7 +534,20 @@ int main(int argc, char** argv) {
   app.add_option("--scenario-dir", o.scenario_dir, "include directory for inline scenarios (plan_t.scenario_xml)")->capture_default_str();
   app.add_option("--log-dir", o.log_dir, "write an execution log DIR/<task>.execution.json per plan");
   app.add_flag("--once", o.once, "exit after one plan has been executed or refused");
+  bool no_law = false;
+  app.add_flag("--no-feedback-law", no_law,
+               "ignore the plan's feedback law (plan_t.K) and track its states with the joint PD alone (default: the law, "
+               "once per control interval, as the planner validated it)");
+  app.add_flag("--servo-pd", o.servo_pd, "with the plan's law: the joint PD on top of it while executing (default: the law alone)");
+  app.add_option("--perturb-start", o.perturb_start,
+                 "start the sim this far from the plan's first state [rad per joint, along the surfaces it rests on]")
+      ->check(CLI::Range(-0.1, 0.1))->capture_default_str();
+  app.add_option("--payload-scale", o.payload_scale, "the sim's payload mass (without a payload: its tip link's) × this")
+      ->check(CLI::Range(0.01, 100.0))->capture_default_str();
+  app.add_option("--friction-scale", o.friction_scale, "the sim's friction coefficients × this")
+      ->check(CLI::Range(0.01, 100.0))->capture_default_str();
   CLI11_PARSE(app, argc, argv);
+  o.feedback_law = !no_law;
 
   if (o.backend != "sim") {
     fmt::print(stderr, "insat-bridge: backend '{}' is not available; the only backend built is 'sim'.\n{}\n", o.backend,
@@ -512,7 +557,7 @@ int main(int argc, char** argv) {
   service::Channels channels;
   try {
     SimRobotOptions{o.rate, o.realtime_factor}.Validate();
-    if (!(o.status_rate > 0 && o.status_rate <= o.rate)) {
+    if (!(o.status_rate > 0 && (o.rate == 0.0 || o.status_rate <= o.rate))) {
       throw std::invalid_argument(fmt::format("--status-rate {} Hz: must be in (0, --rate = {}]", o.status_rate, o.rate));
     }
     if (!(o.settle >= 0)) throw std::invalid_argument("--settle must be >= 0");
@@ -551,8 +596,8 @@ int main(int argc, char** argv) {
   Bridge bridge(lcm, channels, o, override_scenario);
   lcm.subscribe(channels.plan, &Bridge::OnPlan, &bridge);
   bridge.Start();
-  Log("ready: backend sim at {:g} Hz (realtime factor {:g}), plans on {}, status on {} at {:g} Hz, LCM {}", o.rate,
-      o.realtime_factor, channels.plan, channels.robot_status, o.status_rate, o.lcm_url);
+  Log("ready: backend sim at {} (realtime factor {:g}), plans on {}, status on {} at {:g} Hz, LCM {}",
+      o.rate > 0 ? fmt::format("{:g} Hz", o.rate) : std::string("each scenario's own timestep"), o.realtime_factor, channels.plan, channels.robot_status, o.status_rate, o.lcm_url);
   if (override_scenario) {
     Log("every plan runs on --scenario {} (model '{}', {} joints: {}) instead of its own", o.scenario_override,
         override_scenario->name(), override_scenario->dof(), fmt::join(override_scenario->joint_names(), " "));

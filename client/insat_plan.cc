@@ -121,6 +121,21 @@ int main(int argc, char** argv) {
   app.add_flag("--no-bracing-refinement", no_refinement,
                "keep the search's plan as it is (default: RefineBracing lets the surfaces it touches carry load where "
                "that validates with lower effort)");
+  app.add_option("--torque-headroom", options.torque_headroom,
+                 "the planned feed-forward stays within this fraction of each torque limit; the rest is the feedback law's")
+      ->check(CLI::Range(0.05, 1.0))->capture_default_str();
+  bool no_robustness = false, stop_on_fragile = false;
+  app.add_flag("--no-robustness", no_robustness,
+               "do not replay the plan found under perturbations (default: its feedback law in closed loop from a start "
+               "offset, with payload mass and friction changed, and read back from plan.json; a plan that fails is not solved)");
+  app.add_option("--robust-start-offset", options.robustness.start_offset, "perturbed replays: start offset per joint [rad] (0: none)")
+      ->check(CLI::Range(0.0, 0.1))->capture_default_str();
+  app.add_option("--robust-payload", options.robustness.payload_mass_change, "perturbed replays: payload mass change, relative, ± (0: none)")
+      ->check(CLI::Range(0.0, 0.99))->capture_default_str();
+  app.add_option("--robust-friction", options.robustness.friction_change, "perturbed replays: friction change, relative, ± (0: none)")
+      ->check(CLI::Range(0.0, 0.99))->capture_default_str();
+  app.add_flag("--stop-on-fragile", stop_on_fragile,
+               "end with no_path when the plan found fails its perturbed replays (default: search on for another)");
   app.add_option("--out", out, "write plan.json here (docs/plan-format.md)");
   std::string out_unrefined;
   app.add_option("--out-unrefined", out_unrefined,
@@ -145,6 +160,8 @@ int main(int argc, char** argv) {
   if (static_direction == "backward") options.static_path_direction = SearchDirection::kBackward;
   if (static_search == "sampling") options.static_path_search = InsatOptions::StaticPathSearch::kSampling;
   if (no_refinement) options.bracing_refinement = false;
+  if (no_robustness) options.robustness.enabled = false;
+  if (stop_on_fragile) options.search_on_fragile = false;
   if (no_reuse) options.reuse_attempts = false;
   if (full_replays) {
     for (ScvxOptions* o : {&options.segment, &options.whole}) o->validation.stop_at_first_violation = false;
@@ -242,6 +259,10 @@ int main(int argc, char** argv) {
     fmt::print(stderr, "  plan: {:.2f} s, {} intervals, max |u|/u_lim {:.3f}, goal error {:.4f} rad, in contact {:.0f}% of the time\n",
                result.trajectory.duration(), result.trajectory.intervals(), result.validation.max_torque_ratio,
                result.validation.goal_error, 100.0 * result.trajectory.contact_fraction());
+    if (result.robustness.checked) {
+      fmt::print(stderr, "  feedback law ({}): {}; feed-forward within {:.3f} of the limits (headroom setting {:.2f})\n",
+                 result.feedback_source, result.robustness.message, result.validation.max_torque_ratio, options.torque_headroom);
+    }
     if (options.bracing_refinement && !use_baseline) {
       const double after = result.trajectory.cost.effort;
       fmt::print(stderr, "  bracing refinement: {} braced candidates kept over {} contact phases, effort {:.4f} -> {:.4f} ({:+.1f} %) in {:.1f} s\n",
@@ -272,6 +293,7 @@ int main(int argc, char** argv) {
       return 1;
     }
     PlanResult unrefined = result;
+    unrefined.robustness = RobustnessReport{};  // its perturbed replays were not run (unless it is the plan)
     if (!result.search_trajectory.u.empty()) {
       unrefined.trajectory = result.search_trajectory;
       unrefined.validation = result.search_validation;

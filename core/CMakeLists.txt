@@ -8,6 +8,8 @@ add_library(insat_core
   bracing_refinement.cc
   linearization.cc
   trajectory.cc
+  trajectory_json.cc
+  robustness.cc
   trajectory_validator.cc
   trajectory_optimizer.cc
   ipopt_qp_solver.cc

@@ -47,6 +47,8 @@ BracingRefinementResult RefineBracing(ContactDynamics& dynamics, const Trajector
   const Scenario& scenario = dynamics.scenario();
   const mjModel& m = dynamics.model();
   const JointLimits& lim = scenario.limits();
+  // Feed-forward and tracked torques stay within the headroom that the plan's feedback law needs.
+  const Eigen::VectorXd ulim_ff = options.validation.torque_headroom * lim.torque;
   const int n = scenario.dof();
   const int T = plan.intervals();
   const double dt = dynamics.control_interval();
@@ -56,7 +58,7 @@ BracingRefinementResult RefineBracing(ContactDynamics& dynamics, const Trajector
   const State from = plan.state(0);
 
   BracingRefinementResult result;
-  result.validation = ValidateTrajectory(dynamics, from, plan.u, target, options.validation);
+  result.validation = ValidateTrajectory(dynamics, from, plan, target, options.validation);  // in closed loop, its own law
   if (!result.validation.feasible) {
     throw std::invalid_argument("RefineBracing: the plan does not validate: " + result.validation.message);
   }
@@ -85,7 +87,7 @@ BracingRefinementResult RefineBracing(ContactDynamics& dynamics, const Trajector
     const BracingTorqueCheck braced =
         BraceRequiredTorque(scenario, d, q, u_free, bracing, nullptr, options.kinetic_friction ? &qd : nullptr);
     if (braced.contacts == 0 || !braced.message.empty()) continue;
-    u_brace[static_cast<size_t>(i)] = braced.torque.cwiseMax(-lim.torque).cwiseMin(lim.torque);
+    u_brace[static_cast<size_t>(i)] = braced.torque.cwiseMax(-ulim_ff).cwiseMin(ulim_ff);
     braceable[static_cast<size_t>(i)] = (braced.torque - reference.u[static_cast<size_t>(i)]).cwiseAbs().maxCoeff() > 1e-9 ? 1 : 0;
   }
   std::vector<std::pair<int, int>> phases;  // [begin, end) runs of braceable intervals
@@ -106,30 +108,30 @@ BracingRefinementResult RefineBracing(ContactDynamics& dynamics, const Trajector
   }
 
   // Tracking gains from the free-space dynamics linearized along the replay.
-  std::vector<IntervalJacobians> jac;
-  LinearizeAlong(*MakeFreeSpaceDynamics(dynamics), reference.x, reference.u, LinearizationOptions{}, jac);
   const std::vector<Eigen::MatrixXd> gains =
-      TrackingGains(jac, options.tracking_position_scale, options.tracking_velocity_scale, lim.torque);
+      TrackingGainsAlong(*MakeFreeSpaceDynamics(dynamics), reference.x, reference.u, LinearizationOptions{},
+                         options.tracking_position_scale, options.tracking_velocity_scale);
 
-  // A feed-forward realized in plain MuJoCo while tracking the reference states.
-  auto realize = [&](const std::vector<Eigen::VectorXd>& feed_forward, std::vector<Eigen::VectorXd>& u) {
-    u = feed_forward;
-    Eigen::VectorXd x = reference.x.front(), next;
-    DynamicsMemory memory = dynamics.InitialMemory();
-    IntervalReport report;
-    for (int i = 0; i < T; ++i) {
+  // A feed-forward realized in plain MuJoCo while tracking the reference states: the candidate plan is
+  // the realized torques and states with the same gains as its feedback law (realized again, it
+  // reproduces itself: the feedback term is zero on its own states).
+  auto realize = [&](const std::vector<Eigen::VectorXd>& feed_forward, Trajectory& candidate) {
+    const RolloutResult r = Rollout(dynamics, reference.x.front(), T, [&](int i, const Eigen::VectorXd& x) {
       const auto k = static_cast<size_t>(i);
-      u[k] = (feed_forward[k] + gains[k] * (x - reference.x[k])).cwiseMax(-lim.torque).cwiseMin(lim.torque);
-      dynamics.Step(x, u[k], {}, memory, next, &report);
-      if (report.numerical_error) return false;
-      x = next;
-    }
+      return Eigen::VectorXd((feed_forward[k] + gains[k] * (x - reference.x[k])).cwiseMax(-ulim_ff).cwiseMin(ulim_ff));
+    });
+    if (r.numerical_error_interval >= 0) return false;
+    candidate.dt = dt;
+    candidate.x = r.x;
+    candidate.u = r.u;
+    candidate.feedback = gains;
     return true;
   };
 
   const int ramp_intervals = static_cast<int>(std::lround(options.ramp_duration / dt));
   std::vector<Eigen::VectorXd> feed_forward = reference.u;  // tracks the reference exactly: zero feedback
-  std::vector<Eigen::VectorXd> candidate_ff, candidate_u;
+  std::vector<Eigen::VectorXd> candidate_ff;
+  Trajectory candidate;
   for (int pass = 0; pass < options.passes && !result.stopped; ++pass) {
     const int accepted_before = result.braced_phases;
     for (const auto& [begin, end] : phases) {
@@ -148,18 +150,18 @@ BracingRefinementResult RefineBracing(ContactDynamics& dynamics, const Trajector
           const auto k = static_cast<size_t>(i);
           candidate_ff[k] = feed_forward[k] + alpha * ramp * (u_brace[k] - feed_forward[k]);
         }
-        if (!realize(candidate_ff, candidate_u)) continue;
-        const double effort = Effort(candidate_u, lim.torque, dt);
+        if (!realize(candidate_ff, candidate)) continue;
+        const double effort = Effort(candidate.u, lim.torque, dt);
         if (kTrace) {
           fmt::print(stderr, "refine: phase [{}, {}) alpha {} effort {:.4f} (now {:.4f})\n", begin, end, alpha, effort,
                      result.effort_after);
         }
         if (!(effort < result.effort_after)) continue;
         ++result.candidates;
-        ValidationReport v = ValidateTrajectory(dynamics, from, candidate_u, target, options.validation);
+        ValidationReport v = ValidateTrajectory(dynamics, from, candidate, target, options.validation);
         if (kTrace) fmt::print(stderr, "refine:   {}\n", v.message);
         if (!v.feasible || !(v.replay.cost.effort < result.effort_after)) continue;
-        feed_forward = candidate_u;
+        feed_forward = candidate.u;
         reference = v.replay;
         result.effort_after = v.replay.cost.effort;
         result.trajectory = v.replay;

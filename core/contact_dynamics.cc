@@ -181,23 +181,27 @@ void ContactDynamics::RecordContacts(DynamicsMemory& memory, IntervalReport* rep
   if (report) report->max_contact_normal_force = std::max(report->max_contact_normal_force, memory.normal_force.size() ? memory.normal_force.maxCoeff() : 0.0);
 }
 
-RolloutResult Rollout(ContactDynamics& dynamics, const Eigen::VectorXd& x0, const std::vector<Eigen::VectorXd>& u,
+RolloutResult Rollout(ContactDynamics& dynamics, const Eigen::VectorXd& x0, int intervals, const ControlLaw& law,
                       const std::vector<std::vector<VirtualContactParameters>>& theta, bool record_memory,
                       const RolloutStopTest& stop) {
-  if (!theta.empty() && theta.size() != u.size()) {
-    throw std::invalid_argument(fmt::format("Rollout: {} controls but {} virtual parameter sets", u.size(), theta.size()));
+  if (!theta.empty() && static_cast<int>(theta.size()) != intervals) {
+    throw std::invalid_argument(fmt::format("Rollout: {} intervals but {} virtual parameter sets", intervals, theta.size()));
   }
   RolloutResult result;
-  result.x.reserve(u.size() + 1);
-  result.reports.resize(u.size());
+  const auto T = static_cast<size_t>(std::max(0, intervals));
+  result.x.reserve(T + 1);
+  result.u.reserve(T);
+  result.reports.resize(T);
   result.x.push_back(x0);
+  result.intervals = static_cast<int>(T);
   DynamicsMemory memory = dynamics.InitialMemory();
   Eigen::VectorXd next;
-  for (size_t i = 0; i < u.size(); ++i) {
+  for (size_t i = 0; i < T; ++i) {
     std::span<const VirtualContactParameters> th;
     if (!theta.empty()) th = theta[i];
     if (record_memory) result.memory.push_back(memory);
-    dynamics.Step(result.x.back(), u[i], th, memory, next, &result.reports[i]);
+    result.u.push_back(law(static_cast<int>(i), result.x.back()));
+    dynamics.Step(result.x.back(), result.u.back(), th, memory, next, &result.reports[i]);
     result.x.push_back(next);
     if (result.reports[i].numerical_error) {
       result.numerical_error_interval = static_cast<int>(i);
@@ -209,6 +213,14 @@ RolloutResult Rollout(ContactDynamics& dynamics, const Eigen::VectorXd& x0, cons
     }
   }
   return result;
+}
+
+RolloutResult Rollout(ContactDynamics& dynamics, const Eigen::VectorXd& x0, const std::vector<Eigen::VectorXd>& u,
+                      const std::vector<std::vector<VirtualContactParameters>>& theta, bool record_memory,
+                      const RolloutStopTest& stop) {
+  return Rollout(
+      dynamics, x0, static_cast<int>(u.size()), [&](int i, const Eigen::VectorXd&) { return u[static_cast<size_t>(i)]; },
+      theta, record_memory, stop);
 }
 
 Eigen::VectorXd StackState(const State& x) {

@@ -112,19 +112,31 @@ class ContactDynamics {
   std::vector<mjtNum> jacp_;          // 3 × N
 };
 
-/// States and reports of an open-loop rollout: x[0] = x0, x[i+1] = f(x[i], u[i], θ[i]).
+/// States and reports of a rollout: x[0] = x0, x[i+1] = f(x[i], u[i], θ[i]).
 struct RolloutResult {
   std::vector<Eigen::VectorXd> x;          ///< T+1 states [q; q̇]
+  std::vector<Eigen::VectorXd> u;          ///< the torques applied, one per interval rolled out [N·m]
   std::vector<IntervalReport> reports;     ///< T interval reports
   std::vector<DynamicsMemory> memory;      ///< T memories at the start of each interval (if recorded)
   int numerical_error_interval = -1;       ///< first interval with a numerical error, or -1
   int stopped_interval = -1;               ///< the interval after which a stop test ended the rollout, or -1
+  int intervals = 0;                       ///< T the rollout was asked for (x has fewer states if it ended early)
 };
 
 /// Asked after interval i (x[i + 1] and reports[i] just computed): true ends the rollout there.
 using RolloutStopTest = std::function<bool(const RolloutResult& rollout, int interval)>;
 
-/// Rolls out T = u.size() intervals from x0 with zero initial memory. `theta` is empty (no
+/// The torque of interval i from the state x_i that the rollout reached (a feedback law; an open-loop
+/// sequence ignores x_i).
+using ControlLaw = std::function<Eigen::VectorXd(int interval, const Eigen::VectorXd& x)>;
+
+/// Rolls out `intervals` intervals from x0 with zero initial memory, interval i applying law(i, x_i)
+/// (RolloutResult::u); theta, record_memory and stop as below.
+RolloutResult Rollout(ContactDynamics& dynamics, const Eigen::VectorXd& x0, int intervals, const ControlLaw& law,
+                      const std::vector<std::vector<VirtualContactParameters>>& theta = {}, bool record_memory = false,
+                      const RolloutStopTest& stop = {});
+
+/// Rolls out T = u.size() intervals from x0 with zero initial memory (open loop). `theta` is empty (no
 /// virtual forces) or has T entries of num_pairs() parameters each. With `stop`, the rollout ends
 /// early where it says so (RolloutResult::stopped_interval; x then has fewer than T + 1 states).
 RolloutResult Rollout(ContactDynamics& dynamics, const Eigen::VectorXd& x0, const std::vector<Eigen::VectorXd>& u,

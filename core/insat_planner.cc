@@ -9,6 +9,7 @@
 #include <limits>
 #include <map>
 #include <queue>
+#include <set>
 #include <stdexcept>
 #include <tuple>
 
@@ -76,6 +77,8 @@ void InsatOptions::Validate() const {
     throw std::invalid_argument("InsatOptions: static_path_restarts must be >= 0 and static_path_stall_expansions >= 1");
   }
   if (max_segment_attempts < 0) throw std::invalid_argument("InsatOptions: max_segment_attempts must be >= 0");
+  if (!(torque_headroom > 0.0 && torque_headroom <= 1.0)) throw std::invalid_argument("InsatOptions: torque_headroom must be in (0, 1]");
+  robustness.Validate();
   if (max_expansions < 0) throw std::invalid_argument("InsatOptions: max_expansions must be >= 0");
   segment.Validate();
   whole.Validate();
@@ -140,6 +143,9 @@ InsatPlanner::InsatPlanner(std::shared_ptr<const Scenario> scenario, const Insat
       lattice_((options.Validate(), scenario_), options.lattice),
       runner_(runner ? std::move(runner) : std::make_shared<SerialRunner>()) {
   if (options_.max_segment_distance == 0.0) options_.max_segment_distance = 2.5 * options_.lattice.resolution;
+  // The headroom binds every trajectory the planner validates (O, O_w, the refinement via segment's).
+  options_.segment.validation.torque_headroom = options_.torque_headroom;
+  options_.whole.validation.torque_headroom = options_.torque_headroom;
   const int K = runner_->workers();
   if (K < 1) throw std::invalid_argument("InsatPlanner: the task runner has no workers");
   for (int k = 0; k < K; ++k) {
@@ -229,6 +235,46 @@ std::string InsatPlanner::RefinePlan(PlanResult& result, const SegmentTarget& go
   return {};
 }
 
+bool InsatPlanner::MakeRobust(PlanResult& result, const SegmentTarget& goal, std::string& note) {
+  const auto t0 = Clock::now();
+  ContactDynamics& dynamics = workers_.front()->whole->dynamics();  // the workers are idle between expansions
+  const ScvxOptions& tracking = options_.segment;
+  const std::unique_ptr<ContactDynamics> free_space = MakeFreeSpaceDynamics(dynamics);
+  // Candidates: the refined plan, then the search's own (the refinement may have made it fragile).
+  std::vector<std::pair<Trajectory*, ValidationReport*>> plans{{&result.trajectory, &result.validation}};
+  if (!result.search_trajectory.x.empty()) plans.emplace_back(&result.search_trajectory, &result.search_validation);
+  RobustnessReport first;
+  bool robust = false;
+  for (size_t p = 0; p < plans.size() && !robust; ++p) {
+    Trajectory& plan = *plans[p].first;
+    const std::vector<Eigen::MatrixXd> own = plan.feedback;
+    const std::vector<Eigen::MatrixXd> along = TrackingGainsAlong(*free_space, plan.x, plan.u, tracking.linearization,
+                                                                  tracking.tracking_position_scale, tracking.tracking_velocity_scale);
+    for (const auto& [law, source] : {std::pair{&along, "lqr-along-plan"}, std::pair{&own, "optimizer"}}) {
+      if (law->empty()) continue;
+      plan.feedback = *law;
+      RobustnessReport report = CheckRobustness(scenario_, plan, goal, options_.segment.validation, options_.robustness);
+      if (p == 0 && first.replays.empty()) first = report;
+      if (report.robust) {
+        robust = true;
+        result.robustness = std::move(report);
+        result.feedback_source = source;
+        if (p > 0) {  // the search's plan is the one kept
+          result.trajectory = std::move(plan);
+          result.validation = std::move(*plans[p].second);
+          note = "; the refined plan failed its perturbed replays, the search's plan is kept";
+        }
+        break;
+      }
+    }
+    if (!robust) plan.feedback = own;
+  }
+  if (!robust) result.robustness = std::move(first);
+  result.validation.replay.feedback = result.trajectory.feedback;
+  result.stats.robustness_seconds += Since(t0);
+  return robust;
+}
+
 PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback& progress) {
   const auto t_start = Clock::now();
   PlanResult result;
@@ -238,6 +284,10 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
   auto finish = [&](PlanStatus status, std::string message) {
     result.status = status;
     result.message = std::move(message);
+    if (status != PlanStatus::kSolved && stats.fragile_plans > 0) {
+      result.message += fmt::format("; {} plan(s) reached the goal but failed their perturbed closed-loop replays (the last: {})",
+                                    stats.fragile_plans, result.robustness.message);
+    }
     stats.wall_seconds = Since(t_start);
     stats.search_seconds = std::max(0.0, stats.wall_seconds - worker_wall);
     if (progress) {
@@ -276,6 +326,8 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
   // bit for bit) → the attempt's outcome. Serials are never reused, so it outlives the rounds (the
   // start's attempts hold in every round).
   using AttemptKey = std::tuple<std::int64_t, bool, std::vector<double>>;
+  // Goal trajectories that failed their perturbed replays (a memo answer shares the trajectory).
+  std::set<std::shared_ptr<const Trajectory>> fragile;  // kept alive: the pointers stay unique
   std::map<AttemptKey, Attempt> memo;
   std::int64_t trajectory_serials = 0;
   auto memo_key = [&](int a, const Edge& edge) {
@@ -590,12 +642,27 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
           stats.best_heuristic = 0.0;
           stats.open_size = open_size();
           std::string message = "validated plan from start to goal (virtual forces off)";
-          if (options_.bracing_refinement) {
-            if (std::string skipped = RefinePlan(result, edge.target, stop); !skipped.empty()) {
-              message += "; bracing refinement skipped: " + skipped;
+          if (fragile.count(edge.trajectory) == 0) {  // (a memo answer already found fragile is not checked again)
+            if (options_.bracing_refinement) {
+              if (std::string skipped = RefinePlan(result, edge.target, stop); !skipped.empty()) {
+                message += "; bracing refinement skipped: " + skipped;
+              }
             }
+            std::string note;
+            if (MakeRobust(result, edge.target, note)) {
+              return finish(PlanStatus::kSolved, message + note + "; " + result.robustness.message);
+            }
+            fragile.insert(edge.trajectory);
           }
-          return finish(PlanStatus::kSolved, std::move(message));
+          // Not a plan: it holds only without the perturbations a real arm has.
+          ++stats.fragile_plans;
+          result.trajectory = Trajectory{};
+          result.validation = ValidationReport{};
+          result.search_trajectory = Trajectory{};
+          result.search_validation = ValidationReport{};
+          if (!options_.search_on_fragile) return finish(PlanStatus::kNoPath, "the plan found is not robust");
+          if (trace) fmt::print(stderr, "[insat] goal reached by a fragile plan: {}\n", result.robustness.message);
+          continue;
         }
         const double cost = EffortCost(*edge.trajectory, scenario_->limits());
         const Lattice::Cell cell = lattice_.CellOf(cfg.q);

@@ -48,6 +48,7 @@
 #include "core/bracing_refinement.h"
 #include "core/lattice.h"
 #include "core/planner.h"
+#include "core/robustness.h"
 #include "core/scenario.h"
 #include "core/scvx_optimizer.h"
 #include "core/static_rrt.h"
@@ -119,6 +120,18 @@ struct InsatOptions {
   /// the plan touches carry load where that validates with lower effort. Off: the search's own plan.
   bool bracing_refinement = true;
   BracingRefinementOptions refinement;     ///< its validation options are the segment optimizer's
+  /// The feed-forward of every trajectory the planner makes stays within this fraction of each torque
+  /// limit (ValidationOptions::torque_headroom of O, O_w and the refinement, set from here): the rest
+  /// is the feedback law's, which needs it wherever the real arm is not the model. In (0, 1].
+  double torque_headroom = 0.9;
+  /// The plan found is replayed in closed loop under these perturbations (core/robustness.h) with its
+  /// feedback law: TV-LQR along the plan (free-space linearization, the segment optimizer's tracking
+  /// scales), or where that fails, the optimizer's own tracking gains. A plan that fails every
+  /// perturbation replay with both laws is not solved.
+  RobustnessOptions robustness;
+  /// A plan that reached x^G but failed its perturbed replays: search on for another (true), or end
+  /// there with kNoPath naming the perturbation that broke it (false).
+  bool search_on_fragile = true;
   /// Defaults for planning: the interior-point QP backend (thread-safe), first-feasible stops, short
   /// iteration budgets, no horizon retries for O_w.
   static InsatOptions Defaults();
@@ -153,6 +166,8 @@ struct PlanStats {
   int refinement_braced = 0;          ///< ... phase candidates kept (RefineBracing's braced_phases)
   double refinement_effort_before = 0.0;  ///< ... Σ dt‖u/u_lim‖² of the search's plan
   double refinement_seconds = 0.0;
+  int fragile_plans = 0;              ///< plans that reached x^G but failed the perturbed replays (robustness)
+  double robustness_seconds = 0.0;    ///< in the perturbed replays and the feedback laws' linearizations
   double optimization_seconds = 0.0;  ///< in GenerateTrajectory, summed over workers
   /// Of optimization_seconds, in the optimizers' parts (OptimizerStats, summed over O and O_w of every
   /// attempt): cold seeds (inverse dynamics, bracing QPs, the horizon choice), rollouts and plain-MuJoCo
@@ -185,6 +200,11 @@ struct PlanResult {
   /// (validated too; the same as `trajectory` where the refinement kept nothing). Empty otherwise.
   Trajectory search_trajectory;
   ValidationReport search_validation;  ///< ... and its validation
+  /// kSolved: the plan's perturbed closed-loop replays (InsatOptions::robustness); otherwise, the last
+  /// fragile plan's, if one reached x^G.
+  RobustnessReport robustness;
+  /// Where the plan's feedback law (Trajectory::feedback) comes from: "lqr-along-plan" or "optimizer".
+  std::string feedback_source;
   PlanStats stats;
   bool solved() const { return status == PlanStatus::kSolved; }
 };
@@ -217,6 +237,10 @@ class InsatPlanner final : public Planner {
   /// RefineBracing on a solved result (its search plan kept in search_trajectory); returns why it was
   /// skipped, or nothing.
   std::string RefinePlan(PlanResult& result, const SegmentTarget& goal, const StopCondition& stop);
+  /// The feedback law and the perturbed closed-loop replays of a solved result (after RefinePlan):
+  /// tries the refined plan, then the search's, each with TV-LQR along it and then with the
+  /// optimizer's own gains, and keeps the first that is robust. False: none is (result.robustness says why).
+  bool MakeRobust(PlanResult& result, const SegmentTarget& goal, std::string& note);
 
   std::shared_ptr<const Scenario> scenario_;
   InsatOptions options_;

@@ -98,6 +98,22 @@ Eigen::VectorXd Lattice::DistanceGradient(const mjContact& con, mjData& d, std::
   return J.transpose() * normal;
 }
 
+Eigen::MatrixXd Lattice::SurfaceContactGradients(const Eigen::VectorXd& q, mjData& d) const {
+  Pose(q, d);
+  std::vector<mjtNum> jacp;
+  std::vector<Eigen::VectorXd> rows;
+  for (int i = 0; i < d.ncon; ++i) {
+    const mjContact& con = d.contact[i];
+    const bool r1 = scenario_->is_robot_geom(con.geom1), r2 = scenario_->is_robot_geom(con.geom2);
+    if (r1 == r2 || !scenario_->is_contact_surface(r1 ? con.geom2 : con.geom1)) continue;
+    if (con.dist > options_.bracing.touch_distance) continue;
+    rows.push_back(DistanceGradient(con, d, jacp));
+  }
+  Eigen::MatrixXd G(static_cast<Eigen::Index>(rows.size()), scenario_->dof());
+  for (size_t r = 0; r < rows.size(); ++r) G.row(static_cast<Eigen::Index>(r)) = rows[r].transpose();
+  return G;
+}
+
 bool Lattice::TakeStep(Eigen::VectorXd& q, Eigen::VectorXd step) const {
   const double largest = step.cwiseAbs().maxCoeff();
   if (!std::isfinite(largest)) return false;

@@ -83,6 +83,9 @@ class Lattice {
   /// straight steps leave a sliding contact as often as they press into it. `reach` 0: Evaluate.
   LatticeConfiguration EvaluateOrSnap(const Eigen::VectorXd& q, mjData& scratch, double reach,
                                       double max_torque_ratio = 1.0) const;
+  /// The gradients d(dist)/dq (rows) of the robot's contacts with the surfaces at q within the touch
+  /// distance (bracing.touch_distance): a joint step in their null space keeps every such contact.
+  Eigen::MatrixXd SurfaceContactGradients(const Eigen::VectorXd& q, mjData& scratch) const;
   /// h(q) = ‖q − q_goal‖ (paper Sec. V-A).
   double Heuristic(const Eigen::VectorXd& q) const;
   /// Within one lattice step of the goal (max-norm ≤ δ): the next segment targets x^G exactly.

@@ -137,4 +137,13 @@ std::vector<Eigen::MatrixXd> TrackingGains(const std::vector<IntervalJacobians>&
   return K;
 }
 
+std::vector<Eigen::MatrixXd> TrackingGainsAlong(ContactDynamics& dynamics, const std::vector<Eigen::VectorXd>& x,
+                                                const std::vector<Eigen::VectorXd>& u, const LinearizationOptions& options,
+                                                double position_scale, double velocity_scale, int* rollouts) {
+  std::vector<IntervalJacobians> jac;
+  const int spent = LinearizeAlong(dynamics, x, u, options, jac);
+  if (rollouts != nullptr) *rollouts += spent;
+  return TrackingGains(jac, position_scale, velocity_scale, dynamics.scenario().limits().torque);
+}
+
 }  // namespace insat

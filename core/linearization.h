@@ -53,4 +53,12 @@ int LinearizeAlong(ContactDynamics& dynamics, const std::vector<Eigen::VectorXd>
 std::vector<Eigen::MatrixXd> TrackingGains(const std::vector<IntervalJacobians>& J, double position_scale,
                                            double velocity_scale, const Eigen::VectorXd& torque_limit);
 
+/// TrackingGains along a trajectory (states x_0..x_T, torques u_0..u_{T−1}) of `dynamics` linearized
+/// by LinearizeAlong — normally the free-space dynamics (MakeFreeSpaceDynamics): gains from finite
+/// differences across MuJoCo's contacts destabilize braced motions (docs/ARCHITECTURE.md, "Cold
+/// seed"). The feedback law of a plan (Trajectory::feedback). `rollouts`: interval rollouts spent.
+std::vector<Eigen::MatrixXd> TrackingGainsAlong(ContactDynamics& dynamics, const std::vector<Eigen::VectorXd>& x,
+                                                const std::vector<Eigen::VectorXd>& u, const LinearizationOptions& options,
+                                                double position_scale, double velocity_scale, int* rollouts = nullptr);
+
 }  // namespace insat

@@ -2,6 +2,8 @@
 
 #include <mujoco/mujoco.h>
 
+#include "core/trajectory_json.h"
+
 namespace insat {
 
 namespace {
@@ -22,6 +24,29 @@ std::vector<std::string> SurfaceNames(const Scenario& scenario, std::uint64_t ma
     }
   }
   return names;
+}
+
+nlohmann::json RobustnessOptionsJson(const RobustnessOptions& o) {
+  return {{"enabled", o.enabled},
+          {"start_offset", o.start_offset},
+          {"start_patterns", o.start_patterns},
+          {"payload_mass_change", o.payload_mass_change},
+          {"friction_change", o.friction_change},
+          {"plan_file", o.plan_file}};
+}
+
+nlohmann::json RobustnessJson(const RobustnessReport& report) {
+  nlohmann::json replays = nlohmann::json::array();
+  for (const PerturbedReplay& r : report.replays) {
+    replays.push_back({{"name", r.name},
+                       {"feasible", r.feasible},
+                       {"message", r.message},
+                       {"goal_error", r.goal_error},
+                       {"goal_velocity_error", r.goal_velocity_error},
+                       {"max_torque_ratio", r.max_torque_ratio},
+                       {"saturated_intervals", r.saturated_intervals}});
+  }
+  return {{"robust", report.robust}, {"message", report.message}, {"seconds", report.seconds}, {"replays", std::move(replays)}};
 }
 
 nlohmann::json PlanToJson(const PlanResult& result, const Scenario& scenario, const InsatOptions& options) {
@@ -49,7 +74,10 @@ nlohmann::json PlanToJson(const PlanResult& result, const Scenario& scenario, co
                   {"static_path_restarts", options.static_path_restarts},
                   {"static_path_stall_expansions", options.static_path_stall_expansions},
                   {"reuse_attempts", options.reuse_attempts},
-                  {"bracing_refinement", options.bracing_refinement}};
+                  {"bracing_refinement", options.bracing_refinement},
+                  {"torque_headroom", options.torque_headroom},
+                  {"search_on_fragile", options.search_on_fragile},
+                  {"robustness", RobustnessOptionsJson(options.robustness)}};
   j["stats"] = {{"expansions", s.expansions},
                 {"generated", s.generated},
                 {"pruned", s.pruned},
@@ -75,6 +103,8 @@ nlohmann::json PlanToJson(const PlanResult& result, const Scenario& scenario, co
                 {"refinement_braced", s.refinement_braced},
                 {"refinement_effort_before", s.refinement_effort_before},
                 {"refinement_seconds", s.refinement_seconds},
+                {"fragile_plans", s.fragile_plans},
+                {"robustness_seconds", s.robustness_seconds},
                 {"optimization_seconds", s.optimization_seconds},
                 {"whole_optimization_seconds", s.whole_optimization_seconds},
                 {"seed_seconds", s.seed_seconds},
@@ -87,27 +117,20 @@ nlohmann::json PlanToJson(const PlanResult& result, const Scenario& scenario, co
   j["joint_names"] = scenario.joint_names();
   j["torque_limit"] = Array(scenario.limits().torque);
   j["contact_surfaces"] = SurfaceNames(scenario, ~std::uint64_t{0});
-  j["dt"] = traj.dt;
-  nlohmann::json t = nlohmann::json::array(), q = nlohmann::json::array(), qd = nlohmann::json::array(),
-                 u = nlohmann::json::array(), contact = nlohmann::json::array();
-  const int n = scenario.dof();
-  for (size_t i = 0; i < traj.x.size(); ++i) {
-    t.push_back(static_cast<double>(i) * traj.dt);
-    q.push_back(Array(traj.x[i].head(n)));
-    qd.push_back(Array(traj.x[i].tail(n)));
-  }
-  for (const auto& ui : traj.u) u.push_back(Array(ui));
+  WriteTrajectoryJson(traj, j);  // dt, t, q, qd, u, feedback
+  nlohmann::json contact = nlohmann::json::array();
   for (const auto mask : traj.contact) contact.push_back(SurfaceNames(scenario, mask));
-  j["t"] = t;
-  j["q"] = q;
-  j["qd"] = qd;
-  j["u"] = u;
   j["contact"] = contact;
   const bool solved = result.solved();
   j["max_torque_ratio"] = solved ? result.validation.max_torque_ratio : 0.0;
   j["goal_error"] = solved ? result.validation.goal_error : 0.0;
   j["contact_fraction"] = solved ? traj.contact_fraction() : 0.0;
   j["effort"] = solved ? EffortCost(traj, scenario.limits()) : 0.0;
+  // The headroom the feed-forward kept: 1 − max |u|/u_lim of the nominal replay (its torques are the
+  // feed-forward), against InsatOptions::torque_headroom.
+  j["torque_headroom_kept"] = solved ? 1.0 - result.validation.max_torque_ratio : 0.0;
+  j["feedback_source"] = result.feedback_source;
+  if (result.robustness.checked) j["robustness"] = RobustnessJson(result.robustness);
   return j;
 }
 

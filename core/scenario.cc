@@ -253,12 +253,31 @@ Scenario Scenario::WithPayloadMass(double kg) const {
   const int b = *payload_body_;
   const double old_mass = model_->body_mass[b];
   if (!(old_mass > 0.0)) Fail("the payload body in the file must have a positive mass to be rescaled");
+  return ScaledBodyMass(b, kg / old_mass);
+}
+
+Scenario Scenario::WithBodyMassScale(int body, double scale) const {
+  if (body < 1 || body >= model_->nbody) Fail(fmt::format("no body {} to rescale (the model has {})", body, model_->nbody));
+  if (!(scale > 0.0 && std::isfinite(scale))) Fail(fmt::format("mass scale must be finite and > 0, got {}", scale));
+  return ScaledBodyMass(body, scale);
+}
+
+Scenario Scenario::ScaledBodyMass(int b, double scale) const {
   MjModelPtr copy = CopyModel(*model_);
-  const double scale = kg / old_mass;
-  copy->body_mass[b] = kg;
+  copy->body_mass[b] *= scale;
   for (int i = 0; i < 3; ++i) copy->body_inertia[3 * b + i] *= scale;
   MjDataPtr data = MakeData(*copy);
   mj_setConst(copy.get(), data.get());  // subtree masses and other derived constants
+  Scenario s = *this;
+  s.model_ = std::shared_ptr<const mjModel>(copy.release(), MjModelDeleter{});
+  return s;
+}
+
+Scenario Scenario::WithFrictionScale(double scale) const {
+  if (!(scale > 0.0 && std::isfinite(scale))) Fail(fmt::format("friction scale must be finite and > 0, got {}", scale));
+  MjModelPtr copy = CopyModel(*model_);
+  for (int i = 0; i < 3 * copy->ngeom; ++i) copy->geom_friction[i] *= scale;
+  for (int i = 0; i < 5 * copy->npair; ++i) copy->pair_friction[i] *= scale;
   Scenario s = *this;
   s.model_ = std::shared_ptr<const mjModel>(copy.release(), MjModelDeleter{});
   return s;

@@ -80,6 +80,14 @@ class Scenario {
   /// Throws ScenarioError if the scenario has no payload body or kg is negative / not finite.
   Scenario WithPayloadMass(double kg) const;
 
+  /// A copy whose body `body` has its mass and inertia scaled by `scale` (> 0, finite).
+  Scenario WithBodyMassScale(int body, double scale) const;
+
+  /// A copy with every friction coefficient scaled by `scale` (sliding, torsional and rolling, of every
+  /// geom and explicit contact pair: MuJoCo's contact friction is the larger of the two geoms', so
+  /// each contact's friction scales by `scale`). Throws ScenarioError unless scale is finite and > 0.
+  Scenario WithFrictionScale(double scale) const;
+
   /// A copy with other start and/or goal states, validated like the keyframes.
   Scenario WithStartGoal(const std::optional<State>& start, const std::optional<State>& goal) const;
 
@@ -117,6 +125,7 @@ class Scenario {
   static Scenario FromModel(std::shared_ptr<mjModel> model, std::string source,
                             const ScenarioOptions& options);
   [[noreturn]] void Fail(const std::string& problem) const;
+  Scenario ScaledBodyMass(int body, double scale) const;
 
   std::string name_, source_;
   ScenarioOptions options_;

@@ -147,7 +147,8 @@ ScvxOptimizer::Seed ScvxOptimizer::ColdSeed(const State& from, const SegmentTarg
   const Eigen::VectorXd c3 = (20 * dp - (8 * v1 + 12 * from.qd) * D) / (2 * std::pow(D, 3));
   const Eigen::VectorXd c4 = (-30 * dp + (14 * v1 + 16 * from.qd) * D) / (2 * std::pow(D, 4));
   const Eigen::VectorXd c5 = (12 * dp - 6 * (v1 + from.qd) * D) / (2 * std::pow(D, 5));
-  const Eigen::VectorXd& ulim = scenario().limits().torque;
+  // The feed-forward's bound: the torque limits less the headroom left to the feedback law.
+  const Eigen::VectorXd ulim = options_.validation.torque_headroom * scenario().limits().torque;
   const double w = options_.seed_tracking_frequency;
   Seed seed;
   seed.u.resize(intervals);
@@ -250,6 +251,9 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
   pb.acceleration_window = opt.validation.AccelerationWindowIntervals(pb.dt);
   const int n = pb.n, P = pb.P, nx = 2 * n;
   const JointLimits& lim = *pb.lim;
+  // Every torque the optimizer plans (feed-forward, tracked, the QP's) stays within the headroom
+  // (ValidationOptions::torque_headroom): the rest of each limit is the plan's feedback law's.
+  const Eigen::VectorXd ulim_ff = opt.validation.torque_headroom * lim.torque;
 
   Iterate cur;
   Seed cold_seed;
@@ -259,7 +263,7 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
     for (size_t i = 0; i < seed->theta.size(); ++i) {
       if (static_cast<int>(seed->theta[i].size()) == P) cur.theta[i] = seed->theta[i];
     }
-    for (auto& ui : cur.u) ui = ui.cwiseMax(-lim.torque).cwiseMin(lim.torque);
+    for (auto& ui : cur.u) ui = ui.cwiseMax(-ulim_ff).cwiseMin(ulim_ff);
   } else {
     const int T = move_intervals + to.hold_intervals;
     if (precomputed != nullptr && static_cast<int>(precomputed->u.size()) == T) {
@@ -297,30 +301,21 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
     if (x_ref == nullptr) {
       it.rollout = Rollout(dynamics_, StackState(from), it.u, it.theta, /*record_memory=*/true);
     } else {
-      RolloutResult& r = it.rollout;
-      r = RolloutResult{};
-      r.x.reserve(T + 1);
-      r.reports.resize(T);
-      r.x.push_back(StackState(from));
-      DynamicsMemory memory = dynamics_.InitialMemory();
-      Eigen::VectorXd next;
-      for (int i = 0; i < T; ++i) {
-        if (i > 0) {
-          it.u[i] = (it.u[i] + (*gains)[i] * (r.x[i] - (*x_ref)[i])).cwiseMax(-lim.torque).cwiseMin(lim.torque);
-        }
-        r.memory.push_back(memory);
-        dynamics_.Step(r.x[i], it.u[i], it.theta[i], memory, next, &r.reports[i]);
-        r.x.push_back(next);
-        if (r.reports[i].numerical_error) {
-          r.numerical_error_interval = i;
-          break;
-        }
-        if (validation_only && opt.validation.stop_at_first_violation &&
-            RunningViolation(dynamics_, r.x, i + 1, r.reports[i], opt.validation)) {
-          r.stopped_interval = i;
-          break;
-        }
+      RolloutStopTest stop_test;
+      if (validation_only && opt.validation.stop_at_first_violation) {
+        stop_test = [&](const RolloutResult& r, int i) {
+          return RunningViolation(dynamics_, r.x, i + 1, r.reports[static_cast<size_t>(i)], opt.validation);
+        };
       }
+      it.rollout = Rollout(
+          dynamics_, StackState(from), T,
+          [&](int i, const Eigen::VectorXd& x) -> Eigen::VectorXd {
+            const auto k = static_cast<size_t>(i);
+            if (i == 0) return it.u[k];
+            return (it.u[k] + (*gains)[k] * (x - (*x_ref)[k])).cwiseMax(-ulim_ff).cwiseMin(ulim_ff);
+          },
+          it.theta, /*record_memory=*/true, stop_test);
+      for (size_t i = 0; i < it.rollout.u.size(); ++i) it.u[i] = it.rollout.u[i];
     }
     stats.rollout_seconds += Since(t0);
     ++stats.rollouts;
@@ -375,21 +370,13 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
   ValidationReport best_validation;
   // The candidate plan of an iterate: its states tracked in plain MuJoCo (θ = 0) with the current
   // stabilizing gains, so that the gap between the virtual-force dynamics and the real ones (and
-  // MuJoCo's contact discontinuities) is closed by feedback; the realized torques are the plan and
-  // the validator replays them open loop, which reproduces the tracked rollout exactly.
+  // MuJoCo's contact discontinuities) is closed by feedback. The plan is a policy: the realized
+  // torques as feed-forward, the realized states as reference and the same gains as its feedback law
+  // (Trajectory::feedback). Its nominal closed-loop replay applies no correction (the state is the
+  // reference at every interval), so it reproduces the tracked rollout bit for bit; the validator
+  // replays it, and the perturbed replays of the final plan (core/robustness.h) use the law.
   const std::vector<Eigen::MatrixXd>* validation_gains = nullptr;
-  // `plain`: plan_u's own plain-MuJoCo rollout from `from`, if the caller has it. The validator's
-  // checks run on it first; only a candidate they accept is replayed (the replay is the judge; it
-  // reproduces the rollout bit for bit, so a rejected candidate would be rejected again).
-  auto consider = [&](const std::vector<Eigen::VectorXd>& plan_u, const RolloutResult* plain = nullptr) {
-    const auto t0 = Clock::now();
-    ValidationReport v;
-    if (plain != nullptr) v = CheckReplay(dynamics_, plan_u, *plain, to, opt.validation);
-    if (plain == nullptr || v.feasible) {
-      v = ValidateTrajectory(dynamics_, from, plan_u, to, opt.validation);
-      ++stats.rollouts;
-    }
-    stats.rollout_seconds += Since(t0);
+  auto keep_if_better = [&](ValidationReport v) {
     if (v.feasible && (!have_feasible || v.replay.cost.effort < best_validation.replay.cost.effort)) {
       best_validation = std::move(v);
       have_feasible = true;
@@ -398,16 +385,50 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
     if (!have_feasible) best_validation = std::move(v);  // keep the latest reason for failure
     return false;
   };
+  // Feed-forward `plan_u` with the feedback law `gains` around its own plain-MuJoCo rollout.
+  // `plain`: that rollout from `from`, if the caller has it (a tracked candidate). The validator's
+  // checks run on it first; only a candidate they accept is replayed (the replay is the judge; it
+  // reproduces the rollout bit for bit, so a rejected candidate would be rejected again). Without
+  // `plain` the reference is the open-loop replay itself, which is then the closed-loop one too.
+  auto consider = [&](const std::vector<Eigen::VectorXd>& plan_u, const std::vector<Eigen::MatrixXd>* gains,
+                      const RolloutResult* plain = nullptr) {
+    const auto t0 = Clock::now();
+    ValidationReport v;
+    if (plain != nullptr) v = CheckReplay(dynamics_, *plain, to, opt.validation);
+    if (plain == nullptr || v.feasible) {
+      v = ValidateTrajectory(dynamics_, from, plan_u, to, opt.validation);
+      ++stats.rollouts;
+    }
+    if (gains != nullptr) v.replay.feedback = *gains;
+    stats.rollout_seconds += Since(t0);
+    return keep_if_better(std::move(v));
+  };
+  // A warm start that carries its own policy (O_w: the prefix's and the segment's feedback laws around
+  // their states, one after the other): replayed in closed loop as it is. The junction is where the
+  // segment, validated from the prefix's final state with fresh solver memory, meets the prefix's
+  // running memory: the law corrects the difference, which an open-loop replay would amplify.
+  auto consider_policy = [&](const WarmStart& w) {
+    const auto t0 = Clock::now();
+    Trajectory policy;
+    policy.dt = pb.dt;
+    policy.u = w.u;
+    policy.x = w.x;
+    policy.feedback = w.feedback;
+    ValidationReport v = ValidateTrajectory(dynamics_, from, policy, to, opt.validation);
+    ++stats.rollouts;
+    stats.rollout_seconds += Since(t0);
+    return keep_if_better(std::move(v));
+  };
   // Both the iterate's own torques and their tracked form are candidates: the open-loop replay is
   // often feasible as it is (stable arms, smooth contact), the tracked form when it is not.
   auto try_validate = [&](const Iterate& it) {
-    bool found = consider(it.u);
+    bool found = consider(it.u, validation_gains);
     if (validation_gains != nullptr) {
       Iterate plain;
       plain.u = it.u;
       plain.theta.assign(T, {});
       evaluate(plain, &it.rollout.x, validation_gains, /*validation_only=*/true);
-      if (plain.rollout.numerical_error_interval < 0) found |= consider(plain.u, &plain.rollout);
+      if (plain.rollout.numerical_error_interval < 0) found |= consider(plain.u, validation_gains, &plain.rollout);
     }
     return found;
   };
@@ -443,7 +464,13 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
   // A warm start with no SCvx iterations (the planner's O_w at --whole-iterations 0) is only
   // validated: its virtual-force rollout is needed only to report a failure.
   const bool validate_only = seed != nullptr && opt.max_iterations == 0;
-  if (validate_only && consider(cur.u)) return finish(OptimizerStatus::kConverged, "");
+  const bool seed_policy = seed != nullptr && seed->has_policy();
+  if (seed_policy) {
+    if (consider_policy(*seed) && (validate_only || opt.stop_at_first_feasible)) return finish(OptimizerStatus::kConverged, "");
+    validation_gains = &seed->feedback;
+  } else if (validate_only && consider(cur.u, nullptr)) {
+    return finish(OptimizerStatus::kConverged, "");
+  }
   evaluate(cur);
   if (!seed) {
     // The interpolation tracked with PD gains, or open loop: whichever has the lower merit (open
@@ -468,11 +495,10 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
   auto FreeSpaceTrackingGains = [&](const Iterate& it, std::vector<Eigen::MatrixXd>& K) {
     const auto t0 = Clock::now();
     if (!free_dynamics_) free_dynamics_ = MakeFreeSpaceDynamics(dynamics_);
-    std::vector<IntervalJacobians> free_jac;
-    stats.interval_rollouts += LinearizeAlong(*free_dynamics_, it.rollout.x, it.u, opt.linearization, free_jac);
+    K = TrackingGainsAlong(*free_dynamics_, it.rollout.x, it.u, opt.linearization, opt.tracking_position_scale,
+                           opt.tracking_velocity_scale, &stats.interval_rollouts);
     stats.linearized_intervals += T;
     stats.linearize_seconds += Since(t0);
-    K = TrackingGains(free_jac, opt.tracking_position_scale, opt.tracking_velocity_scale, lim.torque);
   };
   for (int round = 0; !seed && !have_feasible && round < opt.seed_lqr_rounds; ++round) {
     if (stop.ShouldStop()) break;
@@ -559,8 +585,8 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
         qp.hessian_diagonal[iu(i, j)] = 2.0 * w;
         qp.gradient[iu(i, j)] = 2.0 * w * u;
         constant += w * u * u;
-        qp.lower[iu(i, j)] = std::max(-lim.torque[j] - u, -radius);
-        qp.upper[iu(i, j)] = std::min(lim.torque[j] - u, radius);
+        qp.lower[iu(i, j)] = std::max(-ulim_ff[j] - u, -radius);
+        qp.upper[iu(i, j)] = std::min(ulim_ff[j] - u, radius);
       }
       for (int p = 0; p < P; ++p) constant += pb.dt * weight * Weighted(opt.virtual_weight, cur.theta[i][p]);
       for (int a = 0; a < Pa; ++a) {
@@ -722,7 +748,7 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
     cand.theta = cur.theta;
     for (int i = 0; i < T; ++i) {
       for (int j = 0; j < n; ++j) {
-        cand.u[i][j] = std::clamp(cur.u[i][j] + sol.z[iu(i, j)], -lim.torque[j], lim.torque[j]);
+        cand.u[i][j] = std::clamp(cur.u[i][j] + sol.z[iu(i, j)], -ulim_ff[j], ulim_ff[j]);
       }
       for (int a = 0; a < Pa; ++a) {
         VirtualContactParameters& th = cand.theta[i][active[a]];

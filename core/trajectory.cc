@@ -19,4 +19,10 @@ bool Trajectory::virtual_forces_off() const {
   return true;
 }
 
+Eigen::VectorXd Trajectory::FeedbackTorque(int k, const Eigen::VectorXd& state, const Eigen::VectorXd& torque_limit) const {
+  const auto i = static_cast<size_t>(k);
+  if (feedback.empty()) return u[i].cwiseMax(-torque_limit).cwiseMin(torque_limit);
+  return (u[i] + feedback[i] * (state - x[i])).cwiseMax(-torque_limit).cwiseMin(torque_limit);
+}
+
 }  // namespace insat

@@ -30,6 +30,10 @@ struct Trajectory {
   std::vector<Eigen::VectorXd> u;                           ///< T joint torques [N·m]
   std::vector<std::vector<VirtualContactParameters>> theta; ///< T × pairs (empty: all zero)
   std::vector<std::uint64_t> contact;                       ///< T per-interval surface bitmask
+  /// The feedback law that executes the plan (docs/plan-format.md, "feedback"): T gains K_k (N × 2N),
+  /// applied once per control interval k as u_k = clamp(u[k] + K_k (x(t_k) − x[k]), ±u_lim) and held
+  /// over the interval (FeedbackTorque). Empty: open loop (every K_k = 0).
+  std::vector<Eigen::MatrixXd> feedback;
   CostBreakdown cost;
 
   int intervals() const { return static_cast<int>(u.size()); }
@@ -44,6 +48,11 @@ struct Trajectory {
   double contact_fraction() const;
   /// True if every virtual parameter is exactly zero.
   bool virtual_forces_off() const;
+  bool has_feedback() const { return !feedback.empty(); }
+  /// The torque the plan's law applies at interval k from the state x(t_k) reached:
+  /// clamp(u[k] + K_k (x − x[k]), ±torque_limit); u[k] clamped alone without feedback. At x = x[k]
+  /// it is u[k] exactly (the nominal replay of a plan reproduces its own states bit for bit).
+  Eigen::VectorXd FeedbackTorque(int k, const Eigen::VectorXd& x, const Eigen::VectorXd& torque_limit) const;
 };
 
 }  // namespace insat

@@ -80,6 +80,11 @@ OptimizationResult TrajectoryOptimizer::OptimizeWarm(const State& from, const Wa
       return r;
     }
   }
+  if (seed.has_policy() && (seed.feedback.size() != seed.u.size() || seed.x.size() != seed.u.size() + 1)) {
+    r.message = fmt::format("warm start policy: {} controls need {} gains and {} states, it has {} and {}", seed.u.size(),
+                            seed.u.size(), seed.u.size() + 1, seed.feedback.size(), seed.x.size());
+    return r;
+  }
   return DoOptimize(from, &seed, to, stop);
 }
 
@@ -95,6 +100,12 @@ OptimizationResult TrajectoryOptimizer::OptimizeWarm(const Trajectory& prefix, c
   };
   append(prefix);
   append(segment);
+  if (prefix.has_feedback() && segment.has_feedback() && !segment.x.empty()) {
+    seed.x = prefix.x;
+    seed.x.insert(seed.x.end(), segment.x.begin() + 1, segment.x.end());
+    seed.feedback = prefix.feedback;
+    seed.feedback.insert(seed.feedback.end(), segment.feedback.begin(), segment.feedback.end());
+  }
   if (prefix.x.empty()) {
     OptimizationResult r;
     r.message = "prefix trajectory has no states";

@@ -51,10 +51,15 @@ struct OptimizationResult {
   bool feasible() const { return status == OptimizerStatus::kConverged && validation.feasible; }
 };
 
-/// An initial guess for O_w: joint torques and virtual parameters per interval (θ may be empty).
+/// An initial guess for O_w: joint torques and virtual parameters per interval (θ may be empty), and
+/// optionally the policy they came from: T+1 reference states and T feedback gains (Trajectory's
+/// feedback law), which the optimizer replays in closed loop first.
 struct WarmStart {
   std::vector<Eigen::VectorXd> u;
   std::vector<std::vector<VirtualContactParameters>> theta;
+  std::vector<Eigen::VectorXd> x;         ///< T+1 reference states, or empty
+  std::vector<Eigen::MatrixXd> feedback;  ///< T gains, or empty
+  bool has_policy() const { return !feedback.empty(); }
 };
 
 class TrajectoryOptimizer {
@@ -69,7 +74,8 @@ class TrajectoryOptimizer {
   OptimizationResult OptimizeWarm(const State& from, const WarmStart& seed, const SegmentTarget& to,
                                   const StopCondition& stop = {});
 
-  /// O_w from a prefix and a segment trajectory (concatenates their controls and parameters).
+  /// O_w from a prefix and a segment trajectory (concatenates their controls and parameters, and their
+  /// states and feedback laws when both have one: the segment's first state is the prefix's last).
   OptimizationResult OptimizeWarm(const Trajectory& prefix, const Trajectory& segment, const SegmentTarget& to,
                                   const StopCondition& stop = {});
 

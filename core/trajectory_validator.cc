@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 
 #include <fmt/format.h>
 
@@ -23,14 +24,16 @@ namespace {
 // the joints, and whether a joint is out of its range (CheckReplay's and RunningViolation's check).
 struct StateLimits {
   double velocity_ratio = 0.0, acceleration_ratio = 0.0;
+  Eigen::Index velocity_joint = 0, acceleration_joint = 0;  // where the ratios are largest
   bool out_of_range = false;
 };
 StateLimits CheckState(const JointLimits& lim, const std::vector<Eigen::VectorXd>& x, int i, int window, double dt) {
   const Eigen::Index n = lim.torque.size();
   const auto q = x[static_cast<size_t>(i)].head(n), qd = x[static_cast<size_t>(i)].tail(n);
   StateLimits c;
-  c.velocity_ratio = qd.cwiseAbs().cwiseQuotient(lim.velocity).maxCoeff();
-  c.acceleration_ratio = WindowedAcceleration(x, i, window, dt).cwiseAbs().cwiseQuotient(lim.acceleration).maxCoeff();
+  c.velocity_ratio = qd.cwiseAbs().cwiseQuotient(lim.velocity).maxCoeff(&c.velocity_joint);
+  c.acceleration_ratio =
+      WindowedAcceleration(x, i, window, dt).cwiseAbs().cwiseQuotient(lim.acceleration).maxCoeff(&c.acceleration_joint);
   c.out_of_range = ((q - lim.q_max).array() > 1e-9).any() || ((lim.q_min - q).array() > 1e-9).any();
   return c;
 }
@@ -46,34 +49,63 @@ bool RunningViolation(const ContactDynamics& dynamics, const std::vector<Eigen::
   return c.velocity_ratio > slack || c.acceleration_ratio > slack || c.out_of_range;
 }
 
-ValidationReport ValidateTrajectory(ContactDynamics& dynamics, const State& from, const std::vector<Eigen::VectorXd>& u,
+namespace {
+RolloutStopTest StopAtFirstViolation(const ContactDynamics& dynamics, const ValidationOptions& options) {
+  if (!options.stop_at_first_violation) return {};
+  return [&dynamics, &options](const RolloutResult& r, int i) {
+    return RunningViolation(dynamics, r.x, i + 1, r.reports[static_cast<size_t>(i)], options);
+  };
+}
+}  // namespace
+
+ValidationReport ValidateTrajectory(ContactDynamics& dynamics, const State& from, const Trajectory& plan,
                                     const SegmentTarget& target, const ValidationOptions& options) {
-  RolloutStopTest stop;
-  if (options.stop_at_first_violation) {
-    stop = [&](const RolloutResult& r, int i) {
-      return RunningViolation(dynamics, r.x, i + 1, r.reports[static_cast<size_t>(i)], options);
-    };
+  const int T = plan.intervals();
+  if (plan.has_feedback() && (static_cast<int>(plan.feedback.size()) != T || static_cast<int>(plan.x.size()) < T)) {
+    throw std::invalid_argument(fmt::format("ValidateTrajectory: a feedback law needs {} gains and reference states, has {} and {}",
+                                            T, plan.feedback.size(), plan.x.size()));
   }
-  return CheckReplay(dynamics, u, Rollout(dynamics, StackState(from), u, {}, false, stop), target, options);
+  const Eigen::VectorXd& limit = dynamics.scenario().limits().torque;
+  ValidationReport r = CheckReplay(
+      dynamics,
+      Rollout(dynamics, StackState(from), T, [&](int k, const Eigen::VectorXd& x) { return plan.FeedbackTorque(k, x, limit); },
+              {}, false, StopAtFirstViolation(dynamics, options)),
+      target, options);
+  r.replay.feedback = plan.feedback;
+  return r;
 }
 
-ValidationReport CheckReplay(const ContactDynamics& dynamics, const std::vector<Eigen::VectorXd>& u, const RolloutResult& replay,
-                             const SegmentTarget& target, const ValidationOptions& options) {
+ValidationReport ValidateTrajectory(ContactDynamics& dynamics, const State& from, const std::vector<Eigen::VectorXd>& u,
+                                    const SegmentTarget& target, const ValidationOptions& options) {
+  return CheckReplay(dynamics, Rollout(dynamics, StackState(from), u, {}, false, StopAtFirstViolation(dynamics, options)),
+                     target, options);
+}
+
+ValidationReport CheckReplay(const ContactDynamics& dynamics, const RolloutResult& replay, const SegmentTarget& target,
+                             const ValidationOptions& options) {
   const Scenario& scenario = dynamics.scenario();
   const JointLimits& lim = scenario.limits();
   const int n = scenario.dof();
   const double dt = dynamics.control_interval();
   const double slack = 1.0 + options.limit_tolerance;
+  const std::vector<Eigen::VectorXd>& u = replay.u;
   ValidationReport r;
   std::vector<std::string> problems;
-  if (u.empty()) problems.push_back("the trajectory has no control intervals");
+  if (replay.intervals == 0) problems.push_back("the trajectory has no control intervals");
 
+  std::pair<int, int> worst_torque{0, 0};  // (interval, joint)
   for (size_t i = 0; i < u.size(); ++i) {
     if (!u[i].allFinite()) {
       problems.push_back(fmt::format("u[{}] is not finite", i));
       break;
     }
-    r.max_torque_ratio = std::max(r.max_torque_ratio, u[i].cwiseAbs().cwiseQuotient(lim.torque).maxCoeff());
+    Eigen::Index joint = 0;
+    const double ratio = u[i].cwiseAbs().cwiseQuotient(lim.torque).maxCoeff(&joint);
+    if (ratio > r.max_torque_ratio) {
+      r.max_torque_ratio = ratio;
+      worst_torque = {static_cast<int>(i), static_cast<int>(joint)};
+    }
+    if (ratio >= 1.0 - 1e-12) ++r.saturated_intervals;
   }
   r.replay.dt = dt;
   r.replay.u = u;
@@ -88,19 +120,36 @@ ValidationReport CheckReplay(const ContactDynamics& dynamics, const std::vector<
     problems.push_back(fmt::format("MuJoCo numerical error at interval {}: {}", replay.numerical_error_interval,
                                    replay.reports[replay.numerical_error_interval].warning));
   }
-  if (r.max_torque_ratio > slack) problems.push_back(fmt::format("torque {:.3f}x its limit", r.max_torque_ratio));
-
   const int window = options.AccelerationWindowIntervals(dt);
   bool range_violated = false;
+  std::pair<int, int> worst_velocity{0, 0}, worst_acceleration{0, 0};  // (state, joint)
   for (size_t i = 1; i < r.replay.x.size(); ++i) {
     const StateLimits c = CheckState(lim, r.replay.x, static_cast<int>(i), window, dt);
-    r.max_velocity_ratio = std::max(r.max_velocity_ratio, c.velocity_ratio);
-    r.max_acceleration_ratio = std::max(r.max_acceleration_ratio, c.acceleration_ratio);
+    if (c.velocity_ratio > r.max_velocity_ratio) {
+      r.max_velocity_ratio = c.velocity_ratio;
+      worst_velocity = {static_cast<int>(i), static_cast<int>(c.velocity_joint)};
+    }
+    if (c.acceleration_ratio > r.max_acceleration_ratio) {
+      r.max_acceleration_ratio = c.acceleration_ratio;
+      worst_acceleration = {static_cast<int>(i), static_cast<int>(c.acceleration_joint)};
+    }
     range_violated |= c.out_of_range;
   }
-  if (r.max_velocity_ratio > slack) problems.push_back(fmt::format("velocity {:.3f}x its limit", r.max_velocity_ratio));
+  // Where a limit is broken worst: the joint and the time of that state (or interval's start).
+  auto where = [&](const std::pair<int, int>& at) {
+    return fmt::format("{} at {:.2f} s", scenario.joint_names()[static_cast<size_t>(at.second)], at.first * dt);
+  };
+  if (r.max_torque_ratio > options.torque_headroom * slack) {
+    problems.push_back(options.torque_headroom < 1.0
+                           ? fmt::format("torque {:.3f}x its limit ({}; headroom: at most {:.3f}x)", r.max_torque_ratio,
+                                         where(worst_torque), options.torque_headroom)
+                           : fmt::format("torque {:.3f}x its limit ({})", r.max_torque_ratio, where(worst_torque)));
+  }
+  if (r.max_velocity_ratio > slack) {
+    problems.push_back(fmt::format("velocity {:.3f}x its limit ({})", r.max_velocity_ratio, where(worst_velocity)));
+  }
   if (r.max_acceleration_ratio > slack) {
-    problems.push_back(fmt::format("acceleration {:.3f}x its limit", r.max_acceleration_ratio));
+    problems.push_back(fmt::format("acceleration {:.3f}x its limit ({})", r.max_acceleration_ratio, where(worst_acceleration)));
   }
   if (range_violated) problems.push_back("a joint left its range");
   if (r.collision) {
@@ -121,7 +170,7 @@ ValidationReport CheckReplay(const ContactDynamics& dynamics, const std::vector<
 
   if (replay.stopped_interval >= 0) {
     // Ended at the first violation (ValidationOptions::stop_at_first_violation): the target is not checked.
-    problems.push_back(fmt::format("replay stopped after interval {} of {}", replay.stopped_interval + 1, u.size()));
+    problems.push_back(fmt::format("replay stopped after interval {} of {}", replay.stopped_interval + 1, replay.intervals));
   } else {
     // The target on the final hold states.
     const int last = static_cast<int>(r.replay.x.size()) - 1;

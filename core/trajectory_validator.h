@@ -1,12 +1,17 @@
 #pragma once
-// TrajectoryValidator: the only judge of feasibility. It replays the joint torques in plain MuJoCo
-// (every virtual force off) from the start state and checks every limit of Eq. 1:
+// TrajectoryValidator: the only judge of feasibility. It replays a plan in plain MuJoCo (every virtual
+// force off) from the start state — in closed loop, with the plan's feedback law applied once per
+// control interval (Trajectory::FeedbackTorque), or open loop for a torque sequence alone — and checks
+// every limit of Eq. 1 on the torques actually applied:
 //   - the target is reached: |q − q_to| ≤ goal_tolerance (and |q̇ − q̇_to| ≤ goal_velocity_tolerance
 //     when the target prescribes a velocity) on the final `hold_intervals` + 1 states;
-//   - |u| ≤ u_lim at every interval, |q̇| ≤ q̇_lim and joint limits at every state, and the
+//   - |u| ≤ torque_headroom · u_lim at every interval (the feedback law's room: see
+//     ValidationOptions::torque_headroom), |q̇| ≤ q̇_lim and joint limits at every state, and the
 //     mean acceleration over a short window (ValidationOptions::acceleration_window) ≤ q̈_lim;
 //   - no robot geom penetrates a non-surface geom at all, and contact surfaces by no more than β.
-// The replayed states (not the optimizer's) become the trajectory that is reported.
+// The replayed states and applied torques (not the optimizer's) become the trajectory that is
+// reported, with the plan's feedback law: replayed again from the same start, it reproduces itself
+// bit for bit (the feedback term is exactly zero on its own states).
 
 #include <optional>
 #include <string>
@@ -31,6 +36,12 @@ struct ValidationOptions {
   double goal_tolerance = 0.02;           ///< [rad], max-norm
   double goal_velocity_tolerance = 0.1;   ///< [rad/s], max-norm (prescribed velocity only)
   double limit_tolerance = 1e-9;          ///< relative slack on every limit (rounding only)
+  /// The applied torques must stay within this fraction of each limit (1: the limit itself). On a
+  /// nominal replay the applied torques are the plan's feed-forward: the rest of the limit is left to
+  /// the feedback law, which needs it when the real arm is not the model (a perturbed start, payload,
+  /// friction). The planner sets it (InsatOptions::Defaults: 0.9); a perturbed replay checks 1, since
+  /// there the law may use the whole limit (it clamps at ±u_lim).
+  double torque_headroom = 1.0;
   /// |q̈| ≤ q̈_lim is checked on the mean acceleration over windows of this length [s] (at least one
   /// control interval): (q̇_i − q̇_{i−k}) / (k·dt). The limit bounds the commanded motion; a contact
   /// onset in MuJoCo's soft contact decelerates a link within ~2 solref time constants (0.04 s), a
@@ -50,13 +61,14 @@ struct ValidationReport {
   std::string message;                   ///< "feasible" or every reason it is not, '; '-separated
   double goal_error = 0.0;               ///< worst |q − q_to| over the hold states [rad]
   double goal_velocity_error = 0.0;      ///< worst |q̇ − q̇_to| (prescribed velocity only)
-  double max_torque_ratio = 0.0;         ///< max |u|/u_lim
+  double max_torque_ratio = 0.0;         ///< max |u|/u_lim of the applied torques
+  int saturated_intervals = 0;           ///< intervals where an applied torque sat at its limit (the law clamped)
   double max_velocity_ratio = 0.0;       ///< max |q̇|/q̇_lim
   double max_acceleration_ratio = 0.0;   ///< max |q̈|/q̈_lim (windowed mean q̈)
   double max_surface_penetration = 0.0;  ///< [m]
   bool collision = false;
   bool numerical_error = false;
-  Trajectory replay;                     ///< plain-MuJoCo states, θ all zero
+  Trajectory replay;                     ///< plain-MuJoCo states and applied torques, θ all zero, the plan's feedback law
 };
 
 /// Mean acceleration over the window ending at state i of states x = [q; q̇]:
@@ -70,18 +82,25 @@ Eigen::VectorXd WindowedAcceleration(const std::vector<Eigen::VectorXd>& x, int 
 bool RunningViolation(const ContactDynamics& dynamics, const std::vector<Eigen::VectorXd>& x, int i, const IntervalReport& report,
                       const ValidationOptions& options);
 
-/// Replays `u` from `from` with the virtual contact model off and checks the limits (up to the first
-/// violation with options.stop_at_first_violation).
+/// Replays `plan` from `from` in closed loop — interval k applies plan.FeedbackTorque(k, x(t_k), u_lim)
+/// — with the virtual contact model off and checks the limits (up to the first violation with
+/// options.stop_at_first_violation). The report's replay carries plan.feedback. `from` may differ
+/// from plan.state(0) (a perturbed start); plan.x must then still hold the T reference states.
+ValidationReport ValidateTrajectory(ContactDynamics& dynamics, const State& from, const Trajectory& plan,
+                                    const SegmentTarget& target, const ValidationOptions& options = {});
+
+/// Replays the torque sequence `u` open loop from `from` (a plan without feedback law).
 ValidationReport ValidateTrajectory(ContactDynamics& dynamics, const State& from, const std::vector<Eigen::VectorXd>& u,
                                     const SegmentTarget& target, const ValidationOptions& options = {});
 
-/// ValidateTrajectory's checks on a replay already computed: `replay` must be Rollout(dynamics,
-/// StackState(from), u) with the virtual contact model off (ValidateTrajectory is exactly this on
-/// its own replay). For an optimizer that has just rolled out u in plain MuJoCo: a candidate it
-/// rejects needs no second replay; one it accepts is still replayed by ValidateTrajectory. A replay
-/// whose stop test ended it (RolloutResult::stopped_interval) is reported infeasible, its target
-/// unchecked.
-ValidationReport CheckReplay(const ContactDynamics& dynamics, const std::vector<Eigen::VectorXd>& u, const RolloutResult& replay,
-                             const SegmentTarget& target, const ValidationOptions& options = {});
+/// ValidateTrajectory's checks on a replay already computed: `replay` must be a plain-MuJoCo rollout
+/// (virtual contact model off) of dynamics from the plan's start, its `u` the torques it applied
+/// (ValidateTrajectory is exactly this on its own replay). For an optimizer that has just rolled out
+/// a candidate in plain MuJoCo: a candidate it rejects needs no second replay; one it accepts is
+/// still replayed by ValidateTrajectory. A replay whose stop test ended it
+/// (RolloutResult::stopped_interval) is reported infeasible, its target unchecked. The report's
+/// replay has no feedback law: the caller attaches the one that made `replay`.
+ValidationReport CheckReplay(const ContactDynamics& dynamics, const RolloutResult& replay, const SegmentTarget& target,
+                             const ValidationOptions& options = {});
 
 }  // namespace insat

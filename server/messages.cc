@@ -8,6 +8,7 @@
 #include <fmt/format.h>
 
 #include "core/plan_json.h"
+#include "core/trajectory_json.h"
 #include "server/channels.h"
 
 namespace insat::service {
@@ -216,6 +217,8 @@ insat::plan_t ErrorPlanMessage(const std::string& task_id, std::int8_t status, c
   m.payload_mass = 0.0;
   m.threads = 0;
   m.num_joints = m.num_states = m.num_intervals = m.num_surfaces = 0;
+  m.num_gains = m.state_size = 0;
+  m.torque_headroom = 0.0;
   return m;
 }
 
@@ -252,6 +255,8 @@ insat::plan_t PlanMessage(const PlanResult& result, const PreparedTask& task, do
     m.surface_names.push_back(names.empty() ? std::string() : names.front());
   }
   m.num_surfaces = static_cast<int>(m.surface_names.size());
+  m.torque_headroom = task.options.torque_headroom;
+  if (result.robustness.checked) m.robustness = RobustnessJson(result.robustness).dump();
   if (!result.solved()) return m;
 
   const Trajectory& traj = result.trajectory;
@@ -270,6 +275,16 @@ insat::plan_t PlanMessage(const PlanResult& result, const PreparedTask& task, do
   for (int i = 0; i < m.num_intervals; ++i) {
     m.u.emplace_back(traj.u[i].data(), traj.u[i].data() + n);
     m.contact.push_back(static_cast<std::int64_t>(i < static_cast<int>(traj.contact.size()) ? traj.contact[i] : 0));
+  }
+  m.num_gains = static_cast<int>(traj.feedback.size());
+  m.state_size = m.num_gains > 0 ? 2 * n : 0;
+  for (const Eigen::MatrixXd& K : traj.feedback) {
+    std::vector<std::vector<double>> rows;
+    for (int r = 0; r < n; ++r) {
+      const Eigen::VectorXd row = K.row(r).transpose();
+      rows.emplace_back(row.data(), row.data() + row.size());
+    }
+    m.K.push_back(std::move(rows));
   }
   return m;
 }
@@ -317,11 +332,21 @@ nlohmann::json PlanMessageToJson(const insat::plan_t& m) {
   j["q"] = q;
   j["qd"] = qd;
   j["u"] = u;
+  if (m.num_gains > 0) j["feedback"] = {{"type", kFeedbackType}, {"K", m.K}};
   j["contact"] = contact;
   j["max_torque_ratio"] = m.max_torque_ratio;
   j["goal_error"] = m.goal_error;
   j["contact_fraction"] = m.contact_fraction;
   j["effort"] = m.effort;
+  j["options"]["torque_headroom"] = m.torque_headroom;
+  if (m.status == insat::plan_t::SOLVED) j["torque_headroom_kept"] = 1.0 - m.max_torque_ratio;
+  if (!m.robustness.empty()) {
+    try {
+      j["robustness"] = nlohmann::json::parse(m.robustness);
+    } catch (const nlohmann::json::exception&) {
+      j["robustness"] = m.robustness;  // kept as the text it came as
+    }
+  }
   return j;
 }
 
@@ -484,6 +509,36 @@ insat::plan_t PlanJsonToMessage(const nlohmann::json& j) {
   m.u = Rows(j, "u", intervals, n, "one per interval");
   m.num_states = static_cast<std::int32_t>(states);
   m.num_intervals = static_cast<std::int32_t>(intervals);
+  m.torque_headroom = OptNumber(o, "torque_headroom", 0.0, "options.");
+  if (const nlohmann::json* feedback = Find(j, "feedback")) {
+    if (!feedback->is_object() || OptString(*feedback, "type") != kFeedbackType) {
+      Bad("feedback", fmt::format("must be {{\"type\": \"{}\", \"K\": [...]}}", kFeedbackType));
+    }
+    const nlohmann::json& K = ArrayOf(*feedback, "K", intervals, "feedback.K: one gain per interval");
+    for (size_t i = 0; i < intervals; ++i) {
+      const std::string key = fmt::format("feedback.K[{}]", i);
+      if (!K[i].is_array() || K[i].size() != n) Bad(key, fmt::format("must have {} rows (one per joint)", n));
+      std::vector<std::vector<double>> rows;
+      for (size_t r = 0; r < n; ++r) {
+        const nlohmann::json& row = K[i][r];
+        const std::string row_key = fmt::format("{}[{}]", key, r);
+        if (!row.is_array() || row.size() != 2 * n) Bad(row_key, fmt::format("must have {} entries ([q; qd])", 2 * n));
+        std::vector<double> values;
+        for (size_t c = 0; c < 2 * n; ++c) {
+          const double x = Number(row[c], fmt::format("{}[{}]", row_key, c));
+          if (!std::isfinite(x)) Bad(fmt::format("{}[{}]", row_key, c), "not finite");
+          values.push_back(x);
+        }
+        rows.push_back(std::move(values));
+      }
+      m.K.push_back(std::move(rows));
+    }
+  }
+  m.num_gains = static_cast<std::int32_t>(m.K.size());
+  m.state_size = m.num_gains > 0 ? static_cast<std::int32_t>(2 * n) : 0;
+  if (const nlohmann::json* robustness = Find(j, "robustness")) {
+    m.robustness = robustness->is_string() ? robustness->get<std::string>() : robustness->dump();
+  }
 
   // Contact: names per interval → bits of the surface list.
   const nlohmann::json* surfaces = Find(j, "contact_surfaces");

@@ -172,6 +172,7 @@ TEST_CASE("the plan does not depend on the number of threads") {
       j->erase("threads");
       j->erase("planning_time_s");
       j->erase("stats");
+      (*j)["robustness"].erase("seconds");
     }
     CHECK(a == b);
   }

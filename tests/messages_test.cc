@@ -67,6 +67,11 @@ void CheckSamePlan(plan_t a, plan_t b) {
   CHECK(a.num_surfaces == b.num_surfaces);
   CHECK(a.surface_names == b.surface_names);
   CHECK(a.contact == b.contact);
+  CHECK(a.num_gains == b.num_gains);
+  CHECK(a.state_size == b.state_size);
+  CHECK(a.K == b.K);
+  CHECK(a.torque_headroom == b.torque_headroom);
+  CHECK(a.robustness == b.robustness);
   a.utime = b.utime = 0;
   CHECK(Encode(a) == Encode(b));
 }
@@ -119,6 +124,20 @@ plan_t FullPlan() {
   m.num_surfaces = 3;
   m.surface_names = {"cab_a_shelf", "cab_a_wall_inner", "cab_b_shelf"};
   m.contact = {0b001, 0b101, 0, 0b100};  // cab_a_wall_inner never touched
+  // The feedback law: one 3 × 6 gain per interval, values that need all 17 digits.
+  m.num_gains = m.num_intervals;
+  m.state_size = 2 * m.num_joints;
+  for (int i = 0; i < m.num_gains; ++i) {
+    std::vector<std::vector<double>> K;
+    for (int r = 0; r < m.num_joints; ++r) {
+      std::vector<double> row;
+      for (int c = 0; c < m.state_size; ++c) row.push_back(-std::sqrt(1.0 + i + 3 * r + c) * 1e3 / 7.0);
+      K.push_back(row);
+    }
+    m.K.push_back(K);
+  }
+  m.torque_headroom = 0.9;
+  m.robustness = R"({"message":"robust under 1 perturbed closed-loop replays","replays":[{"feasible":true,"name":"friction x0.8"}],"robust":true,"seconds":0.5})";
   return m;
 }
 

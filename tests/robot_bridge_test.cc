@@ -22,6 +22,7 @@
 #include "client/robot/plan_execution.h"
 #include "client/robot/sim_robot.h"
 #include "core/insat_planner.h"
+#include "core/robustness.h"
 #include "insat/execution_t.hpp"
 #include "insat/plan_t.hpp"
 #include "insat/robot_command_t.hpp"
@@ -111,9 +112,8 @@ TEST_CASE("a real INSAT plan on planar_ledge is tracked in simulation with the p
   CHECK(ticks == r.ticks);
   CHECK(executing == ticks);
   CHECK(r.duration == Approx(plan.duration() + 0.5).margin(2e-3));
-  // The plan was validated in the same physics: the feed-forward does nearly all the work and the
-  // PD only corrects the 1 ms vs 2 ms integration and the linear interpolation of q inside an
-  // interval. Measured: see the report (tracking error ~1e-3 rad).
+  // The plan was validated in the same physics (the sim runs at the scenario's own timestep) and is
+  // executed by its own feedback law: the tracking error is that of q interpolated inside an interval.
   CHECK(r.max_tracking_error < 0.01);   // measured 0.0033 rad
   CHECK(r.final_error < 0.005);         // measured 3e-5 rad
   CHECK(r.max_torque_ratio <= 1.0 + 1e-12);
@@ -124,6 +124,81 @@ TEST_CASE("a real INSAT plan on planar_ledge is tracked in simulation with the p
   // 0.233 N·m at 1 kHz, 0.252 at the planner's own 2 ms step, tracking error 1.4 mrad).
   for (int j = 0; j < plan_rms.size(); ++j) {
     CHECK(std::abs(r.rms_torque[j] - plan_rms[j]) <= 0.05 * plan_rms[j] + 0.005 * scenario->limits().torque[j]);
+  }
+}
+
+TEST_CASE("the plan's feedback law executes on the sim as the planner replayed it, and holds a perturbed start") {
+  auto scenario = LedgeScenario();
+  const ExecutablePlan& plan = LedgePlan();
+  REQUIRE(plan.has_feedback());
+  REQUIRE(static_cast<int>(plan.K.size()) == plan.intervals());
+  const int n = scenario->dof();
+  // The state at the start of every control interval and the torque applied over it, per tick.
+  struct Sample {
+    double t;
+    Eigen::VectorXd q, qd, tau;
+  };
+  auto run = [&](const Eigen::VectorXd& q0, ExecutionOptions eo, const std::shared_ptr<const Scenario>& physics) {
+    SimRobot robot(physics, Fast());  // the scenario's own 2 ms timestep
+    robot.Reset({q0, plan.qd.front()});
+    JointTorqueServo servo(physics->limits());
+    std::vector<Sample> samples;
+    eo.settle_seconds = 0.3;
+    const ExecutionReport r = ExecutePlan(robot, servo, plan, eo, [&](const RobotState& st, const JointCommand&, ServoMode, int) {
+      samples.push_back({st.time, st.q, st.qd, st.tau_measured});
+    });
+    return std::pair{r, samples};
+  };
+
+  SECTION("nominal: the executed states and torques are the plan's to round-off") {
+    const auto [r, samples] = run(plan.q.front(), ExecutionOptions{}, scenario);
+    INFO(r.message);
+    REQUIRE(r.completed);
+    const int per_interval = static_cast<int>(std::lround(plan.dt / scenario->model().opt.timestep));
+    REQUIRE(per_interval == 10);
+    double state_error = 0.0, torque_error = 0.0;
+    for (int k = 0; k < plan.intervals(); ++k) {
+      for (int s = 0; s < per_interval; ++s) {
+        const Sample& x = samples[static_cast<size_t>(k * per_interval + s)];
+        torque_error = std::max(torque_error, (x.tau - plan.u[static_cast<size_t>(k)]).cwiseAbs().maxCoeff());
+        if (s == 0) {
+          state_error = std::max(state_error, (x.q - plan.q[static_cast<size_t>(k)]).cwiseAbs().maxCoeff());
+          state_error = std::max(state_error, (x.qd - plan.qd[static_cast<size_t>(k)]).cwiseAbs().maxCoeff());
+        }
+      }
+    }
+    INFO("max state error " << state_error << ", max torque error " << torque_error);
+    CHECK(state_error == 0.0);  // bit for bit: the same physics, the same law, the same arithmetic
+    CHECK(torque_error == 0.0);
+    CHECK(r.final_error <= 0.02);
+  }
+  SECTION("a start 1e-3 rad off (along the ledge), a 5 % heavier payload, 20 % less friction: completed within the limits") {
+    const Eigen::VectorXd q0 = OffsetAlongSurfaces(scenario, plan.q.front(), Eigen::VectorXd::Constant(n, 1e-3));
+    CHECK((q0 - plan.q.front()).cwiseAbs().maxCoeff() == Approx(1e-3));
+    auto changed = std::make_shared<const Scenario>(
+        scenario->WithBodyMassScale(PerturbedLoadBody(*scenario), 1.05).WithFrictionScale(0.8));
+    const auto [law, law_samples] = run(q0, ExecutionOptions{}, changed);
+    INFO("law: " << law.message << "; tracking error " << law.max_tracking_error << " rad");
+    REQUIRE(law.completed);
+    CHECK(law.final_error <= 0.02);
+    CHECK(law.max_torque_ratio <= 1.0 + 1e-12);
+    for (const Sample& x : law_samples) CHECK((x.qd.cwiseAbs().array() <= scenario->limits().velocity.array()).all());
+    // The same with the servo's joint PD on top of the law, and with the PD alone (the plan's K
+    // ignored): all three complete. Tracking (max |q − q_plan(t)|, q_plan interpolated in an interval)
+    // measured: law 8.1 mrad, law + PD 2.7 mrad, PD alone 3.8 mrad; the law alone is what the planner
+    // validated (and reproduces it exactly on the nominal run), the PD a stiffer layer on top.
+    ExecutionOptions with_pd;
+    with_pd.servo_pd = true;
+    const auto [both, both_samples] = run(q0, with_pd, changed);
+    ExecutionOptions pd_only;
+    pd_only.feedback_law = false;
+    const auto [pd, pd_samples] = run(q0, pd_only, changed);
+    INFO("law + PD: " << both.message << "; tracking error " << both.max_tracking_error << " rad");
+    INFO("PD only: " << pd.message << "; tracking error " << pd.max_tracking_error << " rad");
+    CHECK(both.completed);
+    CHECK(pd.completed);
+    CHECK(law.max_tracking_error < 0.02);  // a tenth of the bridge's safety limit (0.2 rad)
+    CHECK(both.max_tracking_error < law.max_tracking_error);
   }
 }
 
@@ -328,7 +403,10 @@ TEST_CASE("SimRobot clamps torques to the actuator limits and paces to wall time
   CHECK(robot.ReadState().time == Approx(0.1));
   CHECK(wall > 0.095);
   CHECK(wall < 0.3);
-  CHECK_THROWS(SimRobot(scenario, SimRobotOptions{0.0, 1.0}));
+  CHECK_THROWS(SimRobot(scenario, SimRobotOptions{-1.0, 1.0}));
+  CHECK_THROWS(SimRobot(scenario, SimRobotOptions{5.0, 1.0}));
+  // Rate 0: the scenario's own timestep (the physics the planner validated its plans in).
+  CHECK(SimRobot(scenario, SimRobotOptions{0.0, 0.0}).period() == scenario->model().opt.timestep);
 }
 
 namespace {

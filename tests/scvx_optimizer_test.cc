@@ -96,6 +96,7 @@ TEST_CASE("warm start pays: O_w from a good prefix needs fewer SCvx iterations t
   prefix.u.resize(80);
   prefix.x.resize(81);
   prefix.contact.resize(80);
+  prefix.feedback.resize(80);
   ScvxOptimizer tail(scenario, WithIntervals(70));
   const OptimizationResult segment = tail.Optimize(prefix.final_state(), GoalOf(*scenario));
   INFO("segment: " << segment.message);
@@ -227,7 +228,7 @@ TEST_CASE("CheckReplay judges a recorded plain rollout exactly as the validator'
   std::vector<Eigen::VectorXd> u(40, Eigen::VectorXd::Constant(1, 1.2));
   const SegmentTarget target = GoalOf(*scenario, 0);
   const ValidationReport replayed = ValidateTrajectory(dynamics, scenario->start(), u, target);
-  const ValidationReport checked = CheckReplay(dynamics, u, Rollout(dynamics, StackState(scenario->start()), u), target);
+  const ValidationReport checked = CheckReplay(dynamics, Rollout(dynamics, StackState(scenario->start()), u), target);
   CHECK(checked.feasible == replayed.feasible);
   CHECK(checked.message == replayed.message);
   REQUIRE(checked.replay.x.size() == replayed.replay.x.size());
@@ -237,7 +238,7 @@ TEST_CASE("CheckReplay judges a recorded plain rollout exactly as the validator'
   CHECK_FALSE(replayed.feasible);
   RolloutResult at_goal = Rollout(dynamics, StackState(scenario->start()), u);
   at_goal.x.back() = StackState(scenario->goal());
-  const ValidationReport forged = CheckReplay(dynamics, u, at_goal, target);
+  const ValidationReport forged = CheckReplay(dynamics, at_goal, target);
   CHECK_THAT(forged.message, !Catch::Contains("misses the target"));
   CHECK_THAT(replayed.message, Catch::Contains("misses the target"));
 }

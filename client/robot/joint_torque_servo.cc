@@ -131,6 +131,9 @@ Eigen::VectorXd JointTorqueServo::Compute(const RobotState& s) {
     }
   }
   last_tracking_error_ = (s.q - active_.q_des).cwiseAbs().maxCoeff();
+  if (mode_ == ServoMode::kExecuting && !options_.pd_while_executing) {
+    return active_.tau_ff.cwiseMax(-limits_.torque).cwiseMin(limits_.torque);
+  }
   Eigen::VectorXd tau = active_.tau_ff + kp_.cwiseProduct(active_.q_des - s.q) + kd_.cwiseProduct(active_.qd_des - s.qd);
   return tau.cwiseMax(-limits_.torque).cwiseMin(limits_.torque);
 }

@@ -51,6 +51,10 @@ struct ServoOptions {
   double stale_timeout = 0.05;         ///< [s] robot time
   double tracking_error_limit = 0.2;   ///< [rad], max-norm
   double torque_tolerance = 1e-6;      ///< relative slack on |τ_ff| ≤ τ_lim
+  /// The PD terms while EXECUTING (τ = τ_ff + Kp(...) + Kd(...)). Off: τ = τ_ff, for a τ_ff that is
+  /// already the output of a feedback law (a plan's, client/robot/plan_execution.h); the PD still
+  /// holds the robot after a fault, and the safety checks run either way.
+  bool pd_while_executing = true;
   void Validate(int dof) const;        ///< throws std::invalid_argument
 };
 
@@ -76,6 +80,8 @@ class JointTorqueServo {
   const Eigen::VectorXd& kp() const { return kp_; }
   const Eigen::VectorXd& kd() const { return kd_; }
   const ServoOptions& options() const { return options_; }
+  /// ServoOptions::pd_while_executing, for the next plan.
+  void set_pd_while_executing(bool on) { options_.pd_while_executing = on; }
 
  private:
   void EnterHold(const RobotState& state, int fault, std::string message);

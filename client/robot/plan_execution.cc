@@ -24,7 +24,20 @@ ExecutablePlan FromTrajectory(const Trajectory& trajectory, std::string task_id)
     p.qd.push_back(x.tail(n));
   }
   p.u = trajectory.u;
+  p.K = trajectory.feedback;
   return p;
+}
+
+Eigen::VectorXd LawTorque(const ExecutablePlan& plan, int k, const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
+                          const Eigen::VectorXd& limit) {
+  const int T = plan.intervals();
+  if (T < 1 || k < 0 || k > T) throw std::invalid_argument("LawTorque: interval out of range");
+  const int gain = std::min(k, T - 1);  // k = T: the last interval's law around x_T
+  Eigen::VectorXd e(2 * q.size());
+  e << q - plan.q[static_cast<size_t>(k)], qd - plan.qd[static_cast<size_t>(k)];
+  Eigen::VectorXd u = plan.u[static_cast<size_t>(gain)];
+  if (plan.has_feedback()) u += plan.K[static_cast<size_t>(gain)] * e;
+  return u.cwiseMax(-limit).cwiseMin(limit);
 }
 
 namespace {
@@ -97,6 +110,20 @@ std::string CheckPlanLimits(const ExecutablePlan& plan, const Scenario& scenario
       }
     }
   }
+  if (plan.has_feedback()) {
+    if (static_cast<int>(plan.K.size()) != T) {
+      problems.push_back(fmt::format("feedback law: {} gains for {} intervals", plan.K.size(), T));
+    } else {
+      for (int i = 0; i < T; ++i) {
+        const Eigen::MatrixXd& K = plan.K[static_cast<size_t>(i)];
+        if (K.rows() != n || K.cols() != 2 * n) {
+          size.Add(fmt::format("K[{}] is {}×{}, the robot needs {}×{}", i, K.rows(), K.cols(), n, 2 * n));
+        } else if (!K.allFinite()) {
+          nonfinite.Add(fmt::format("K[{}] is not finite (NaN or inf)", i));
+        }
+      }
+    }
+  }
   size.AppendTo(problems, "vectors");
   nonfinite.AppendTo(problems, "vectors");
   range.AppendTo(problems, "values");
@@ -162,6 +189,12 @@ ExecutionReport ExecutePlan(RobotInterface& robot, JointTorqueServo& servo, cons
   bool faulted = false;
   Eigen::VectorXd sum_sq = Eigen::VectorXd::Zero(n);
   int rms_samples = 0;
+  // The plan's feedback law: one torque per control interval from the state measured at its start.
+  const bool law = options.feedback_law && plan.has_feedback();
+  if (law) servo.set_pd_while_executing(options.servo_pd);
+  const int T = plan.intervals();
+  long law_slot = -1;  // the control interval whose torque is held (after the end: hold intervals T, T+1, …)
+  Eigen::VectorXd law_torque;
 
   while (true) {
     const double t = s.time - t0;
@@ -172,6 +205,14 @@ ExecutionReport ExecutePlan(RobotInterface& robot, JointTorqueServo& servo, cons
     }
     JointCommand c = CommandAt(plan, t);
     c.time = s.time;
+    if (law) {
+      const long slot = static_cast<long>(std::floor((t + 0.5 * period) / plan.dt));
+      if (slot != law_slot && s.q.allFinite() && s.qd.allFinite()) {
+        law_torque = LawTorque(plan, static_cast<int>(std::min<long>(slot, T)), s.q, s.qd, lim.torque);
+        law_slot = slot;
+      }
+      if (law_torque.size() == n) c.tau_ff = law_torque;
+    }
     const bool dropout = t >= options.dropout_start && t < options.dropout_start + options.dropout_duration;
     if (!dropout) servo.SetCommand(c);
     const ServoMode before = servo.mode();

@@ -7,6 +7,13 @@
 // u held; after the end the final state with the last u (the goal is held by the torque that the
 // planner's goal-hold intervals end with).
 //
+// A plan with a feedback law (plan_t.K, Trajectory::feedback) is executed by that law, as the planner
+// validated it: at the start of every control interval k, u_k = clamp(u[k] + K[k] (x − x[k]), ±τ_lim)
+// from the measured state x, held over the interval's servo periods (LawTorque); the servo's PD is
+// then off while executing (ExecutionOptions::servo_pd puts it on top) and only its safety layer runs.
+// After the plan's end the law of the last interval holds x_T. On the planner's own model at its
+// timestep (SimRobot's default rate) the nominal execution reproduces the planner's replay.
+//
 // ExecutePlan streams CommandAt(plan, t) into the servo every servo period for the plan's duration
 // plus settle_seconds, applies the servo's torque and measures: per-joint RMS of the applied torques
 // over the plan's duration, max |τ|/τ_lim, max tracking error |q − q_plan(t)| while executing, and
@@ -33,9 +40,11 @@ struct ExecutablePlan {
   double dt = 0.0;                    ///< control interval [s]
   std::vector<Eigen::VectorXd> q;     ///< T+1 [rad]
   std::vector<Eigen::VectorXd> qd;    ///< T+1 [rad/s]
-  std::vector<Eigen::VectorXd> u;     ///< T [N·m], held over each interval
+  std::vector<Eigen::VectorXd> u;     ///< T [N·m], held over each interval (the feed-forward of the law)
+  std::vector<Eigen::MatrixXd> K;     ///< T feedback gains N × 2N, or empty (open loop)
 
   int intervals() const { return static_cast<int>(u.size()); }
+  bool has_feedback() const { return !K.empty(); }
   double duration() const { return dt * intervals(); }
   /// Per-joint RMS of u over the plan's duration (u held per interval) [N·m].
   Eigen::VectorXd RmsTorque() const;
@@ -52,6 +61,12 @@ std::string CheckPlanLimits(const ExecutablePlan& plan, const Scenario& scenario
 
 /// The setpoint at plan time t (time field = t).
 JointCommand CommandAt(const ExecutablePlan& plan, double t);
+
+/// The plan's feedback law at interval k (0 ≤ k < T) from the measured state (q, q̇), reference
+/// x[k]: clamp(u[k] + K[k] ([q; q̇] − [q[k]; q̇[k]]), ±limit). k = T: the law of the last interval
+/// around the final state x_T (the hold after the plan).
+Eigen::VectorXd LawTorque(const ExecutablePlan& plan, int k, const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
+                          const Eigen::VectorXd& limit);
 
 struct ExecutionReport {
   bool completed = false;        ///< the whole plan ran without a fault (and was not stopped)
@@ -79,9 +94,15 @@ struct ExecutionOptions {
   /// Refuse to start when the robot is farther than this from the plan's first state [rad] (0: the
   /// servo's tracking_error_limit).
   double start_tolerance = 0.0;
+  /// Execute a plan with a feedback law by that law (true), or by the servo's PD around the
+  /// interpolated states alone (false: the plan's K ignored).
+  bool feedback_law = true;
+  /// With the law: the servo's joint PD on top of it while executing (default off: the law alone).
+  bool servo_pd = false;
 };
 
-/// Runs `plan` on `robot` (already at its first state) through `servo` (Reset here). The stop
+/// Runs `plan` on `robot` (already at its first state) through `servo` (Reset here; with the plan's
+/// law its pd_while_executing is set from ExecutionOptions::servo_pd). The stop
 /// condition is checked every period; when it fires the robot is left holding and the report says
 /// stopped.
 ExecutionReport ExecutePlan(RobotInterface& robot, JointTorqueServo& servo, const ExecutablePlan& plan,

@@ -11,8 +11,8 @@
 namespace insat::robot {
 
 void SimRobotOptions::Validate() const {
-  if (!(std::isfinite(rate) && rate >= 10.0 && rate <= 100000.0)) {
-    throw std::invalid_argument(fmt::format("servo rate {} Hz: must be in [10, 100000]", rate));
+  if (!(rate == 0.0 || (std::isfinite(rate) && rate >= 10.0 && rate <= 100000.0))) {
+    throw std::invalid_argument(fmt::format("servo rate {} Hz: must be in [10, 100000] (or 0: the scenario's timestep)", rate));
   }
   if (!(std::isfinite(realtime_factor) && realtime_factor >= 0.0)) {
     throw std::invalid_argument(fmt::format("realtime factor {}: must be >= 0 (0: as fast as possible)", realtime_factor));
@@ -25,7 +25,8 @@ SimRobot::SimRobot(std::shared_ptr<const Scenario> scenario, const SimRobotOptio
   options_.Validate();
   InstallMujocoErrorHandlers();
   model_ = CopyModel(scenario_->model());
-  model_->opt.timestep = 1.0 / options_.rate;
+  if (options_.rate > 0.0) model_->opt.timestep = 1.0 / options_.rate;
+  options_.rate = 1.0 / model_->opt.timestep;
   data_ = MakeData(*model_);
   const int n = dof();
   tau_applied_ = Eigen::VectorXd::Zero(n);
@@ -48,6 +49,9 @@ void SimRobot::Reset(const State& x) {
   }
   tau_applied_.setZero();
   mj_forward(model_.get(), data_.get());
+  // mj_forward leaves its constraint solution as the next step's warm start; a replay of the planner
+  // (ContactDynamics::InitialMemory) starts from none, and so does the sim, to reproduce it exactly.
+  mju_zero(data_->qacc_warmstart, model_->nv);
   pace_origin_ = Clock::now();
   pace_origin_sim_time_ = 0.0;
 }

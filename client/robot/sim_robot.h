@@ -2,8 +2,9 @@
 // SimRobot: a RobotInterface over a scenario's MuJoCo model, the same physics the plan was validated
 // in (plain MuJoCo, no virtual contact forces), at the servo rate.
 //
-//  - Own model copy with opt.timestep = 1/rate (the planner's interval is 10 × 2 ms; the servo
-//    integrates it in 1 ms steps at 1 kHz), own mjData.
+//  - Own model copy with opt.timestep = 1/rate, own mjData. By default (rate 0) the scenario's own
+//    timestep (the planner's interval is 10 × 2 ms: a 500 Hz servo), so that a plan executes in the
+//    very physics it was validated in; another rate integrates the same model more finely or coarsely.
 //  - ApplyTorque clamps τ to the actuator ctrlrange (= the scenario's torque limits), sets ctrl
 //    (motor i drives joint i, gear 1) and takes one mj_step; tau_measured is the clamped τ.
 //  - realtime_factor: 1 paces the steps to wall time (sleep_until), 2 runs twice as fast, 0 runs as
@@ -21,7 +22,7 @@
 namespace insat::robot {
 
 struct SimRobotOptions {
-  double rate = 1000.0;          ///< servo rate [Hz]; the MuJoCo timestep is 1/rate
+  double rate = 0.0;             ///< servo rate [Hz]; the MuJoCo timestep is 1/rate (0: the scenario's timestep)
   double realtime_factor = 1.0;  ///< 1: real time, k: k × faster, 0: as fast as possible
   void Validate() const;         ///< throws std::invalid_argument
 };

@@ -11,6 +11,8 @@
 
 #include "core/bracing_refinement.h"
 #include "core/plan_json.h"
+#include "core/robustness.h"
+#include "core/trajectory_json.h"
 #include "core/scvx_optimizer.h"
 #include "core/static_torque.h"
 #include "core/trajectory_validator.h"
@@ -119,6 +121,12 @@ int main(int argc, char** argv) {
   app.add_option("--refine-passes", refine_passes, "with --refine-bracing: BracingRefinementOptions::passes (default: the option's)");
   std::string out_file;
   app.add_option("--out", out_file, "with --refine-bracing: write the refined plan (the input plan.json with q, qd, u, contact replaced)");
+  std::string robustness_file;
+  app.add_option("--robustness", robustness_file,
+                 "instead of optimizing: plan.json's feedback law (open loop where it has none) and, beside it, a TV-LQR law "
+                 "along the plan (free-space linearization, --tracking-scale), each replayed in closed loop under the "
+                 "perturbations of core/robustness.h towards the goal held --hold intervals")
+      ->check(CLI::ExistingFile);
   bool dump = false;
   app.add_flag("--dump", dump, "print the returned iterate's plain-MuJoCo replay per interval (q, windowed acceleration, torque, contact)");
   CLI11_PARSE(app, argc, argv);
@@ -153,6 +161,25 @@ int main(int argc, char** argv) {
                replay_file, u.size(), u.size() * dynamics.control_interval(), v.message, v.goal_error, v.max_torque_ratio,
                v.max_velocity_ratio, v.max_acceleration_ratio, v.max_surface_penetration, v.collision ? "yes" : "no");
     return v.feasible ? 0 : 1;
+  }
+  if (!robustness_file.empty()) {
+    std::ifstream in(robustness_file);
+    Trajectory plan = ReadTrajectoryJson(nlohmann::json::parse(in), scenario->dof());
+    const SegmentTarget goal{scenario->goal().q, scenario->goal().qd, hold};
+    auto print = [&](const std::string& law, const Trajectory& p) {
+      const RobustnessReport r = CheckRobustness(scenario, p, goal, ValidationOptions{});
+      fmt::print("{}: {} ({:.2f} s)\n", law, r.message, r.seconds);
+      for (const PerturbedReplay& x : r.replays) {
+        fmt::print("  {:34s} {:4s} goal error {:9.2e} rad, max |u|/u_lim {:.3f}, saturated {:4d} | {}\n", x.name,
+                   x.feasible ? "OK" : "FAIL", x.goal_error, x.max_torque_ratio, x.saturated_intervals, x.message);
+      }
+    };
+    print(plan.has_feedback() ? "the plan's own feedback law" : "open loop (the plan has no feedback law)", plan);
+    const double scale = tracking_scale > 0 ? tracking_scale : ScvxOptions{}.tracking_position_scale;
+    ContactDynamics dynamics(scenario);
+    plan.feedback = TrackingGainsAlong(*MakeFreeSpaceDynamics(dynamics), plan.x, plan.u, LinearizationOptions{}, scale, 10.0 * scale);
+    print(fmt::format("TV-LQR along the plan (free space, {} rad, {} rad/s)", scale, 10.0 * scale), plan);
+    return 0;
   }
   ScvxOptions options;
   options.intervals = intervals;
