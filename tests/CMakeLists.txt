@@ -23,6 +23,7 @@ insat_add_test(scvx_optimizer_test)
 insat_add_test(interior_point_qp_solver_test)
 add_subdirectory(bench)
 insat_add_test(insat_planner_test)
+insat_add_test(robustness_test)
 
 # The planner issue's proof, end to end through the insat-plan command (about 5 minutes on 2 cores;
 # scheduled first with a high COST so that the rest of the suite runs beside it).

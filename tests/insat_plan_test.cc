@@ -1,12 +1,15 @@
 // The issue's proof, end to end: `insat-plan` (the command line, as a user runs it) solves the
 // whole planar_ledge — from hanging to stretched out on the ledge, a goal the arm cannot hold in
 // free space — and plan.json holds a validated plan that ends on the ledge, touches it for a
-// substantial part of the motion and keeps every |u| ≤ u_lim. The plan is replayed here again in
-// plain MuJoCo from its torques alone. About 5 minutes on 2 cores.
+// substantial part of the motion and keeps every |u| within the headroom. The plan's feedback law is
+// replayed here again in plain MuJoCo. About 5 minutes on 2 cores. Then the ledge's last phase with
+// the defaults: its plan.json is a policy (feedback law, headroom, perturbed replays), replayed by
+// hand in plain MuJoCo from the file alone, nominal and from a perturbed start.
 #include <catch2/catch.hpp>
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 
@@ -16,7 +19,9 @@
 #include "child_process.h"
 #include "core/contact_dynamics.h"
 #include "core/mujoco_support.h"
+#include "core/robustness.h"
 #include "core/static_torque.h"
+#include "core/trajectory_json.h"
 #include "core/trajectory_validator.h"
 #include "test_paths.h"
 
@@ -55,20 +60,137 @@ TEST_CASE("insat-plan solves planar_ledge from hanging to the ledge, braced, wit
   CHECK(j["contact_fraction"].get<double>() >= 0.3);
   CHECK(j["max_torque_ratio"].get<double>() <= 1.0);
 
-  // Every |u| ≤ u_lim, and the torques alone, replayed from the start keyframe in plain MuJoCo
-  // (virtual forces off), reach x^G within every limit.
+  // Every |u| ≤ 0.9 u_lim (the headroom), and the plan's feedback law, replayed from the start keyframe
+  // in plain MuJoCo (virtual forces off), reaches x^G within every limit.
   std::vector<Eigen::VectorXd> u;
   for (const auto& row : j["u"]) {
     REQUIRE(row.size() == static_cast<size_t>(n));
     Eigen::VectorXd v(n);
     for (int k = 0; k < n; ++k) v[k] = row[static_cast<size_t>(k)].get<double>();
-    CHECK((v.cwiseAbs().array() <= scenario.limits().torque.array()).all());
+    CHECK((v.cwiseAbs().array() <= 0.9 * (1.0 + 1e-9) * scenario.limits().torque.array()).all());
     u.push_back(v);
   }
   REQUIRE(u.size() + 1 == j["q"].size());
+  const Trajectory policy = ReadTrajectoryJson(j, n);
+  REQUIRE(policy.feedback.size() == u.size());
+  CHECK(j["robustness"]["robust"] == true);
   ContactDynamics dynamics(std::make_shared<const Scenario>(scenario));
-  const ValidationReport replay = ValidateTrajectory(dynamics, scenario.start(), u, {scenario.goal().q, scenario.goal().qd, 5});
+  const ValidationReport replay = ValidateTrajectory(dynamics, scenario.start(), policy, {scenario.goal().q, scenario.goal().qd, 5});
   INFO(replay.message);
   CHECK(replay.feasible);
   CHECK(replay.goal_error <= ValidationOptions{}.goal_tolerance);
+}
+
+namespace {
+
+// plan.json's feedback law replayed in plain MuJoCo as docs/plan-format.md states it, without the
+// planner's code: mj_step, dt/timestep steps per interval, ctrl = clamp(u_k + K_k (x(t_k) − x_k)).
+struct LawReplay {
+  std::vector<Eigen::VectorXd> x;  // at the start of every interval, and the end
+};
+LawReplay ReplayLaw(const mjModel& m, const nlohmann::json& j, const Eigen::VectorXd& q0, const Eigen::VectorXd& qd0) {
+  const int n = m.nu;
+  auto vec = [](const nlohmann::json& a) {
+    Eigen::VectorXd v(static_cast<Eigen::Index>(a.size()));
+    for (size_t i = 0; i < a.size(); ++i) v[static_cast<Eigen::Index>(i)] = a[i].get<double>();
+    return v;
+  };
+  MjDataPtr d = MakeData(m);
+  mj_resetData(&m, d.get());
+  for (int k = 0; k < n; ++k) {
+    d->qpos[k] = q0[k];
+    d->qvel[k] = qd0[k];
+  }
+  const int substeps = static_cast<int>(std::lround(j["dt"].get<double>() / m.opt.timestep));
+  const auto& u = j["u"];
+  const auto& K = j["feedback"]["K"];
+  LawReplay r;
+  for (size_t i = 0; i <= u.size(); ++i) {
+    Eigen::VectorXd x(2 * n);
+    for (int k = 0; k < n; ++k) {
+      x[k] = d->qpos[k];
+      x[n + k] = d->qvel[k];
+    }
+    r.x.push_back(x);
+    if (i == u.size()) break;
+    Eigen::VectorXd ref(2 * n);
+    ref << vec(j["q"][i]), vec(j["qd"][i]);
+    Eigen::VectorXd ctrl = vec(u[i]);
+    for (int row = 0; row < n; ++row) ctrl[row] += vec(K[i][static_cast<size_t>(row)]).dot(x - ref);
+    for (int k = 0; k < n; ++k) {
+      const double lim = j["torque_limit"][static_cast<size_t>(k)].get<double>();
+      d->ctrl[k] = std::clamp(ctrl[k], -lim, lim);
+    }
+    for (int s = 0; s < substeps; ++s) mj_step(&m, d.get());
+  }
+  return r;
+}
+
+}  // namespace
+
+TEST_CASE("insat-plan's plan for the ledge's last phase is a policy: feedback law, headroom, perturbed replays, replayed by hand") {
+  const auto dir = std::filesystem::path(INSAT_BINARY_DIR) / "test-scratch" / fmt::format("insat-plan-law-{}", getpid());
+  std::filesystem::create_directories(dir);
+  const std::string out = (dir / "ledge_last.json").string();
+  const std::string scenario_file = test::ScenarioPath("planar_ledge");
+  // README's command for the last phase, with the defaults.
+  test::ChildProcess plan(std::string(INSAT_BINARY_DIR) + "/client/insat-plan",
+                          {scenario_file, "--start", "-1.5707963 0 0 -0.6 0", "--threads", "2", "--out", out},
+                          (dir / "insat-plan.log").string());
+  REQUIRE(plan.WaitExit(300.0));
+  INFO(plan.log());
+  REQUIRE(plan.exit_code() == 0);
+  std::ifstream f(out);
+  const nlohmann::json j = nlohmann::json::parse(f);
+  REQUIRE(j["status"] == "solved");
+  const Scenario loaded = Scenario::Load(scenario_file);
+  const int n = loaded.dof();
+  const size_t T = j["u"].size();
+
+  // The law: T gains of N rows of 2N.
+  REQUIRE(j["feedback"]["type"] == "tvlqr");
+  REQUIRE(j["feedback"]["K"].size() == T);
+  for (const auto& K : j["feedback"]["K"]) {
+    REQUIRE(K.size() == static_cast<size_t>(n));
+    for (const auto& row : K) REQUIRE(row.size() == static_cast<size_t>(2 * n));
+  }
+  // Headroom: the feed-forward within 0.9 of every limit.
+  CHECK(j["options"]["torque_headroom"].get<double>() == 0.9);
+  CHECK(j["max_torque_ratio"].get<double>() <= 0.9 + 1e-9);
+  CHECK(j["torque_headroom_kept"].get<double>() >= 0.1 - 1e-9);
+  // The perturbed replays the planner ran, each feasible.
+  REQUIRE(j["robustness"]["robust"] == true);
+  REQUIRE(j["robustness"]["replays"].size() == 9);
+  for (const auto& r : j["robustness"]["replays"]) {
+    INFO(r["name"].get<std::string>() << ": " << r["message"].get<std::string>());
+    CHECK(r["feasible"] == true);
+    CHECK(r["goal_error"].get<double>() <= 0.02);
+  }
+
+  // Replayed by hand from the file: the nominal run reproduces the plan's states bit for bit ...
+  const mjModel& m = loaded.model();
+  auto row = [&](const char* key, size_t i) {
+    Eigen::VectorXd v(n);
+    for (int k = 0; k < n; ++k) v[k] = j[key][i][static_cast<size_t>(k)].get<double>();
+    return v;
+  };
+  const Eigen::VectorXd q0 = row("q", 0), qd0 = row("qd", 0);
+  const LawReplay nominal = ReplayLaw(m, j, q0, qd0);
+  double deviation = 0.0;
+  for (size_t i = 0; i <= T; ++i) {
+    Eigen::VectorXd x(2 * n);
+    x << row("q", i), row("qd", i);
+    deviation = std::max(deviation, (nominal.x[i] - x).cwiseAbs().maxCoeff());
+  }
+  CHECK(deviation == 0.0);
+  // ... and from a start 1e-3 rad off (every joint, along the ledge it rests on), reaches the goal.
+  auto shared = std::make_shared<const Scenario>(loaded);
+  for (const double sign : {1.0, -1.0}) {
+    const Eigen::VectorXd q1 = OffsetAlongSurfaces(shared, q0, Eigen::VectorXd::Constant(n, sign * 1e-3));
+    const LawReplay perturbed = ReplayLaw(m, j, q1, qd0);
+    const double miss = (perturbed.x.back().head(n) - loaded.goal().q).cwiseAbs().maxCoeff();
+    INFO("start offset " << sign * 1e-3 << ": goal missed by " << miss << " rad");
+    CHECK(miss <= 0.02);
+    for (const auto& x : perturbed.x) CHECK((x.tail(n).cwiseAbs().array() <= loaded.limits().velocity.array()).all());
+  }
 }

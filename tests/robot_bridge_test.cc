@@ -22,6 +22,7 @@
 #include "client/robot/plan_execution.h"
 #include "client/robot/sim_robot.h"
 #include "core/insat_planner.h"
+#include "core/plan_json.h"
 #include "core/robustness.h"
 #include "insat/execution_t.hpp"
 #include "insat/plan_t.hpp"
@@ -902,4 +903,41 @@ TEST_CASE("scripts/table1: two bridges, the table's numbers are the execution lo
   if (t["runs"]["freespace"]["completed"] == false) CHECK_THAT(md, Catch::Contains("did not complete"));
   CHECK_THAT(md, Catch::Contains("| **total** (sum over joints) |") && Catch::Contains("joint_7") && Catch::Contains("66.86"));
   std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("insat-bridge --perturb-start --payload-scale --friction-scale: the plan's law completes within the limits", "[lcm]") {
+  // The ledge plan as insat-plan writes it, with its feedback law.
+  const int pid = static_cast<int>(getpid());
+  const auto dir = std::filesystem::temp_directory_path() / ("robot_bridge_perturbed_" + std::to_string(pid));
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  auto scenario = LedgeScenario();
+  InsatPlanner planner(scenario);
+  const PlanResult result = planner.Plan(StopCondition::AfterSeconds(60));
+  REQUIRE(result.solved());
+  nlohmann::json plan = PlanToJson(result, *scenario, InsatOptions::Defaults());
+  REQUIRE(plan.contains("feedback"));
+  plan["scenario_file"] = test::ScenarioPath("planar_ledge");
+  const auto plan_file = dir / "ledge.json";
+  std::ofstream(plan_file) << plan.dump(1);
+
+  const std::string url = "udpm://239.255.76.67:" + std::to_string(7700 + (pid + 175) % 250) + "?ttl=0";  // this host only
+  const std::string prefix = "PRT" + std::to_string(pid) + "_";
+  const auto logs = dir / "logs";
+  test::ChildProcess bridge(INSAT_BRIDGE_EXE,
+                            {"--lcm-url", url, "--channel-prefix", prefix, "--realtime-factor", "0", "--settle", "0.3", "--log-dir",
+                             logs.string(), "--perturb-start", "0.001", "--payload-scale", "1.05", "--friction-scale", "0.8"},
+                            (dir / "bridge.log").string());
+  const Run r = Execute(url, prefix, {plan_file.string(), "--wait", "--out", (dir / "out.json").string()}, (dir / "client.log").string());
+  INFO(r.output);
+  INFO(bridge.log());
+  REQUIRE(r.rc == 0);
+  const nlohmann::json out = ReadJson(dir / "out.json");
+  CHECK(out["completed"] == true);
+  CHECK(out["max_torque_ratio"].get<double>() <= 1.0 + 1e-12);
+  CHECK(out["final_error"].get<double>() <= 0.02);
+  CHECK(out["max_tracking_error"].get<double>() < 0.05);
+  const nlohmann::json log = OnlyLog(logs);
+  CHECK(log["rate"].get<double>() == Approx(500.0));  // the scenario's own 2 ms timestep
+  CHECK_THAT(bridge.log(), Catch::Contains("start perturbed by 0.001 rad per joint"));
 }

@@ -123,7 +123,7 @@ int main(int argc, char** argv) {
   app.add_option("--out", out_file, "with --refine-bracing: write the refined plan (the input plan.json with q, qd, u, contact replaced)");
   std::string robustness_file;
   app.add_option("--robustness", robustness_file,
-                 "instead of optimizing: plan.json's feedback law (open loop where it has none) and, beside it, a TV-LQR law "
+                 "instead of optimizing: plan.json's torques open loop, its feedback law (if it has one) and a TV-LQR law "
                  "along the plan (free-space linearization, --tracking-scale), each replayed in closed loop under the "
                  "perturbations of core/robustness.h towards the goal held --hold intervals")
       ->check(CLI::ExistingFile);
@@ -174,7 +174,10 @@ int main(int argc, char** argv) {
                    x.feasible ? "OK" : "FAIL", x.goal_error, x.max_torque_ratio, x.saturated_intervals, x.message);
       }
     };
-    print(plan.has_feedback() ? "the plan's own feedback law" : "open loop (the plan has no feedback law)", plan);
+    Trajectory open_loop = plan;
+    open_loop.feedback.clear();
+    print("open loop (the torques u alone)", open_loop);
+    if (plan.has_feedback()) print("the plan's own feedback law", plan);
     const double scale = tracking_scale > 0 ? tracking_scale : ScvxOptions{}.tracking_position_scale;
     ContactDynamics dynamics(scenario);
     plan.feedback = TrackingGainsAlong(*MakeFreeSpaceDynamics(dynamics), plan.x, plan.u, LinearizationOptions{}, scale, 10.0 * scale);
