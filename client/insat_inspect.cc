@@ -11,6 +11,7 @@
 
 #include "client/parse_vector.h"
 #include "core/contact_dynamics.h"
+#include "core/insat_planner.h"
 #include "core/lattice.h"
 #include "core/scenario.h"
 #include "core/static_torque.h"
@@ -147,6 +148,11 @@ int main(int argc, char** argv) {
   app.add_option("--max-projection", max_projection, "with --configuration: LatticeOptions::max_projection_distance [rad] (0: no bound)")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
+  double headroom = InsatOptions{}.torque_headroom;
+  app.add_option("--torque-headroom", headroom,
+                 "with --configuration: a node holds within this fraction of every torque limit (the planner's headroom)")
+      ->check(CLI::Range(0.05, 1.0))
+      ->capture_default_str();
   CLI11_PARSE(app, argc, argv);
 
   try {
@@ -172,6 +178,7 @@ int main(int argc, char** argv) {
     if (!configurations.empty()) {
       LatticeOptions lattice_options;
       lattice_options.max_projection_distance = max_projection;
+      lattice_options.torque_fraction = headroom;
       const Lattice lattice(scenario, lattice_options);
       fmt::print("static check of {} configuration(s) (the lattice's: limits, collision, contact projection, static torque):\n",
                  configurations.size());

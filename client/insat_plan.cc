@@ -124,6 +124,10 @@ int main(int argc, char** argv) {
   app.add_option("--torque-headroom", options.torque_headroom,
                  "the planned feed-forward stays within this fraction of each torque limit; the rest is the feedback law's")
       ->check(CLI::Range(0.05, 1.0))->capture_default_str();
+  app.add_option("--motion-headroom", options.motion_headroom,
+                 "the planned velocities and accelerations stay within this fraction of their limits; the rest is for "
+                 "a perturbed execution")
+      ->check(CLI::Range(0.05, 1.0))->capture_default_str();
   bool no_robustness = false, stop_on_fragile = false;
   app.add_flag("--no-robustness", no_robustness,
                "do not replay the plan found under perturbations (default: its feedback law in closed loop from a start "
@@ -137,6 +141,10 @@ int main(int argc, char** argv) {
   app.add_flag("--stop-on-fragile", stop_on_fragile,
                "end with no_path when the plan found fails its perturbed replays (default: search on for another)");
   app.add_option("--out", out, "write plan.json here (docs/plan-format.md)");
+  std::string out_fragile;
+  app.add_option("--out-fragile", out_fragile,
+                 "diagnostics: when no plan is solved but one reached the goal and failed its perturbed replays, write "
+                 "the last such plan (with its law and replays) as plan.json here, \"fragile\": true");
   std::string out_unrefined;
   app.add_option("--out-unrefined", out_unrefined,
                  "also write the search's own plan, before the bracing refinement, as plan.json here");
@@ -302,6 +310,23 @@ int main(int argc, char** argv) {
     as_searched.bracing_refinement = false;
     f << PlanToJson(unrefined, *scenario, as_searched).dump(1) << "\n";
     fmt::print(stderr, "  wrote {} (the search's plan before the bracing refinement)\n", out_unrefined);
+  }
+  if (!out_fragile.empty() && !result.solved() && !result.fragile_trajectory.x.empty()) {
+    std::ofstream f(out_fragile);
+    if (!f) {
+      fmt::print(stderr, "insat-plan: cannot write {}\n", out_fragile);
+      return 1;
+    }
+    PlanResult fragile = result;
+    fragile.trajectory = result.fragile_trajectory;
+    nlohmann::json j = PlanToJson(fragile, *scenario, options);
+    j["fragile"] = true;
+    j["max_torque_ratio"] = 0.0;
+    for (const auto& u : fragile.trajectory.u) {
+      j["max_torque_ratio"] = std::max(j["max_torque_ratio"].get<double>(), u.cwiseAbs().cwiseQuotient(scenario->limits().torque).maxCoeff());
+    }
+    f << j.dump(1) << "\n";
+    fmt::print(stderr, "  wrote {} (the last plan that reached the goal but failed its perturbed replays: not a plan)\n", out_fragile);
   }
   return ExitCode(result.status);
 }

@@ -112,6 +112,7 @@ BracingRefinementResult RefineBracing(ContactDynamics& dynamics, const Trajector
       TrackingGainsAlong(*MakeFreeSpaceDynamics(dynamics), reference.x, reference.u, LinearizationOptions{},
                          options.tracking_position_scale, options.tracking_velocity_scale);
 
+  const FeedbackLaw law = ShareGains(gains);  // every candidate's law: the same gains, shared
   // A feed-forward realized in plain MuJoCo while tracking the reference states: the candidate plan is
   // the realized torques and states with the same gains as its feedback law (realized again, it
   // reproduces itself: the feedback term is zero on its own states).
@@ -124,7 +125,7 @@ BracingRefinementResult RefineBracing(ContactDynamics& dynamics, const Trajector
     candidate.dt = dt;
     candidate.x = r.x;
     candidate.u = r.u;
-    candidate.feedback = gains;
+    candidate.feedback = law;
     return true;
   };
 

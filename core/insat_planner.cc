@@ -78,11 +78,21 @@ void InsatOptions::Validate() const {
   }
   if (max_segment_attempts < 0) throw std::invalid_argument("InsatOptions: max_segment_attempts must be >= 0");
   if (!(torque_headroom > 0.0 && torque_headroom <= 1.0)) throw std::invalid_argument("InsatOptions: torque_headroom must be in (0, 1]");
+  if (!(motion_headroom > 0.0 && motion_headroom <= 1.0)) throw std::invalid_argument("InsatOptions: motion_headroom must be in (0, 1]");
   robustness.Validate();
   if (max_expansions < 0) throw std::invalid_argument("InsatOptions: max_expansions must be >= 0");
   segment.Validate();
   whole.Validate();
 }
+
+namespace {
+// The lattice's options with the nodes held within the planner's torque headroom.
+LatticeOptions LatticeFor(const InsatOptions& options) {
+  LatticeOptions lattice = options.lattice;
+  lattice.torque_fraction = options.torque_headroom;
+  return lattice;
+}
+}  // namespace
 
 // A worker's private state: its own mjModel copy, scratch data and optimizers.
 struct InsatPlanner::Worker {
@@ -140,12 +150,14 @@ InsatPlanner::InsatPlanner(std::shared_ptr<const Scenario> scenario, const Insat
                            std::shared_ptr<TaskRunner> runner)
     : scenario_(std::move(scenario)),
       options_(options),
-      lattice_((options.Validate(), scenario_), options.lattice),
+      lattice_((options.Validate(), scenario_), LatticeFor(options)),
       runner_(runner ? std::move(runner) : std::make_shared<SerialRunner>()) {
   if (options_.max_segment_distance == 0.0) options_.max_segment_distance = 2.5 * options_.lattice.resolution;
   // The headroom binds every trajectory the planner validates (O, O_w, the refinement via segment's).
   options_.segment.validation.torque_headroom = options_.torque_headroom;
   options_.whole.validation.torque_headroom = options_.torque_headroom;
+  options_.segment.validation.motion_headroom = options_.motion_headroom;
+  options_.whole.validation.motion_headroom = options_.motion_headroom;
   const int K = runner_->workers();
   if (K < 1) throw std::invalid_argument("InsatPlanner: the task runner has no workers");
   for (int k = 0; k < K; ++k) {
@@ -247,9 +259,9 @@ bool InsatPlanner::MakeRobust(PlanResult& result, const SegmentTarget& goal, std
   bool robust = false;
   for (size_t p = 0; p < plans.size() && !robust; ++p) {
     Trajectory& plan = *plans[p].first;
-    const std::vector<Eigen::MatrixXd> own = plan.feedback;
-    const std::vector<Eigen::MatrixXd> along = TrackingGainsAlong(*free_space, plan.x, plan.u, tracking.linearization,
-                                                                  tracking.tracking_position_scale, tracking.tracking_velocity_scale);
+    const FeedbackLaw own = plan.feedback;
+    const FeedbackLaw along = ShareGains(TrackingGainsAlong(*free_space, plan.x, plan.u, tracking.linearization,
+                                                            tracking.tracking_position_scale, tracking.tracking_velocity_scale));
     for (const auto& [law, source] : {std::pair{&along, "lqr-along-plan"}, std::pair{&own, "optimizer"}}) {
       if (law->empty()) continue;
       plan.feedback = *law;
@@ -656,6 +668,7 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
           }
           // Not a plan: it holds only without the perturbations a real arm has.
           ++stats.fragile_plans;
+          if (!result.trajectory.x.empty()) result.fragile_trajectory = std::move(result.trajectory);
           result.trajectory = Trajectory{};
           result.validation = ValidationReport{};
           result.search_trajectory = Trajectory{};

@@ -121,9 +121,17 @@ struct InsatOptions {
   bool bracing_refinement = true;
   BracingRefinementOptions refinement;     ///< its validation options are the segment optimizer's
   /// The feed-forward of every trajectory the planner makes stays within this fraction of each torque
-  /// limit (ValidationOptions::torque_headroom of O, O_w and the refinement, set from here): the rest
-  /// is the feedback law's, which needs it wherever the real arm is not the model. In (0, 1].
-  double torque_headroom = 0.9;
+  /// limit (ValidationOptions::torque_headroom of O, O_w and the refinement, and the lattice nodes'
+  /// static check, LatticeOptions::torque_fraction, set from here): the rest is the feedback law's,
+  /// which needs it wherever the real arm is not the model. In (0, 1]. Why 0.95: docs/BENCHMARKS.md
+  /// ("Headroom").
+  double torque_headroom = 0.95;
+  /// The velocities and windowed accelerations of every trajectory the planner validates stay within
+  /// this fraction of their limits (ValidationOptions::motion_headroom of O, O_w and the refinement):
+  /// a perturbed execution deviates a little, and a nominal at its limits may break them. In (0, 1].
+  /// Default 1 (the perturbed replays decide): 0.95 kept no gen3_shelf_to_table plan from failing its
+  /// perturbed replays and kept hyper9_tube_step's search from reaching the goal (docs/BENCHMARKS.md).
+  double motion_headroom = 1.0;
   /// The plan found is replayed in closed loop under these perturbations (core/robustness.h) with its
   /// feedback law: TV-LQR along the plan (free-space linearization, the segment optimizer's tracking
   /// scales), or where that fails, the optimizer's own tracking gains. A plan that fails every
@@ -203,6 +211,9 @@ struct PlanResult {
   /// kSolved: the plan's perturbed closed-loop replays (InsatOptions::robustness); otherwise, the last
   /// fragile plan's, if one reached x^G.
   RobustnessReport robustness;
+  /// Not solved, but a plan reached x^G and failed its perturbed replays: the last such plan, with the
+  /// law it was replayed with (diagnostics only: it is no plan; insat-plan --out-fragile writes it).
+  Trajectory fragile_trajectory;
   /// Where the plan's feedback law (Trajectory::feedback) comes from: "lqr-along-plan" or "optimizer".
   std::string feedback_source;
   PlanStats stats;

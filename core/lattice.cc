@@ -23,6 +23,7 @@ void LatticeOptions::Validate() const {
   if (projection_iterations < 1) throw std::invalid_argument("LatticeOptions: projection_iterations must be >= 1");
   if (!(projection_max_step > 0.0)) throw std::invalid_argument("LatticeOptions: projection_max_step must be > 0");
   if (!(max_projection_distance >= 0.0)) throw std::invalid_argument("LatticeOptions: max_projection_distance must be >= 0");
+  if (!(torque_fraction > 0.0 && torque_fraction <= 1.0)) throw std::invalid_argument("LatticeOptions: torque_fraction must be in (0, 1]");
 }
 
 std::string_view ToString(LatticeVerdict verdict) {
@@ -275,24 +276,32 @@ LatticeConfiguration Lattice::Evaluate(const Eigen::VectorXd& q_in, mjData& scra
   }
   c.in_contact = contacts.touching;
   c.max_penetration = std::max(0.0, -contacts.deepest_surface);
+  // A node must be held within torque_fraction of every limit (the planner's headroom: the rest is
+  // the feedback law's), braced where it touches a surface.
+  const double fraction = options_.torque_fraction;
+  // (the tolerances of CheckStaticTorque's and CheckBracingTorque's own verdicts at fraction 1)
+  const auto beyond = [&](double ratio) { return ratio > fraction; };
+  const auto beyond_braced = [&](double ratio) { return ratio > fraction * (1.0 + 1e-6); };
+  const std::string limit_text = fraction < 1.0 ? fmt::format("{:.2f}x", fraction) : std::string("1x");
   const StaticTorqueCheck free_space = CheckStaticTorque(*scenario_, scratch, c.q);
-  if (c.in_contact && free_space.feasible) {
+  if (c.in_contact && !beyond(free_space.worst_ratio)) {
     // Zero contact force lies in every friction cone: gravity alone within the limits is braced
     // feasible as well, without the bracing QP (the ratio is then the free-space one, an upper bound).
     c.torque_ratio = free_space.worst_ratio;
   } else if (c.in_contact) {
     const BracingTorqueCheck braced = CheckBracingTorque(*scenario_, scratch, c.q, options_.bracing);
     c.torque_ratio = braced.worst_ratio;
-    if (!braced.feasible) {
+    if (!braced.message.empty() || beyond_braced(braced.worst_ratio)) {
       c.verdict = LatticeVerdict::kTorqueLimit;
-      c.reason = fmt::format("braced static torque {:.3f}x a limit", braced.worst_ratio);
+      c.reason = fmt::format("braced static torque {:.3f}x a limit (nodes hold within {})", braced.worst_ratio, limit_text);
     }
   } else {
     c.torque_ratio = free_space.worst_ratio;
-    if (!free_space.feasible) {
+    if (beyond(free_space.worst_ratio)) {
       c.verdict = LatticeVerdict::kTorqueLimit;
-      c.reason = fmt::format("gravity torque of {} is {:.3f}x its limit",
-                             scenario_->joint_names()[static_cast<size_t>(free_space.worst_joint)], free_space.worst_ratio);
+      c.reason = fmt::format("gravity torque of {} is {:.3f}x its limit (nodes hold within {})",
+                             scenario_->joint_names()[static_cast<size_t>(free_space.worst_joint)], free_space.worst_ratio,
+                             limit_text);
     }
   }
   return c;

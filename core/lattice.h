@@ -35,6 +35,9 @@ struct LatticeOptions {
   /// successor fails (0: no bound)
   double max_projection_distance = 0.0;
   BracingOptions bracing;         ///< the in-contact static check (its touch_distance defines "in contact")
+  /// A node must be held (gravity, braced where it touches a surface) within this fraction of every
+  /// torque limit; the planner sets its torque headroom here (InsatOptions::torque_headroom).
+  double torque_fraction = 1.0;
   /// Also the 2(N−1) successors q ± δ·(e_j − e_{j+1}) of neighbouring joints: for a chain of parallel
   /// axes, a step that turns one link and turns the next one back translates the rest of the arm
   /// (by δ times the link's length) without turning it, the fine coordinated motion of a long arm in

@@ -32,7 +32,8 @@ nlohmann::json RobustnessOptionsJson(const RobustnessOptions& o) {
           {"start_patterns", o.start_patterns},
           {"payload_mass_change", o.payload_mass_change},
           {"friction_change", o.friction_change},
-          {"plan_file", o.plan_file}};
+          {"plan_file", o.plan_file},
+          {"stop_at_first_failure", o.stop_at_first_failure}};
 }
 
 nlohmann::json RobustnessJson(const RobustnessReport& report) {
@@ -76,6 +77,7 @@ nlohmann::json PlanToJson(const PlanResult& result, const Scenario& scenario, co
                   {"reuse_attempts", options.reuse_attempts},
                   {"bracing_refinement", options.bracing_refinement},
                   {"torque_headroom", options.torque_headroom},
+                  {"motion_headroom", options.motion_headroom},
                   {"search_on_fragile", options.search_on_fragile},
                   {"robustness", RobustnessOptionsJson(options.robustness)}};
   j["stats"] = {{"expansions", s.expansions},

@@ -1,6 +1,7 @@
 #include "core/robustness.h"
 
 #include <chrono>
+#include <functional>
 #include <stdexcept>
 
 #include <Eigen/Cholesky>
@@ -82,10 +83,13 @@ RobustnessReport CheckRobustness(const std::shared_ptr<const Scenario>& scenario
   report.checked = true;
   ValidationOptions perturbed = validation;
   perturbed.torque_headroom = 1.0;  // the law may use the whole limit; it clamps there
+  perturbed.motion_headroom = 1.0;  // and the motion its whole limits: the headroom was the nominal's
   perturbed.stop_at_first_violation = false;  // report the whole replay's goal error
   const State start = plan.state(0);
   const int n = scenario->dof();
 
+  // The replays, in order; each runs only when the ones before it passed (stop_at_first_failure).
+  std::vector<std::function<PerturbedReplay()>> replays;
   if (options.start_offset > 0.0) {
     // A start that rests on a surface is offset along it: a real arm lying on the surface a little
     // differently is not inside it (an offset into it would be pushed out by MuJoCo's contact within
@@ -98,33 +102,46 @@ RobustnessReport CheckRobustness(const std::shared_ptr<const Scenario>& scenario
         signs += j == 0 ? "" : " ";
         signs += sign[j] > 0 ? "+" : "-";
       }
-      State from = start;
-      from.q = OffsetAlongSurfaces(scenario, start.q, options.start_offset * sign);
-      report.replays.push_back(Replay(fmt::format("start offset {:g} rad ({})", options.start_offset, signs), scenario, from, plan, target,
-                                      perturbed, dynamics_options));
+      replays.push_back([&, sign, signs] {
+        State from = start;
+        from.q = OffsetAlongSurfaces(scenario, start.q, options.start_offset * sign);
+        return Replay(fmt::format("start offset {:g} rad ({})", options.start_offset, signs), scenario, from, plan, target, perturbed,
+                      dynamics_options);
+      });
     }
   }
   if (options.payload_mass_change > 0.0) {
     const bool payload = scenario->payload_body().has_value();
     const int body = PerturbedLoadBody(*scenario);
     for (const double s : {1.0 - options.payload_mass_change, 1.0 + options.payload_mass_change}) {
-      auto changed = std::make_shared<const Scenario>(scenario->WithBodyMassScale(body, s));
-      report.replays.push_back(Replay(fmt::format("{} mass x{:g}", payload ? "payload" : "tip link", s), changed, start, plan, target,
-                                      perturbed, dynamics_options));
+      replays.push_back([&, payload, body, s] {
+        auto changed = std::make_shared<const Scenario>(scenario->WithBodyMassScale(body, s));
+        return Replay(fmt::format("{} mass x{:g}", payload ? "payload" : "tip link", s), changed, start, plan, target, perturbed,
+                      dynamics_options);
+      });
     }
   }
   if (options.friction_change > 0.0) {
     for (const double s : {1.0 - options.friction_change, 1.0 + options.friction_change}) {
-      auto changed = std::make_shared<const Scenario>(scenario->WithFrictionScale(s));
-      report.replays.push_back(Replay(fmt::format("friction x{:g}", s), changed, start, plan, target, perturbed, dynamics_options));
+      replays.push_back([&, s] {
+        auto changed = std::make_shared<const Scenario>(scenario->WithFrictionScale(s));
+        return Replay(fmt::format("friction x{:g}", s), changed, start, plan, target, perturbed, dynamics_options);
+      });
     }
   }
   if (options.plan_file) {
-    nlohmann::json j;
-    WriteTrajectoryJson(plan, j);
-    const Trajectory read_back = ReadTrajectoryJson(nlohmann::json::parse(j.dump()), n);
-    report.replays.push_back(Replay("plan.json read back", scenario, read_back.state(0), read_back, target, perturbed, dynamics_options));
+    replays.push_back([&] {
+      nlohmann::json j;
+      WriteTrajectoryJson(plan, j);
+      const Trajectory read_back = ReadTrajectoryJson(nlohmann::json::parse(j.dump()), n);
+      return Replay("plan.json read back", scenario, read_back.state(0), read_back, target, perturbed, dynamics_options);
+    });
   }
+  for (const auto& replay : replays) {
+    report.replays.push_back(replay());
+    if (options.stop_at_first_failure && !report.replays.back().feasible) break;
+  }
+  const size_t planned = replays.size();
 
   int failed = 0;
   for (const PerturbedReplay& r : report.replays) {
@@ -136,6 +153,8 @@ RobustnessReport CheckRobustness(const std::shared_ptr<const Scenario>& scenario
     report.message = fmt::format("robust under {} perturbed closed-loop replays", report.replays.size());
   } else if (failed > 1) {
     report.message += fmt::format(" (and {} more of {} replays failed)", failed - 1, report.replays.size());
+  } else if (report.replays.size() < planned) {
+    report.message += fmt::format(" (replay {} of {}; the rest not run)", report.replays.size(), planned);
   }
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return report;

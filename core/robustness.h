@@ -33,6 +33,9 @@ struct RobustnessOptions {
   double payload_mass_change = 0.05;  ///< relative, both signs (0: not perturbed)
   double friction_change = 0.2;       ///< relative, both signs (0: not perturbed)
   bool plan_file = true;              ///< replay the plan read back from its plan.json text
+  /// End at the first replay that fails (the verdict is the same; the report then lists the replays up
+  /// to it). The planner's default: a search that reaches the goal often judges many fragile plans.
+  bool stop_at_first_failure = true;
   void Validate() const;              ///< throws std::invalid_argument naming the setting
 };
 

@@ -343,8 +343,8 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
     for (int i = 1; i <= T; ++i) {
       const auto q = it.rollout.x[i].head(n), qd = it.rollout.x[i].tail(n);
       const Eigen::VectorXd qdd = WindowedAcceleration(it.rollout.x, i, pb.acceleration_window, pb.dt);
-      violation += (qd.cwiseAbs().cwiseQuotient(lim.velocity).array() - 1.0).max(0.0).sum();
-      violation += (qdd.cwiseAbs().cwiseQuotient(lim.acceleration).array() - 1.0).max(0.0).sum();
+      violation += (qd.cwiseAbs().cwiseQuotient(lim.velocity).array() - opt.validation.motion_headroom).max(0.0).sum();
+      violation += (qdd.cwiseAbs().cwiseQuotient(lim.acceleration).array() - opt.validation.motion_headroom).max(0.0).sum();
       violation += (q - lim.q_max).array().max(0.0).sum() + (lim.q_min - q).array().max(0.0).sum();
     }
     c.constraint_violation = violation;
@@ -399,7 +399,7 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
       v = ValidateTrajectory(dynamics_, from, plan_u, to, opt.validation);
       ++stats.rollouts;
     }
-    if (gains != nullptr) v.replay.feedback = *gains;
+    if (gains != nullptr && v.feasible) v.replay.feedback = ShareGains(*gains);
     stats.rollout_seconds += Since(t0);
     return keep_if_better(std::move(v));
   };
@@ -461,13 +461,17 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
   // The tracking gains K_i of the candidate rollouts: time-varying LQR on the linearization.
   std::vector<Eigen::MatrixXd> gains(T);
   std::vector<Eigen::MatrixXd> seed_gains(T);
+  std::vector<Eigen::MatrixXd> seed_law_gains;  // a warm start's own law, as tracking gains
   // A warm start with no SCvx iterations (the planner's O_w at --whole-iterations 0) is only
   // validated: its virtual-force rollout is needed only to report a failure.
   const bool validate_only = seed != nullptr && opt.max_iterations == 0;
   const bool seed_policy = seed != nullptr && seed->has_policy();
   if (seed_policy) {
     if (consider_policy(*seed) && (validate_only || opt.stop_at_first_feasible)) return finish(OptimizerStatus::kConverged, "");
-    validation_gains = &seed->feedback;
+    if (!validate_only) {  // the iterations' candidates track with the warm start's own gains until linearized
+      for (const FeedbackGain& K : seed->feedback) seed_law_gains.push_back(*K);
+      validation_gains = &seed_law_gains;
+    }
   } else if (validate_only && consider(cur.u, nullptr)) {
     return finish(OptimizerStatus::kConverged, "");
   }
@@ -650,7 +654,8 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
       const double window_time = back * pb.dt;
       const Eigen::VectorXd& x_prev = cur.rollout.x[i - back];
       for (int j = 0; j < n; ++j) {
-        const double vl = lim.velocity[j], al = lim.acceleration[j];
+        // (within the motion headroom, as the validator checks them)
+        const double vl = opt.validation.motion_headroom * lim.velocity[j], al = opt.validation.motion_headroom * lim.acceleration[j];
         const int sv = base_sv + (i - 1) * n + j, sa = base_sa + (i - 1) * n + j, sq = base_sq + (i - 1) * n + j;
         // |q̇ + δq̇| ≤ q̇_lim (1 + s)
         if (std::abs(x[n + j]) >= opt.limit_screen * vl) {

@@ -22,7 +22,14 @@ bool Trajectory::virtual_forces_off() const {
 Eigen::VectorXd Trajectory::FeedbackTorque(int k, const Eigen::VectorXd& state, const Eigen::VectorXd& torque_limit) const {
   const auto i = static_cast<size_t>(k);
   if (feedback.empty()) return u[i].cwiseMax(-torque_limit).cwiseMin(torque_limit);
-  return (u[i] + feedback[i] * (state - x[i])).cwiseMax(-torque_limit).cwiseMin(torque_limit);
+  return (u[i] + *feedback[i] * (state - x[i])).cwiseMax(-torque_limit).cwiseMin(torque_limit);
+}
+
+FeedbackLaw ShareGains(const std::vector<Eigen::MatrixXd>& gains) {
+  FeedbackLaw law;
+  law.reserve(gains.size());
+  for (const Eigen::MatrixXd& K : gains) law.push_back(std::make_shared<const Eigen::MatrixXd>(K));
+  return law;
 }
 
 }  // namespace insat

@@ -3,6 +3,7 @@
 // and per-step contact flags, with its cost breakdown. A value type; copies are deep.
 
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include <Eigen/Core>
@@ -24,6 +25,14 @@ struct CostBreakdown {
   double total = 0.0;              ///< the merit J minimized by the optimizer
 };
 
+/// One feedback gain K_k (N × 2N), shared: the whole trajectories O_w makes of a prefix and a segment,
+/// the nodes that store them and their replays hold the same gains, not copies (a 9-DoF gain is 1.3 kB
+/// per interval, a search keeps thousands of trajectories of hundreds of intervals).
+using FeedbackGain = std::shared_ptr<const Eigen::MatrixXd>;
+using FeedbackLaw = std::vector<FeedbackGain>;
+/// Each of `gains` as a shared gain (copied once).
+FeedbackLaw ShareGains(const std::vector<Eigen::MatrixXd>& gains);
+
 struct Trajectory {
   double dt = 0.0;                                          ///< control interval [s]
   std::vector<Eigen::VectorXd> x;                           ///< T+1 states [q; q̇]
@@ -33,7 +42,7 @@ struct Trajectory {
   /// The feedback law that executes the plan (docs/plan-format.md, "feedback"): T gains K_k (N × 2N),
   /// applied once per control interval k as u_k = clamp(u[k] + K_k (x(t_k) − x[k]), ±u_lim) and held
   /// over the interval (FeedbackTorque). Empty: open loop (every K_k = 0).
-  std::vector<Eigen::MatrixXd> feedback;
+  FeedbackLaw feedback;
   CostBreakdown cost;
 
   int intervals() const { return static_cast<int>(u.size()); }

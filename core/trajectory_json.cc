@@ -56,9 +56,9 @@ void WriteTrajectoryJson(const Trajectory& traj, nlohmann::json& j) {
   j["u"] = std::move(u);
   if (traj.has_feedback()) {
     nlohmann::json gains = nlohmann::json::array();
-    for (const Eigen::MatrixXd& K : traj.feedback) {
+    for (const FeedbackGain& K : traj.feedback) {
       nlohmann::json rows = nlohmann::json::array();
-      for (Eigen::Index r = 0; r < K.rows(); ++r) rows.push_back(Array(K.row(r).transpose()));
+      for (Eigen::Index r = 0; r < K->rows(); ++r) rows.push_back(Array(K->row(r).transpose()));
       gains.push_back(std::move(rows));
     }
     j["feedback"] = {{"type", kFeedbackType}, {"K", std::move(gains)}};
@@ -92,7 +92,7 @@ Trajectory ReadTrajectoryJson(const nlohmann::json& j, int n) {
       }
       Eigen::MatrixXd gain(n, 2 * n);
       for (int r = 0; r < n; ++r) gain.row(r) = Vector(K[k][static_cast<size_t>(r)], 2 * n, fmt::format("feedback.K[{}][{}]", k, r)).transpose();
-      traj.feedback.push_back(std::move(gain));
+      traj.feedback.push_back(std::make_shared<const Eigen::MatrixXd>(std::move(gain)));
     }
   }
   return traj;

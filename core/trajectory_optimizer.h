@@ -58,7 +58,7 @@ struct WarmStart {
   std::vector<Eigen::VectorXd> u;
   std::vector<std::vector<VirtualContactParameters>> theta;
   std::vector<Eigen::VectorXd> x;         ///< T+1 reference states, or empty
-  std::vector<Eigen::MatrixXd> feedback;  ///< T gains, or empty
+  FeedbackLaw feedback;                  ///< T gains, or empty
   bool has_policy() const { return !feedback.empty(); }
 };
 

@@ -46,7 +46,8 @@ bool RunningViolation(const ContactDynamics& dynamics, const std::vector<Eigen::
   const double dt = dynamics.control_interval();
   const double slack = 1.0 + options.limit_tolerance;
   const StateLimits c = CheckState(dynamics.scenario().limits(), x, i, options.AccelerationWindowIntervals(dt), dt);
-  return c.velocity_ratio > slack || c.acceleration_ratio > slack || c.out_of_range;
+  const double bound = options.motion_headroom * slack;
+  return c.velocity_ratio > bound || c.acceleration_ratio > bound || c.out_of_range;
 }
 
 namespace {
@@ -145,11 +146,15 @@ ValidationReport CheckReplay(const ContactDynamics& dynamics, const RolloutResul
                                          where(worst_torque), options.torque_headroom)
                            : fmt::format("torque {:.3f}x its limit ({})", r.max_torque_ratio, where(worst_torque)));
   }
-  if (r.max_velocity_ratio > slack) {
-    problems.push_back(fmt::format("velocity {:.3f}x its limit ({})", r.max_velocity_ratio, where(worst_velocity)));
+  const double motion_bound = options.motion_headroom * slack;
+  const std::string motion_note =
+      options.motion_headroom < 1.0 ? fmt::format("; headroom: at most {:.3f}x", options.motion_headroom) : std::string();
+  if (r.max_velocity_ratio > motion_bound) {
+    problems.push_back(fmt::format("velocity {:.3f}x its limit ({}{})", r.max_velocity_ratio, where(worst_velocity), motion_note));
   }
-  if (r.max_acceleration_ratio > slack) {
-    problems.push_back(fmt::format("acceleration {:.3f}x its limit ({})", r.max_acceleration_ratio, where(worst_acceleration)));
+  if (r.max_acceleration_ratio > motion_bound) {
+    problems.push_back(
+        fmt::format("acceleration {:.3f}x its limit ({}{})", r.max_acceleration_ratio, where(worst_acceleration), motion_note));
   }
   if (range_violated) problems.push_back("a joint left its range");
   if (r.collision) {

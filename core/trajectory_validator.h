@@ -42,6 +42,12 @@ struct ValidationOptions {
   /// friction). The planner sets it (InsatOptions::Defaults: 0.9); a perturbed replay checks 1, since
   /// there the law may use the whole limit (it clamps at ±u_lim).
   double torque_headroom = 1.0;
+  /// The velocities and (windowed) accelerations must stay within this fraction of their limits (1:
+  /// the limits themselves). A nominal plan at its limits leaves nothing for a perturbed execution,
+  /// which the feedback law keeps near the plan but not on it (a touch-down a little earlier, a
+  /// slide a little faster): the planner sets it (InsatOptions::motion_headroom); a perturbed replay
+  /// checks 1.
+  double motion_headroom = 1.0;
   /// |q̈| ≤ q̈_lim is checked on the mean acceleration over windows of this length [s] (at least one
   /// control interval): (q̇_i − q̇_{i−k}) / (k·dt). The limit bounds the commanded motion; a contact
   /// onset in MuJoCo's soft contact decelerates a link within ~2 solref time constants (0.04 s), a

@@ -278,10 +278,10 @@ insat::plan_t PlanMessage(const PlanResult& result, const PreparedTask& task, do
   }
   m.num_gains = static_cast<int>(traj.feedback.size());
   m.state_size = m.num_gains > 0 ? 2 * n : 0;
-  for (const Eigen::MatrixXd& K : traj.feedback) {
+  for (const FeedbackGain& K : traj.feedback) {
     std::vector<std::vector<double>> rows;
     for (int r = 0; r < n; ++r) {
-      const Eigen::VectorXd row = K.row(r).transpose();
+      const Eigen::VectorXd row = K->row(r).transpose();
       rows.emplace_back(row.data(), row.data() + row.size());
     }
     m.K.push_back(std::move(rows));

@@ -83,14 +83,20 @@ add_test(NAME evaluation_scripts_test
 set_tests_properties(evaluation_scripts_test PROPERTIES TIMEOUT 300)
 
 # insat-inspect --configuration: the lattice's static check of given configurations, and bad input.
-# hyper9_tube_step: a free-space node near joint2's limit, and the goal with joint2 0.2 rad lower,
-# whose tip goes through the tube floor into the ground.
+# hyper9_tube_step: a free-space configuration near joint2's limit (a node with the whole limit,
+# not within the planner's 0.95 headroom), and the goal with joint2 0.2 rad lower, whose tip goes
+# through the tube floor into the ground.
 add_test(NAME insat_inspect_configuration
          COMMAND insat-inspect ${PROJECT_SOURCE_DIR}/configs/scenarios/hyper9_tube_step.xml
                  --configuration "0.5 0.8 0 0 -0.6 0.2 1.2 -0.4 0"
                  --configuration "0 1.7707963 0 0 -0.4201563 0.4201563 0.8226282 -0.8226282 0")
 set_tests_properties(insat_inspect_configuration PROPERTIES
-                     PASS_REGULAR_EXPRESSION "valid lattice node, in free space; static torque 0\\.976[^\n]*\n.*not a node: collision: wrist_3_geom penetrates ground")
+                     PASS_REGULAR_EXPRESSION "not a node: static torque limit: gravity torque of joint2 is 0\\.976x its limit \\(nodes hold within 0\\.95x\\)[^\n]*\n.*not a node: collision: wrist_3_geom penetrates ground")
+add_test(NAME insat_inspect_configuration_whole_limit
+         COMMAND insat-inspect ${PROJECT_SOURCE_DIR}/configs/scenarios/hyper9_tube_step.xml --torque-headroom 1
+                 --configuration "0.5 0.8 0 0 -0.6 0.2 1.2 -0.4 0")
+set_tests_properties(insat_inspect_configuration_whole_limit PROPERTIES
+                     PASS_REGULAR_EXPRESSION "valid lattice node, in free space; static torque 0\\.976")
 add_test(NAME insat_inspect_configuration_rejects_bad_input
          COMMAND insat-inspect ${PROJECT_SOURCE_DIR}/configs/scenarios/hyper9_tube_step.xml --configuration "0 1 x")
 set_tests_properties(insat_inspect_configuration_rejects_bad_input PROPERTIES

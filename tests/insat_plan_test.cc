@@ -18,6 +18,7 @@
 
 #include "child_process.h"
 #include "core/contact_dynamics.h"
+#include "core/insat_planner.h"
 #include "core/mujoco_support.h"
 #include "core/robustness.h"
 #include "core/static_torque.h"
@@ -60,14 +61,17 @@ TEST_CASE("insat-plan solves planar_ledge from hanging to the ledge, braced, wit
   CHECK(j["contact_fraction"].get<double>() >= 0.3);
   CHECK(j["max_torque_ratio"].get<double>() <= 1.0);
 
-  // Every |u| ≤ 0.9 u_lim (the headroom), and the plan's feedback law, replayed from the start keyframe
-  // in plain MuJoCo (virtual forces off), reaches x^G within every limit.
+  // Every |u| within the headroom (InsatOptions::torque_headroom, recorded in plan.json), and the plan's
+  // feedback law, replayed from the start keyframe in plain MuJoCo (virtual forces off), reaches x^G
+  // within every limit.
+  const double headroom = j["options"]["torque_headroom"].get<double>();
+  CHECK(headroom == InsatOptions{}.torque_headroom);
   std::vector<Eigen::VectorXd> u;
   for (const auto& row : j["u"]) {
     REQUIRE(row.size() == static_cast<size_t>(n));
     Eigen::VectorXd v(n);
     for (int k = 0; k < n; ++k) v[k] = row[static_cast<size_t>(k)].get<double>();
-    CHECK((v.cwiseAbs().array() <= 0.9 * (1.0 + 1e-9) * scenario.limits().torque.array()).all());
+    CHECK((v.cwiseAbs().array() <= headroom * (1.0 + 1e-9) * scenario.limits().torque.array()).all());
     u.push_back(v);
   }
   REQUIRE(u.size() + 1 == j["q"].size());
@@ -154,10 +158,11 @@ TEST_CASE("insat-plan's plan for the ledge's last phase is a policy: feedback la
     REQUIRE(K.size() == static_cast<size_t>(n));
     for (const auto& row : K) REQUIRE(row.size() == static_cast<size_t>(2 * n));
   }
-  // Headroom: the feed-forward within 0.9 of every limit.
-  CHECK(j["options"]["torque_headroom"].get<double>() == 0.9);
-  CHECK(j["max_torque_ratio"].get<double>() <= 0.9 + 1e-9);
-  CHECK(j["torque_headroom_kept"].get<double>() >= 0.1 - 1e-9);
+  // Headroom: the feed-forward within the default headroom of every limit.
+  const double headroom = InsatOptions{}.torque_headroom;
+  CHECK(j["options"]["torque_headroom"].get<double>() == headroom);
+  CHECK(j["max_torque_ratio"].get<double>() <= headroom + 1e-9);
+  CHECK(j["torque_headroom_kept"].get<double>() >= 1.0 - headroom - 1e-9);
   // The perturbed replays the planner ran, each feasible.
   REQUIRE(j["robustness"]["robust"] == true);
   REQUIRE(j["robustness"]["replays"].size() == 9);

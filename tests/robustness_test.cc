@@ -48,10 +48,10 @@ TEST_CASE("a solved plan carries its feedback law, keeps the headroom and holds 
   const Trajectory& plan = r.trajectory;
   const int n = plan.dof();
   REQUIRE(static_cast<int>(plan.feedback.size()) == plan.intervals());
-  for (const Eigen::MatrixXd& K : plan.feedback) {
-    REQUIRE(K.rows() == n);
-    REQUIRE(K.cols() == 2 * n);
-    REQUIRE(K.allFinite());
+  for (const FeedbackGain& K : plan.feedback) {
+    REQUIRE(K->rows() == n);
+    REQUIRE(K->cols() == 2 * n);
+    REQUIRE(K->allFinite());
   }
   CHECK(r.feedback_source == "lqr-along-plan");
   // The feed-forward stays within the headroom (0.9 of every limit) that the law needs.
@@ -75,7 +75,9 @@ TEST_CASE("the law reproduces the plan bit for bit on its own states, whatever i
   ContactDynamics dynamics(scenario);
   Trajectory plan = r.trajectory;
   for (const double scale : {1.0, 0.5, 0.0}) {
-    for (Eigen::MatrixXd& K : plan.feedback) K = r.trajectory.feedback[&K - plan.feedback.data()] * scale;
+    for (size_t k = 0; k < plan.feedback.size(); ++k) {
+      plan.feedback[k] = std::make_shared<const Eigen::MatrixXd>(*r.trajectory.feedback[k] * scale);
+    }
     const ValidationReport v = ValidateTrajectory(dynamics, plan.state(0), plan, Goal(*scenario));
     INFO("gains x" << scale << ": " << v.message);
     CHECK(v.feasible);
@@ -99,7 +101,9 @@ TEST_CASE("the same torques open loop end far off the goal from a start 1e-3 rad
   auto scenario = LedgeInstance();
   Trajectory open_loop = r.trajectory;
   open_loop.feedback.clear();
-  const RobustnessReport open = CheckRobustness(scenario, open_loop, Goal(*scenario), ValidationOptions{});
+  RobustnessOptions all;
+  all.stop_at_first_failure = false;
+  const RobustnessReport open = CheckRobustness(scenario, open_loop, Goal(*scenario), ValidationOptions{}, all);
   INFO(open.message);
   CHECK(open.checked);
   CHECK_FALSE(open.robust);
@@ -107,6 +111,12 @@ TEST_CASE("the same torques open loop end far off the goal from a start 1e-3 rad
   for (const PerturbedReplay& x : open.replays) worst = std::max(worst, x.goal_error);
   CHECK(worst > 0.05);  // measured on this plan: 0.07–2.6 rad (an unstable arm open loop)
   CHECK_THAT(open.message, Catch::Contains("not robust: "));
+  CHECK(open.replays.size() == 9);
+  // By default the check ends at the first failing replay: the same verdict, fewer replays.
+  const RobustnessReport first = CheckRobustness(scenario, open_loop, Goal(*scenario), ValidationOptions{});
+  CHECK_FALSE(first.robust);
+  CHECK(first.replays.size() < 9);
+  CHECK_THAT(first.message, Catch::Contains("the rest not run"));
   // With the plan's law: every replay feasible (the first test case).
   CHECK(CheckRobustness(scenario, r.trajectory, Goal(*scenario), ValidationOptions{}).robust);
 }
@@ -145,7 +155,7 @@ TEST_CASE("the feedback law round-trips through plan.json exactly; a wrong shape
   const Trajectory back = ReadTrajectoryJson(nlohmann::json::parse(j.dump()), n);
   REQUIRE(back.feedback.size() == r.trajectory.feedback.size());
   bool identical = true;
-  for (size_t k = 0; k < back.feedback.size(); ++k) identical &= (back.feedback[k].array() == r.trajectory.feedback[k].array()).all();
+  for (size_t k = 0; k < back.feedback.size(); ++k) identical &= (back.feedback[k]->array() == r.trajectory.feedback[k]->array()).all();
   for (size_t k = 0; k < back.x.size(); ++k) identical &= (back.x[k].array() == r.trajectory.x[k].array()).all();
   CHECK(identical);
 
@@ -203,6 +213,29 @@ TEST_CASE("a plan that fails its perturbed replays is not solved: the planner na
   CHECK_THAT(r.message, Catch::Contains("not robust") && Catch::Contains("start offset 0.1 rad"));
   REQUIRE(r.robustness.checked);
   CHECK_FALSE(r.robustness.robust);
+}
+
+TEST_CASE("the validator holds a nominal within the headrooms and names the joint and time of the excess") {
+  const PlanResult& r = LedgePlan();
+  REQUIRE(r.solved());
+  auto scenario = LedgeInstance();
+  ContactDynamics dynamics(scenario);
+  const SegmentTarget goal = Goal(*scenario);
+  ValidationOptions o;
+  CHECK(ValidateTrajectory(dynamics, r.trajectory.state(0), r.trajectory, goal, o).feasible);
+  o.torque_headroom = 0.5;
+  const ValidationReport torque = ValidateTrajectory(dynamics, r.trajectory.state(0), r.trajectory, goal, o);
+  CHECK_FALSE(torque.feasible);
+  CHECK_THAT(torque.message, Catch::Contains("its limit (joint") && Catch::Contains(" s; headroom: at most 0.500x)"));
+  o = {};
+  o.motion_headroom = 0.05;
+  const ValidationReport motion = ValidateTrajectory(dynamics, r.trajectory.state(0), r.trajectory, goal, o);
+  CHECK_FALSE(motion.feasible);
+  CHECK_THAT(motion.message, Catch::Contains("headroom: at most 0.050x"));
+  // The planner's own: within its headrooms.
+  CHECK(r.validation.max_torque_ratio <= InsatOptions{}.torque_headroom * (1 + 1e-9));
+  CHECK(r.validation.max_velocity_ratio <= InsatOptions{}.motion_headroom * (1 + 1e-9));
+  CHECK(r.validation.max_acceleration_ratio <= InsatOptions{}.motion_headroom * (1 + 1e-9));
 }
 
 TEST_CASE("the headroom binds every trajectory the planner validates") {

@@ -24,7 +24,7 @@ ExecutablePlan FromTrajectory(const Trajectory& trajectory, std::string task_id)
     p.qd.push_back(x.tail(n));
   }
   p.u = trajectory.u;
-  p.K = trajectory.feedback;
+  for (const FeedbackGain& K : trajectory.feedback) p.K.push_back(*K);
   return p;
 }
 

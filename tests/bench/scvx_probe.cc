@@ -167,7 +167,9 @@ int main(int argc, char** argv) {
     Trajectory plan = ReadTrajectoryJson(nlohmann::json::parse(in), scenario->dof());
     const SegmentTarget goal{scenario->goal().q, scenario->goal().qd, hold};
     auto print = [&](const std::string& law, const Trajectory& p) {
-      const RobustnessReport r = CheckRobustness(scenario, p, goal, ValidationOptions{});
+      RobustnessOptions all;
+      all.stop_at_first_failure = false;  // every replay, for the table
+      const RobustnessReport r = CheckRobustness(scenario, p, goal, ValidationOptions{}, all);
       fmt::print("{}: {} ({:.2f} s)\n", law, r.message, r.seconds);
       for (const PerturbedReplay& x : r.replays) {
         fmt::print("  {:34s} {:4s} goal error {:9.2e} rad, max |u|/u_lim {:.3f}, saturated {:4d} | {}\n", x.name,
@@ -180,7 +182,7 @@ int main(int argc, char** argv) {
     if (plan.has_feedback()) print("the plan's own feedback law", plan);
     const double scale = tracking_scale > 0 ? tracking_scale : ScvxOptions{}.tracking_position_scale;
     ContactDynamics dynamics(scenario);
-    plan.feedback = TrackingGainsAlong(*MakeFreeSpaceDynamics(dynamics), plan.x, plan.u, LinearizationOptions{}, scale, 10.0 * scale);
+    plan.feedback = ShareGains(TrackingGainsAlong(*MakeFreeSpaceDynamics(dynamics), plan.x, plan.u, LinearizationOptions{}, scale, 10.0 * scale));
     print(fmt::format("TV-LQR along the plan (free space, {} rad, {} rad/s)", scale, 10.0 * scale), plan);
     return 0;
   }
