@@ -160,7 +160,7 @@ int RunExecute(const ExecuteArgs& args) {
   const double timeout = args.timeout > 0.0 ? args.timeout : 30.0 + 2.0 * duration;
 
   // The bridge: heard before anything is sent, so that a missing one executes nothing.
-  lcm::LCM lcm(args.lcm_url);
+  lcm::LCM lcm(service::WithReceiveBuffer(args.lcm_url));
   if (!lcm.good()) {
     Error("cannot open LCM at '{}'", args.lcm_url);
     return 8;

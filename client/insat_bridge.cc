@@ -458,6 +458,7 @@ class Bridge {
         {"realtime_factor", options_.realtime_factor},
         {"status_rate", options_.status_rate},
         {"settle", options_.settle},
+        {"control", r.control},
         {"kp", ToStd(servo.kp())},
         {"kd", ToStd(servo.kd())},
         {"stale_timeout", servo.options().stale_timeout},
@@ -573,7 +574,7 @@ int main(int argc, char** argv) {
   if (o.status_rate < 200) Log("warning: --status-rate {} Hz is below the 200 Hz that ROBOT_STATUS promises", o.status_rate);
   InstallMujocoErrorHandlers();
 
-  lcm::LCM lcm(o.lcm_url);
+  lcm::LCM lcm(service::WithReceiveBuffer(o.lcm_url));
   if (!lcm.good()) {
     fmt::print(stderr, "insat-bridge: cannot open LCM at '{}'\n", o.lcm_url);
     return 1;

@@ -319,12 +319,9 @@ int main(int argc, char** argv) {
     }
     PlanResult fragile = result;
     fragile.trajectory = result.fragile_trajectory;
+    fragile.validation = result.fragile_validation;
     nlohmann::json j = PlanToJson(fragile, *scenario, options);
     j["fragile"] = true;
-    j["max_torque_ratio"] = 0.0;
-    for (const auto& u : fragile.trajectory.u) {
-      j["max_torque_ratio"] = std::max(j["max_torque_ratio"].get<double>(), u.cwiseAbs().cwiseQuotient(scenario->limits().torque).maxCoeff());
-    }
     f << j.dump(1) << "\n";
     fmt::print(stderr, "  wrote {} (the last plan that reached the goal but failed its perturbed replays: not a plan)\n", out_fragile);
   }

@@ -18,7 +18,7 @@ Clock::duration Duration(double seconds) {
 }
 }  // namespace
 
-TaskClient::TaskClient(ClientOptions options) : options_(std::move(options)), lcm_(options_.lcm_url) {
+TaskClient::TaskClient(ClientOptions options) : options_(std::move(options)), lcm_(service::WithReceiveBuffer(options_.lcm_url)) {
   if (!lcm_.good()) throw std::runtime_error("cannot open LCM at '" + options_.lcm_url + "'");
   const Channels& c = options_.channels;
   lcm_.subscribe(c.ack, &TaskClient::OnAck, this);

@@ -255,7 +255,9 @@ bool InsatPlanner::MakeRobust(PlanResult& result, const SegmentTarget& goal, std
   // Candidates: the refined plan, then the search's own (the refinement may have made it fragile).
   std::vector<std::pair<Trajectory*, ValidationReport*>> plans{{&result.trajectory, &result.validation}};
   if (!result.search_trajectory.x.empty()) plans.emplace_back(&result.search_trajectory, &result.search_validation);
-  RobustnessReport first;
+  RobustnessReport first;  // the refined plan's first replays: what a fragile plan reports, with that law
+  FeedbackLaw first_law;
+  std::string first_source;
   bool robust = false;
   for (size_t p = 0; p < plans.size() && !robust; ++p) {
     Trajectory& plan = *plans[p].first;
@@ -266,7 +268,11 @@ bool InsatPlanner::MakeRobust(PlanResult& result, const SegmentTarget& goal, std
       if (law->empty()) continue;
       plan.feedback = *law;
       RobustnessReport report = CheckRobustness(scenario_, plan, goal, options_.segment.validation, options_.robustness);
-      if (p == 0 && first.replays.empty()) first = report;
+      if (p == 0 && first.replays.empty()) {
+        first = report;
+        first_law = *law;
+        first_source = source;
+      }
       if (report.robust) {
         robust = true;
         result.robustness = std::move(report);
@@ -281,7 +287,11 @@ bool InsatPlanner::MakeRobust(PlanResult& result, const SegmentTarget& goal, std
     }
     if (!robust) plan.feedback = own;
   }
-  if (!robust) result.robustness = std::move(first);
+  if (!robust) {  // fragile: the plan keeps the law its reported replays ran
+    result.robustness = std::move(first);
+    result.trajectory.feedback = std::move(first_law);
+    result.feedback_source = std::move(first_source);
+  }
   result.validation.replay.feedback = result.trajectory.feedback;
   result.stats.robustness_seconds += Since(t0);
   return robust;
@@ -668,7 +678,11 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
           }
           // Not a plan: it holds only without the perturbations a real arm has.
           ++stats.fragile_plans;
-          if (!result.trajectory.x.empty()) result.fragile_trajectory = std::move(result.trajectory);
+          if (!result.trajectory.x.empty()) {
+            result.fragile_trajectory = std::move(result.trajectory);
+            result.fragile_validation = std::move(result.validation);
+            result.fragile_validation.replay = Trajectory{};  // kept once, as fragile_trajectory
+          }
           result.trajectory = Trajectory{};
           result.validation = ValidationReport{};
           result.search_trajectory = Trajectory{};

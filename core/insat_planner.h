@@ -214,7 +214,9 @@ struct PlanResult {
   /// Not solved, but a plan reached x^G and failed its perturbed replays: the last such plan, with the
   /// law it was replayed with (diagnostics only: it is no plan; insat-plan --out-fragile writes it).
   Trajectory fragile_trajectory;
-  /// Where the plan's feedback law (Trajectory::feedback) comes from: "lqr-along-plan" or "optimizer".
+  ValidationReport fragile_validation;  ///< ... its nominal closed-loop validation (replay not kept)
+  /// Where the plan's feedback law (Trajectory::feedback) comes from: "lqr-along-plan" or "optimizer"
+  /// (not solved: the law of fragile_trajectory).
   std::string feedback_source;
   PlanStats stats;
   bool solved() const { return status == PlanStatus::kSolved; }

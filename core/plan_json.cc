@@ -123,14 +123,16 @@ nlohmann::json PlanToJson(const PlanResult& result, const Scenario& scenario, co
   nlohmann::json contact = nlohmann::json::array();
   for (const auto mask : traj.contact) contact.push_back(SurfaceNames(scenario, mask));
   j["contact"] = contact;
-  const bool solved = result.solved();
-  j["max_torque_ratio"] = solved ? result.validation.max_torque_ratio : 0.0;
-  j["goal_error"] = solved ? result.validation.goal_error : 0.0;
-  j["contact_fraction"] = solved ? traj.contact_fraction() : 0.0;
-  j["effort"] = solved ? EffortCost(traj, scenario.limits()) : 0.0;
+  // The figures of the trajectory written (a solved plan's, or the fragile one insat-plan --out-fragile
+  // writes with its validation); zero where there is none.
+  const bool with_plan = !traj.u.empty();
+  j["max_torque_ratio"] = with_plan ? result.validation.max_torque_ratio : 0.0;
+  j["goal_error"] = with_plan ? result.validation.goal_error : 0.0;
+  j["contact_fraction"] = with_plan ? traj.contact_fraction() : 0.0;
+  j["effort"] = with_plan ? EffortCost(traj, scenario.limits()) : 0.0;
   // The headroom the feed-forward kept: 1 − max |u|/u_lim of the nominal replay (its torques are the
   // feed-forward), against InsatOptions::torque_headroom.
-  j["torque_headroom_kept"] = solved ? 1.0 - result.validation.max_torque_ratio : 0.0;
+  j["torque_headroom_kept"] = with_plan ? 1.0 - result.validation.max_torque_ratio : 0.0;
   j["feedback_source"] = result.feedback_source;
   if (result.robustness.checked) j["robustness"] = RobustnessJson(result.robustness);
   return j;

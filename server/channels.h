@@ -13,6 +13,18 @@ namespace insat::service {
 /// Default LCM URL: multicast on this host only (ttl=0).
 inline constexpr const char* kDefaultLcmUrl = "udpm://239.255.76.67:7667?ttl=0";
 
+/// Bytes of UDP receive buffer asked for (WithReceiveBuffer).
+inline constexpr int kLcmReceiveBuffer = 4 << 20;
+
+/// `url` with a receive buffer of kLcmReceiveBuffer for a udpm URL that sets none: a Gen3 plan with
+/// its feedback law is a plan_t of 0.3–0.5 MB, which LCM sends as 64 kB fragments; the kernel's
+/// default buffer (net.core.rmem_default, 208 kB) drops fragments of such a burst, and the plan never
+/// arrives. The kernel caps the request at net.core.rmem_max (docs/messages.md, "Large messages").
+inline std::string WithReceiveBuffer(const std::string& url) {
+  if (url.rfind("udpm://", 0) != 0 || url.find("recv_buf_size=") != std::string::npos) return url;
+  return url + (url.find('?') == std::string::npos ? "?" : "&") + "recv_buf_size=" + std::to_string(kLcmReceiveBuffer);
+}
+
 struct Channels {
   std::string task = "INSAT_TASK";
   std::string ack = "INSAT_ACK";

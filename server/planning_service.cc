@@ -29,7 +29,7 @@ void ServiceOptions::Validate() const {
 }
 
 PlanningService::PlanningService(ServiceOptions options)
-    : options_(std::move(options)), lcm_(options_.lcm_url), drop_rng_(options_.drop_seed) {
+    : options_(std::move(options)), lcm_(WithReceiveBuffer(options_.lcm_url)), drop_rng_(options_.drop_seed) {
   options_.Validate();
   if (!lcm_.good()) throw std::runtime_error("cannot open LCM at '" + options_.lcm_url + "'");
   const Channels& c = options_.channels;

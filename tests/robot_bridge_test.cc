@@ -881,7 +881,11 @@ TEST_CASE("scripts/table1: two bridges, the table's numbers are the execution lo
   for (const char* run : {"braced", "freespace"}) {
     INFO(run);
     const nlohmann::json& r = t["runs"][run];
-    const nlohmann::json log = ReadJson(r["log_file"].get<std::string>());
+    // The committed JSON names the work directory as "<work-dir>" (no path of this machine).
+    std::string log_file = r["log_file"].get<std::string>();
+    REQUIRE(log_file.rfind("<work-dir>/", 0) == 0);
+    log_file = (dir / "work").string() + log_file.substr(std::string("<work-dir>").size());
+    const nlohmann::json log = ReadJson(log_file);
     CHECK(r["rms_torque"] == log["rms_torque"]);
     CHECK(r["scenario"] == log["scenario"]);
     double sum = 0.0;

@@ -11,6 +11,7 @@
 #include "core/insat_planner.h"
 #include "core/lattice.h"
 #include "core/mujoco_support.h"
+#include "core/plan_json.h"
 #include "core/robustness.h"
 #include "core/trajectory_json.h"
 #include "core/trajectory_validator.h"
@@ -213,6 +214,20 @@ TEST_CASE("a plan that fails its perturbed replays is not solved: the planner na
   CHECK_THAT(r.message, Catch::Contains("not robust") && Catch::Contains("start offset 0.1 rad"));
   REQUIRE(r.robustness.checked);
   CHECK_FALSE(r.robustness.robust);
+  // The fragile plan (insat-plan --out-fragile) keeps the law its replays ran and its nominal validation.
+  REQUIRE_FALSE(r.fragile_trajectory.x.empty());
+  CHECK(r.fragile_validation.feasible);  // nominally valid: only the perturbed replays failed
+  CHECK(r.fragile_trajectory.feedback.size() == r.fragile_trajectory.u.size());
+  CHECK((r.feedback_source == "lqr-along-plan" || r.feedback_source == "optimizer"));
+  PlanResult fragile = r;
+  fragile.trajectory = r.fragile_trajectory;
+  fragile.validation = r.fragile_validation;
+  const nlohmann::json j = PlanToJson(fragile, *scenario, options);
+  CHECK(j["max_torque_ratio"].get<double>() == r.fragile_validation.max_torque_ratio);
+  CHECK(j["max_torque_ratio"].get<double>() > 0.0);
+  CHECK(j["torque_headroom_kept"].get<double>() == Approx(1.0 - r.fragile_validation.max_torque_ratio));
+  CHECK(j["feedback_source"] == r.feedback_source);
+  CHECK(j["robustness"]["robust"] == false);
 }
 
 TEST_CASE("the validator holds a nominal within the headrooms and names the joint and time of the excess") {

@@ -192,6 +192,7 @@ ExecutionReport ExecutePlan(RobotInterface& robot, JointTorqueServo& servo, cons
   // The plan's feedback law: one torque per control interval from the state measured at its start.
   const bool law = options.feedback_law && plan.has_feedback();
   if (law) servo.set_pd_while_executing(options.servo_pd);
+  report.control = !law ? "feed-forward + joint PD" : options.servo_pd ? "feedback law + joint PD" : "feedback law";
   const int T = plan.intervals();
   long law_slot = -1;  // the control interval whose torque is held (after the end: hold intervals T, T+1, …)
   Eigen::VectorXd law_torque;

@@ -79,6 +79,9 @@ struct ExecutionReport {
   double final_error = 0.0;      ///< max |q_end − q_T| [rad]
   int ticks = 0;                 ///< servo periods run
   bool stopped = false;          ///< ended by the stop condition
+  /// How the torque was made: "feedback law" (the plan's, per control interval), "feedback law + joint PD"
+  /// (ExecutionOptions::servo_pd) or "feed-forward + joint PD" (a plan without a law, or --no-feedback-law).
+  std::string control;
 };
 
 /// Called after every servo period with the state the torque was computed for (its tau_measured
