@@ -24,6 +24,7 @@
 
 #include "client/execute_command.h"
 #include "client/parse_vector.h"
+#include "client/settings_flags.h"
 #include "client/task_client.h"
 #include "server/messages.h"
 
@@ -91,27 +92,20 @@ int main(int argc, char** argv) {
 
   auto* submit = app.add_subcommand("submit", "submit a task (a scenario file or name) and optionally wait for its plan");
   std::string scenario, start_text, goal_text, task_id, out;
-  double payload_mass = -1.0, eps = 0.0, resolution = 0.0, time_limit = 0.0, wait_timeout = 0.0;
-  int threads = 0, max_expansions = 0;
+  double payload_mass = -1.0, wait_timeout = 0.0;
+  int threads = 0;
   bool inline_xml = false, wait = false, quiet = false;
   submit->add_option("scenario", scenario, "scenario MJCF file, or a name the server finds in its --scenario-dir (planar_ledge)")->required();
   submit->add_option("--start", start_text, "start q (space-separated, at rest) instead of the 'start' keyframe");
   submit->add_option("--goal", goal_text, "goal q (space-separated, at rest) instead of the 'goal' keyframe");
   submit->add_option("--payload-mass", payload_mass, "payload mass override [kg] (default: the scenario's)");
   submit->add_option("--threads", threads, "planner threads (0: the server's)")->check(CLI::NonNegativeNumber);
-  submit->add_option("--eps", eps, "heuristic weight epsilon (0: the server's default)")->check(CLI::NonNegativeNumber);
-  submit->add_option("--resolution", resolution, "lattice resolution [rad] (0: default)")->check(CLI::NonNegativeNumber);
-  submit->add_option("--time-limit", time_limit, "planning time limit [s] (0: the server's)")->check(CLI::NonNegativeNumber);
-  submit->add_option("--max-expansions", max_expansions, "expansion budget (0: none)")->check(CLI::NonNegativeNumber);
-  std::string heuristic = "default";
-  double waypoint_tolerance = 0.0;
-  int segment_iterations = -1, whole_iterations = -1;
-  submit->add_option("--heuristic", heuristic, "euclidean, static-path, or default (the server's)")
-      ->check(CLI::IsMember({"default", "euclidean", "static-path"}));
-  submit->add_option("--waypoint-tolerance", waypoint_tolerance, "edges to intermediate lattice nodes validate this close [rad] (0: off)")
-      ->check(CLI::NonNegativeNumber);
-  submit->add_option("--segment-iterations", segment_iterations, "SCvx iterations of a segment O (with --whole-iterations)")->check(CLI::NonNegativeNumber);
-  submit->add_option("--whole-iterations", whole_iterations, "SCvx iterations of the whole trajectory O_w")->check(CLI::NonNegativeNumber);
+  std::string settings_file;
+  submit->add_option("--settings", settings_file,
+                     "planner settings from FILE (a JSON object of KEY: VALUE, or a plan.json: its \"options\"), sent with the "
+                     "task; the flags below override it; the server applies them over its own defaults");
+  nlohmann::json given_settings;
+  AddSettingFlags(*submit, given_settings, "Planner settings (sent to the server; unset: the server's defaults)");
   submit->add_flag("--inline", inline_xml, "send the scenario file's MJCF text instead of its path (<include>s resolve on the server)");
   submit->add_option("--task-id", task_id, "task id (default: host-pid-time-counter)");
   submit->add_flag("--wait", wait, "wait for the final plan, showing progress");
@@ -212,21 +206,21 @@ int main(int argc, char** argv) {
   task.task_id = task_id.empty() ? TaskClient::NewTaskId() : task_id;
   task.payload_mass = payload_mass;
   task.threads = threads;
-  task.epsilon = eps;
-  task.resolution = resolution;
-  task.time_limit = time_limit;
-  task.max_expansions = max_expansions;
-  task.heuristic = heuristic == "euclidean"     ? task_t::HEURISTIC_EUCLIDEAN
-                   : heuristic == "static-path" ? task_t::HEURISTIC_STATIC_PATH
-                                                : task_t::HEURISTIC_DEFAULT;
-  task.waypoint_tolerance = waypoint_tolerance;
-  if ((segment_iterations >= 0) != (whole_iterations >= 0)) {
-    fmt::print(stderr, "insat-client: give --segment-iterations and --whole-iterations together\n");
+  // The settings the task carries: the file's, then the flags'; each value checked here already
+  // (the server checks the whole over its defaults again).
+  try {
+    nlohmann::json settings = settings_file.empty() ? nlohmann::json::object() : ReadSettingsFile(settings_file);
+    for (const auto& [key, value] : given_settings.items()) settings[key] = value;
+    for (const auto& [key, value] : settings.items()) {
+      const PlannerSetting* row = FindPlannerSetting(key);
+      if (!row) throw std::invalid_argument(fmt::format("unknown setting '{}' (insat-plan --list-settings lists them)", key));
+      row->Check(value);
+    }
+    task.settings = settings.empty() ? std::string() : settings.dump();
+  } catch (const std::invalid_argument& e) {
+    fmt::print(stderr, "insat-client: {}\n", e.what());
     return 1;
   }
-  task.set_iterations = segment_iterations >= 0;
-  task.segment_iterations = std::max(segment_iterations, 0);
-  task.whole_iterations = std::max(whole_iterations, 0);
   try {
     namespace fs = std::filesystem;
     const bool local = fs::is_regular_file(scenario);

@@ -18,6 +18,7 @@
 #include <fmt/format.h>
 
 #include "client/parse_vector.h"
+#include "client/settings_flags.h"
 #include "core/baseline_planner.h"
 #include "core/insat_planner.h"
 #include "core/plan_json.h"
@@ -47,99 +48,18 @@ int main(int argc, char** argv) {
   CLI::App app{"Plan a scenario with INSAT (interleaved search and trajectory optimization) and write plan.json.\n"
                "Exit codes: 0 validated plan, 1 bad input, 2 no path, 3 time limit, 4 cancelled (Ctrl-C),\n"
                "5 invalid start or goal, 6 internal error."};
-  std::string file, out, start_text;
-  InsatOptions options = InsatOptions::Defaults();
+  std::string file, out, start_text, settings_file;
   int threads = 1;
-  double time_limit = 600.0;
   bool quiet = false;
-  app.add_option("scenario", file, "scenario MJCF file (configs/scenarios/*.xml)")->required()->check(CLI::ExistingFile);
+  app.add_option("scenario", file, "scenario MJCF file (configs/scenarios/*.xml)")->check(CLI::ExistingFile);
   app.add_option("--threads", threads, "worker threads K (the plan does not depend on K)")->check(CLI::Range(1, 256))->capture_default_str();
-  app.add_option("--eps", options.epsilon, "heuristic weight epsilon of Key = g + eps*h")->check(CLI::NonNegativeNumber)->capture_default_str();
-  app.add_option("--resolution", options.lattice.resolution, "lattice resolution delta [rad]")->check(CLI::PositiveNumber)->capture_default_str();
-  app.add_option("--time-limit", time_limit, "planning time limit [s]")->check(CLI::PositiveNumber)->capture_default_str();
-  app.add_option("--max-expansions", options.max_expansions, "stop after this many expansions (0: no limit)")->capture_default_str();
-  app.add_flag("--pair-successors", options.lattice.neighbour_pair_successors,
-               "also the successors q +- delta (e_j - e_j+1) of neighbouring joints (a long arm's translation in a narrow passage)");
-  app.add_option("--max-projection", options.lattice.max_projection_distance,
-                 "a contact projection may move a successor at most this far [rad, max-norm] (0: no bound)")
-      ->check(CLI::NonNegativeNumber)
-      ->capture_default_str();
-  app.add_option("--segment-iterations", options.segment.max_iterations, "SCvx iteration budget of one segment O")->check(CLI::NonNegativeNumber)->capture_default_str();
-  app.add_option("--whole-iterations", options.whole.max_iterations, "SCvx iteration budget of the warm-started O_w")->check(CLI::NonNegativeNumber)->capture_default_str();
-  app.add_option("--max-segment", options.max_segment_distance, "skip ancestors farther than this from a successor [rad, max-norm] (0: 2.5 x resolution)")->check(CLI::NonNegativeNumber)->capture_default_str();
-  app.add_option("--waypoint-tolerance", options.waypoint_tolerance, "an edge to a non-goal lattice node validates within this of it [rad, max-norm] (0: the goal tolerance)")->check(CLI::NonNegativeNumber)->capture_default_str();
-  app.add_option("--max-attempts", options.max_segment_attempts, "ancestors tried per successor (0: all within --max-segment)")->check(CLI::NonNegativeNumber)->capture_default_str();
-  std::string heuristic = "euclidean";
-  app.add_option("--heuristic", heuristic, "euclidean (the paper's) or static-path (a static lattice search first; experience-graph heuristic)")
-      ->check(CLI::IsMember({"euclidean", "static-path"}))->capture_default_str();
-  app.add_option("--static-eps", options.static_path_epsilon, "epsilon of the static path search")->check(CLI::Range(1.0, 1e6))->capture_default_str();
-  std::string static_direction = "forward";
-  app.add_option("--static-direction", static_direction,
-                 "static path search from the start (forward) or from the goal (backward: for goals in a narrow passage)")
-      ->check(CLI::IsMember({"forward", "backward"}))
-      ->capture_default_str();
-  app.add_option("--static-expansions", options.static_path_max_expansions, "budget of the static path search")->check(CLI::PositiveNumber)->capture_default_str();
-  app.add_option("--static-contact-cost", options.static_path_contact_cost,
-                 "static path search: added per step that ends in contact [rad] (0: path length alone; > 0 prefers free space)")
-      ->check(CLI::NonNegativeNumber)
-      ->capture_default_str();
-  std::string static_search = "lattice";
-  app.add_option("--static-search", static_search,
-                 "how the static path is searched: lattice (weighted A* on INSAT's lattice) or sampling (a bidirectional RRT "
-                 "with constrained straight steps, for long arms in narrow passages)")
-      ->check(CLI::IsMember({"lattice", "sampling"}))
-      ->capture_default_str();
-  app.add_option("--static-samples", options.static_rrt.max_samples, "sampling static search: its budget of samples")
-      ->check(CLI::PositiveNumber)->capture_default_str();
-  app.add_option("--static-step", options.static_rrt.step, "sampling static search: max-norm of one step [rad]")
-      ->check(CLI::PositiveNumber)->capture_default_str();
-  app.add_option("--static-snap", options.static_rrt.snap_distance,
-                 "sampling static search: a free-space step over the torque limit is put down on a surface this near [m] (0: never)")
-      ->check(CLI::NonNegativeNumber)->capture_default_str();
-  app.add_option("--static-torque-ratio", options.static_rrt.max_torque_ratio,
-                 "sampling static search: its nodes' static torque at most this fraction of a limit")
-      ->check(CLI::Range(0.01, 1.0))->capture_default_str();
-  app.add_option("--static-seed", options.static_rrt.seed, "sampling static search: the seed of its samples")->capture_default_str();
-  app.add_option("--static-restarts", options.static_path_restarts,
-                 "sampling static search: when the search's best h has not improved for --static-stall expansions, "
-                 "sample another static path (the next seed) and search afresh, at most this many times")
-      ->check(CLI::NonNegativeNumber)->capture_default_str();
-  app.add_option("--static-stall", options.static_path_stall_expansions, "see --static-restarts [expansions]")
-      ->check(CLI::PositiveNumber)->capture_default_str();
-  app.add_flag("--path-successors", options.static_path_successors,
-               "experience-graph shortcut successors: each expansion also tries the static path's next node");
-  app.add_option("--static-inflation", options.static_path_inflation, "experience-graph inflation: cost per rad off the static path")->check(CLI::Range(1.0, 1e6))->capture_default_str();
-  bool no_reuse = false;
-  app.add_flag("--no-reuse-attempts", no_reuse,
-               "run every ancestor-walk attempt even where an identical one ran before (default: take the earlier "
-               "result; the plan is the same, for measuring the memo)");
-  bool full_replays = false;
-  app.add_flag("--full-replays", full_replays,
-               "replay every failing candidate to its end (default: stop a validation replay at its first violated "
-               "limit; the verdicts and so the plan are the same, for measuring)");
-  bool no_refinement = false;
-  app.add_flag("--no-bracing-refinement", no_refinement,
-               "keep the search's plan as it is (default: RefineBracing lets the surfaces it touches carry load where "
-               "that validates with lower effort)");
-  app.add_option("--torque-headroom", options.torque_headroom,
-                 "the planned feed-forward stays within this fraction of each torque limit; the rest is the feedback law's")
-      ->check(CLI::Range(0.05, 1.0))->capture_default_str();
-  app.add_option("--motion-headroom", options.motion_headroom,
-                 "the planned velocities and accelerations stay within this fraction of their limits; the rest is for "
-                 "a perturbed execution")
-      ->check(CLI::Range(0.05, 1.0))->capture_default_str();
-  bool no_robustness = false, stop_on_fragile = false;
-  app.add_flag("--no-robustness", no_robustness,
-               "do not replay the plan found under perturbations (default: its feedback law in closed loop from a start "
-               "offset, with payload mass and friction changed, and read back from plan.json; a plan that fails is not solved)");
-  app.add_option("--robust-start-offset", options.robustness.start_offset, "perturbed replays: start offset per joint [rad] (0: none)")
-      ->check(CLI::Range(0.0, 0.1))->capture_default_str();
-  app.add_option("--robust-payload", options.robustness.payload_mass_change, "perturbed replays: payload mass change, relative, ± (0: none)")
-      ->check(CLI::Range(0.0, 0.99))->capture_default_str();
-  app.add_option("--robust-friction", options.robustness.friction_change, "perturbed replays: friction change, relative, ± (0: none)")
-      ->check(CLI::Range(0.0, 0.99))->capture_default_str();
-  app.add_flag("--stop-on-fragile", stop_on_fragile,
-               "end with no_path when the plan found fails its perturbed replays (default: search on for another)");
+  app.add_option("--settings", settings_file,
+                 "planner settings from FILE: a JSON object of KEY: VALUE, or a plan.json (its \"options\": plan with exactly "
+                 "its settings again); the flags below override it");
+  bool list_settings = false;
+  app.add_flag("--list-settings", list_settings, "print every planner setting (key, flag, unit, default, allowed values) as markdown and exit");
+  nlohmann::json given;
+  AddSettingFlags(app, given);
   app.add_option("--out", out, "write plan.json here (docs/plan-format.md)");
   std::string out_fragile;
   app.add_option("--out-fragile", out_fragile,
@@ -162,18 +82,27 @@ int main(int argc, char** argv) {
   app.add_option("--baseline-rrt-range", baseline.rrt_range, "baseline: RRT-Connect range [rad] (0: OMPL's default)")->check(CLI::NonNegativeNumber)->capture_default_str();
   app.add_option("--baseline-seed", baseline.seed, "baseline: random seed of RRT-Connect")->capture_default_str();
   CLI11_PARSE(app, argc, argv);
+  if (list_settings) {
+    fmt::print("{}", SettingsMarkdown());
+    return 0;
+  }
+  if (file.empty()) {
+    fmt::print(stderr, "insat-plan: a scenario file is required (--help)\n");
+    return 1;
+  }
   const bool use_baseline = planner_name == "baseline";
   if (endpoint_contact == "allow") baseline.endpoint_contact = BaselineOptions::EndpointContact::kAllowResting;
-  if (heuristic == "static-path") options.heuristic = InsatOptions::Heuristic::kStaticPath;
-  if (static_direction == "backward") options.static_path_direction = SearchDirection::kBackward;
-  if (static_search == "sampling") options.static_path_search = InsatOptions::StaticPathSearch::kSampling;
-  if (no_refinement) options.bracing_refinement = false;
-  if (no_robustness) options.robustness.enabled = false;
-  if (stop_on_fragile) options.search_on_fragile = false;
-  if (no_reuse) options.reuse_attempts = false;
-  if (full_replays) {
-    for (ScvxOptions* o : {&options.segment, &options.whole}) o->validation.stop_at_first_violation = false;
+  // The settings: the defaults, then --settings FILE, then the flags; one check (ApplySettings).
+  PlannerConfiguration configuration;
+  try {
+    if (!settings_file.empty()) ApplySettings(ReadSettingsFile(settings_file), configuration);
+    ApplySettings(given, configuration);
+  } catch (const std::invalid_argument& e) {
+    fmt::print(stderr, "insat-plan: {}\n", e.what());
+    return 1;
   }
+  const InsatOptions& options = configuration.options;
+  const double time_limit = configuration.time_limit;
 
   std::shared_ptr<const Scenario> scenario;
   try {
@@ -284,7 +213,7 @@ int main(int argc, char** argv) {
       fmt::print(stderr, "insat-plan: cannot write {}\n", out);
       return 1;
     }
-    nlohmann::json j = PlanToJson(result, *scenario, options);
+    nlohmann::json j = PlanToJson(result, *scenario, configuration);
     if (use_baseline) {
       j["planner"] = "baseline";
       j["options"] = {{"rrt_time", baseline.rrt_time}, {"collision_margin", baseline.collision_margin},
@@ -306,8 +235,8 @@ int main(int argc, char** argv) {
       unrefined.trajectory = result.search_trajectory;
       unrefined.validation = result.search_validation;
     }
-    InsatOptions as_searched = options;
-    as_searched.bracing_refinement = false;
+    PlannerConfiguration as_searched = configuration;
+    as_searched.options.bracing_refinement = false;
     f << PlanToJson(unrefined, *scenario, as_searched).dump(1) << "\n";
     fmt::print(stderr, "  wrote {} (the search's plan before the bracing refinement)\n", out_unrefined);
   }
@@ -320,7 +249,7 @@ int main(int argc, char** argv) {
     PlanResult fragile = result;
     fragile.trajectory = result.fragile_trajectory;
     fragile.validation = result.fragile_validation;
-    nlohmann::json j = PlanToJson(fragile, *scenario, options);
+    nlohmann::json j = PlanToJson(fragile, *scenario, configuration);
     j["fragile"] = true;
     f << j.dump(1) << "\n";
     fmt::print(stderr, "  wrote {} (the last plan that reached the goal but failed its perturbed replays: not a plan)\n", out_fragile);

@@ -19,6 +19,7 @@ add_library(insat_core
   static_rrt.cc
   insat_planner.cc
   plan_json.cc
+  planner_settings.cc
 )
 target_include_directories(insat_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(insat_core

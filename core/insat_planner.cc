@@ -535,10 +535,14 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
         }
       }
       // Per successor, the rank of the farthest ancestor that succeeded so far; the first successor
-      // (in order) that reached the goal. Successors after it cannot change the result.
+      // (in order) that reached the goal. Successors after it cannot change the result — unless the
+      // search goes on past a goal edge whose plan fails its perturbed replays (search_on_fragile):
+      // then every successor is run, or which of them ran would depend on the threads' timing (the
+      // fold goes on to the successors after a fragile goal edge).
       std::vector<std::atomic<int>> first_success(successors.size());
       for (auto& f : first_success) f.store(std::numeric_limits<int>::max());
       std::atomic<int> first_goal{std::numeric_limits<int>::max()};
+      const bool goal_may_not_end = options_.robustness.enabled && options_.search_on_fragile;
       auto lower_to = [](std::atomic<int>& value, int v) {
         int current = value.load();
         while (v < current && !value.compare_exchange_weak(current, v)) {
@@ -557,7 +561,7 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
           attempt.reused = true;
           if (attempt.found) {
             lower_to(first_success[static_cast<size_t>(j)], rank);
-            if (edge.goal) lower_to(first_goal, j);
+            if (edge.goal && !goal_may_not_end) lower_to(first_goal, j);
           }
         }
       }
@@ -574,7 +578,7 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
           attempt = std::move(done);
           if (attempt.found) {
             lower_to(first_success[static_cast<size_t>(j)], attempt.rank);
-            if (edge.goal) lower_to(first_goal, j);
+            if (edge.goal && !goal_may_not_end) lower_to(first_goal, j);
           }
         } catch (const std::exception& e) {
           attempt.ran = true;

@@ -26,16 +26,6 @@ std::vector<std::string> SurfaceNames(const Scenario& scenario, std::uint64_t ma
   return names;
 }
 
-nlohmann::json RobustnessOptionsJson(const RobustnessOptions& o) {
-  return {{"enabled", o.enabled},
-          {"start_offset", o.start_offset},
-          {"start_patterns", o.start_patterns},
-          {"payload_mass_change", o.payload_mass_change},
-          {"friction_change", o.friction_change},
-          {"plan_file", o.plan_file},
-          {"stop_at_first_failure", o.stop_at_first_failure}};
-}
-
 nlohmann::json RobustnessJson(const RobustnessReport& report) {
   nlohmann::json replays = nlohmann::json::array();
   for (const PerturbedReplay& r : report.replays) {
@@ -50,7 +40,7 @@ nlohmann::json RobustnessJson(const RobustnessReport& report) {
   return {{"robust", report.robust}, {"message", report.message}, {"seconds", report.seconds}, {"replays", std::move(replays)}};
 }
 
-nlohmann::json PlanToJson(const PlanResult& result, const Scenario& scenario, const InsatOptions& options) {
+nlohmann::json PlanToJson(const PlanResult& result, const Scenario& scenario, const PlannerConfiguration& configuration) {
   const PlanStats& s = result.stats;
   const Trajectory& traj = result.trajectory;
   nlohmann::json j;
@@ -62,24 +52,7 @@ nlohmann::json PlanToJson(const PlanResult& result, const Scenario& scenario, co
   j["threads"] = s.threads;
   j["planning_time_s"] = s.wall_seconds;
   j["payload_mass"] = scenario.payload_mass();
-  j["options"] = {{"epsilon", options.epsilon},
-                  {"resolution", options.lattice.resolution},
-                  {"beta", options.lattice.surface_band},
-                  {"max_segment_distance", options.max_segment_distance},
-                  {"heuristic", options.heuristic == InsatOptions::Heuristic::kStaticPath ? "static-path" : "euclidean"},
-                  {"static_path_direction", options.static_path_direction == SearchDirection::kBackward ? "backward" : "forward"},
-                  {"pair_successors", options.lattice.neighbour_pair_successors},
-                  {"static_path_search", options.static_path_search == InsatOptions::StaticPathSearch::kSampling ? "sampling" : "lattice"},
-                  {"static_path_seed", options.static_rrt.seed},
-                  {"path_successors", options.static_path_successors},
-                  {"static_path_restarts", options.static_path_restarts},
-                  {"static_path_stall_expansions", options.static_path_stall_expansions},
-                  {"reuse_attempts", options.reuse_attempts},
-                  {"bracing_refinement", options.bracing_refinement},
-                  {"torque_headroom", options.torque_headroom},
-                  {"motion_headroom", options.motion_headroom},
-                  {"search_on_fragile", options.search_on_fragile},
-                  {"robustness", RobustnessOptionsJson(options.robustness)}};
+  j["options"] = SettingsJson(configuration);
   j["stats"] = {{"expansions", s.expansions},
                 {"generated", s.generated},
                 {"pruned", s.pruned},

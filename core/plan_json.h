@@ -7,15 +7,20 @@
 #include <nlohmann/json.hpp>
 
 #include "core/insat_planner.h"
+#include "core/planner_settings.h"
 
 namespace insat {
 
-/// The plan.json document of a result (a failed result has empty arrays and says why).
-nlohmann::json PlanToJson(const PlanResult& result, const Scenario& scenario, const InsatOptions& options);
+/// The plan.json document of a result (a failed result has empty arrays and says why); its "options"
+/// are every setting of `configuration` (SettingsJson), so that `insat-plan --settings plan.json`
+/// plans with exactly them again.
+nlohmann::json PlanToJson(const PlanResult& result, const Scenario& scenario, const PlannerConfiguration& configuration);
+inline nlohmann::json PlanToJson(const PlanResult& result, const Scenario& scenario, const InsatOptions& options) {
+  return PlanToJson(result, scenario, PlannerConfiguration{options});
+}
 
-/// plan.json's "robustness" (the perturbed closed-loop replays) and options.robustness.
+/// plan.json's "robustness" (the perturbed closed-loop replays).
 nlohmann::json RobustnessJson(const RobustnessReport& report);
-nlohmann::json RobustnessOptionsJson(const RobustnessOptions& options);
 
 /// The names of the contact surfaces set in a per-interval bitmask (Trajectory::contact).
 std::vector<std::string> SurfaceNames(const Scenario& scenario, std::uint64_t mask);

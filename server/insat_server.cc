@@ -10,6 +10,7 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include "core/planner_settings.h"
 #include "server/planning_service.h"
 
 using namespace insat;
@@ -41,8 +42,24 @@ int main(int argc, char** argv) {
   app.add_option("--drop-incoming", options.drop_incoming, "testing: drop this fraction of received requests")->check(CLI::Range(0.0, 0.95));
   app.add_option("--drop-outgoing", options.drop_outgoing, "testing: drop this fraction of published acks and plans")->check(CLI::Range(0.0, 0.95));
   app.add_option("--drop-seed", options.drop_seed, "testing: seed of the message dropping");
+  std::string settings_file;
+  app.add_option("--settings", settings_file,
+                 "the server's default planner settings from FILE (a JSON object of KEY: VALUE, docs/settings.md, or a "
+                 "plan.json: its \"options\"); a task's own settings apply over them; --time-limit overrides the file's");
   app.add_flag("--quiet", quiet, "no log lines");
   CLI11_PARSE(app, argc, argv);
+  if (!settings_file.empty()) {
+    try {
+      PlannerConfiguration configuration{options.defaults.options, options.defaults.time_limit};
+      const double time_limit = options.defaults.time_limit;
+      ApplySettings(ReadSettingsFile(settings_file), configuration);
+      options.defaults.options = configuration.options;
+      options.defaults.time_limit = app.count("--time-limit") > 0 ? time_limit : configuration.time_limit;
+    } catch (const std::invalid_argument& e) {
+      fmt::print(stderr, "insat-server: {}\n", e.what());
+      return 1;
+    }
+  }
   options.defaults.max_threads = threads;
   options.verbose = !quiet;
 

@@ -8,6 +8,7 @@
 #include <fmt/format.h>
 
 #include "core/plan_json.h"
+#include "core/planner_settings.h"
 #include "core/trajectory_json.h"
 #include "server/channels.h"
 
@@ -41,14 +42,6 @@ std::filesystem::path ResolveScenario(const std::string& path, const std::filesy
   std::string tried;
   for (const auto& c : candidates) tried += (tried.empty() ? "" : ", ") + c.string();
   throw TaskRejected(insat::plan_t::INVALID_REQUEST, fmt::format("scenario '{}' not found (tried {})", path, tried));
-}
-
-// A task option: 0 selects the server's default; negative or non-finite is refused.
-double OrDefault(double value, double fallback, const char* field) {
-  if (!std::isfinite(value) || value < 0.0) {
-    throw TaskRejected(insat::plan_t::INVALID_REQUEST, fmt::format("{} must be finite and >= 0 (got {})", field, value));
-  }
-  return value > 0.0 ? value : fallback;
 }
 
 nlohmann::json Row(const std::vector<double>& v) { return nlohmann::json(v); }
@@ -170,41 +163,25 @@ PreparedTask PrepareTask(const insat::task_t& task, const ServiceDefaults& defau
   p.payload_mass = scenario.payload_mass();
   p.scenario = std::make_shared<const Scenario>(std::move(scenario));
 
-  // Planner options.
+  // Planner settings: the server's defaults, then the task's (one check: ApplySettings).
   if (task.threads < 0) throw TaskRejected(plan_t::INVALID_REQUEST, fmt::format("threads must be >= 0 (got {})", task.threads));
-  if (task.max_expansions < 0) {
-    throw TaskRejected(plan_t::INVALID_REQUEST, fmt::format("max_expansions must be >= 0 (got {})", task.max_expansions));
-  }
   p.threads = task.threads == 0 ? defaults.max_threads : std::min(task.threads, defaults.max_threads);
-  p.options = defaults.options;
-  p.options.epsilon = OrDefault(task.epsilon, defaults.options.epsilon, "epsilon");
-  p.options.lattice.resolution = OrDefault(task.resolution, defaults.options.lattice.resolution, "resolution");
-  p.time_limit = OrDefault(task.time_limit, defaults.time_limit, "time_limit");
-  if (task.max_expansions > 0) p.options.max_expansions = task.max_expansions;
-  switch (task.heuristic) {
-    case insat::task_t::HEURISTIC_DEFAULT: break;
-    case insat::task_t::HEURISTIC_EUCLIDEAN: p.options.heuristic = InsatOptions::Heuristic::kEuclidean; break;
-    case insat::task_t::HEURISTIC_STATIC_PATH: p.options.heuristic = InsatOptions::Heuristic::kStaticPath; break;
-    default:
-      throw TaskRejected(plan_t::INVALID_REQUEST, fmt::format("heuristic {} is not one of 0 (default), 1 (euclidean), "
-                                                              "2 (static path)", static_cast<int>(task.heuristic)));
-  }
-  if (!std::isfinite(task.waypoint_tolerance) || task.waypoint_tolerance < 0.0) {
-    throw TaskRejected(plan_t::INVALID_REQUEST, fmt::format("waypoint_tolerance must be finite and >= 0 (got {})", task.waypoint_tolerance));
-  }
-  if (task.waypoint_tolerance > 0.0) p.options.waypoint_tolerance = task.waypoint_tolerance;
-  if (task.set_iterations) {
-    if (task.segment_iterations < 0 || task.whole_iterations < 0) {
-      throw TaskRejected(plan_t::INVALID_REQUEST, "segment_iterations and whole_iterations must be >= 0");
+  PlannerConfiguration configuration{defaults.options, defaults.time_limit};
+  if (!task.settings.empty()) {
+    nlohmann::json settings;
+    try {
+      settings = nlohmann::json::parse(task.settings);
+    } catch (const nlohmann::json::exception& e) {
+      throw TaskRejected(plan_t::INVALID_REQUEST, fmt::format("settings: not JSON ({})", e.what()));
     }
-    p.options.segment.max_iterations = task.segment_iterations;
-    p.options.whole.max_iterations = task.whole_iterations;
+    try {
+      ApplySettings(settings, configuration);
+    } catch (const std::invalid_argument& e) {
+      throw TaskRejected(plan_t::INVALID_REQUEST, e.what());
+    }
   }
-  try {
-    p.options.Validate();
-  } catch (const std::exception& e) {
-    throw TaskRejected(plan_t::INVALID_REQUEST, fmt::format("planner options: {}", e.what()));
-  }
+  p.options = configuration.options;
+  p.time_limit = configuration.time_limit;
   return p;
 }
 
@@ -229,9 +206,7 @@ insat::plan_t PlanMessage(const PlanResult& result, const PreparedTask& task, do
   m.scenario_path = task.scenario_path;
   m.scenario_xml = task.scenario_xml;
   m.payload_mass = task.payload_mass;
-  m.epsilon = task.options.epsilon;
-  m.resolution = task.options.lattice.resolution;
-  m.time_limit = task.time_limit;
+  m.settings = SettingsJson(PlannerConfiguration{task.options, task.time_limit}).dump();
   const PlanStats& s = result.stats;
   m.threads = s.threads;
   m.planning_time = s.wall_seconds;
@@ -302,7 +277,14 @@ nlohmann::json PlanMessageToJson(const insat::plan_t& m) {
   j["queue_time_s"] = m.queue_time;
   j["payload_mass"] = m.payload_mass;
   if (!m.scenario_xml.empty()) j["scenario_xml"] = m.scenario_xml;
-  j["options"] = {{"epsilon", m.epsilon}, {"resolution", m.resolution}, {"time_limit", m.time_limit}};
+  j["options"] = nlohmann::json::object();
+  if (!m.settings.empty()) {
+    try {
+      j["options"] = nlohmann::json::parse(m.settings);
+    } catch (const nlohmann::json::exception&) {
+      j["options"] = nlohmann::json::object();  // a foreign writer's; the plan itself is still written
+    }
+  }
   j["stats"] = {{"expansions", m.expansions},
                 {"generated", m.generated},
                 {"pruned", m.pruned},
@@ -338,7 +320,6 @@ nlohmann::json PlanMessageToJson(const insat::plan_t& m) {
   j["goal_error"] = m.goal_error;
   j["contact_fraction"] = m.contact_fraction;
   j["effort"] = m.effort;
-  j["options"]["torque_headroom"] = m.torque_headroom;
   if (m.status == insat::plan_t::SOLVED) j["torque_headroom_kept"] = 1.0 - m.max_torque_ratio;
   if (!m.robustness.empty()) {
     try {
@@ -463,9 +444,7 @@ insat::plan_t PlanJsonToMessage(const nlohmann::json& j) {
   const nlohmann::json* options = Find(j, "options");
   if (options && !options->is_object()) Bad("options", "not an object");
   const nlohmann::json& o = options ? *options : kEmpty;
-  m.epsilon = OptNumber(o, "epsilon", 0.0, "options.");
-  m.resolution = OptNumber(o, "resolution", 0.0, "options.");
-  m.time_limit = OptNumber(o, "time_limit", 0.0, "options.");
+  m.settings = options && !o.empty() ? o.dump() : std::string();
   const nlohmann::json* stats = Find(j, "stats");
   if (stats && !stats->is_object()) Bad("stats", "not an object");
   const nlohmann::json& st = stats ? *stats : kEmpty;

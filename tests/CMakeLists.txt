@@ -24,6 +24,7 @@ insat_add_test(interior_point_qp_solver_test)
 add_subdirectory(bench)
 insat_add_test(insat_planner_test)
 insat_add_test(robustness_test)
+insat_add_test(planner_settings_test)
 
 # The planner issue's proof, end to end through the insat-plan command (about 5 minutes on 2 cores;
 # scheduled first with a high COST so that the rest of the suite runs beside it).
@@ -101,3 +102,7 @@ add_test(NAME insat_inspect_configuration_rejects_bad_input
          COMMAND insat-inspect ${PROJECT_SOURCE_DIR}/configs/scenarios/hyper9_tube_step.xml --configuration "0 1 x")
 set_tests_properties(insat_inspect_configuration_rejects_bad_input PROPERTIES
                      PASS_REGULAR_EXPRESSION "'x' is not a finite number")
+
+# docs/settings.md holds the table `insat-plan --list-settings` prints (the one settings table).
+add_test(NAME settings_doc_current
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_settings_doc.sh $<TARGET_FILE:insat-plan> ${PROJECT_SOURCE_DIR}/docs/settings.md)

@@ -199,3 +199,43 @@ TEST_CASE("insat-plan's plan for the ledge's last phase is a policy: feedback la
     for (const auto& x : perturbed.x) CHECK((x.tail(n).cwiseAbs().array() <= loaded.limits().velocity.array()).all());
   }
 }
+
+TEST_CASE("insat-plan --settings plan.json plans with exactly the plan's settings again: the same plan") {
+  const auto dir = std::filesystem::path(INSAT_BINARY_DIR) / "test-scratch" / fmt::format("insat-plan-settings-{}", getpid());
+  std::filesystem::create_directories(dir);
+  const std::string scenario_file = test::ScenarioPath("planar_ledge");
+  const std::string exe = std::string(INSAT_BINARY_DIR) + "/client/insat-plan";
+  const std::string first = (dir / "first.json").string(), again = (dir / "again.json").string();
+  // Settings away from their defaults, from the command line ...
+  test::ChildProcess plan(exe,
+                          {scenario_file, "--start", "-1.5707963 0 0 -0.6 0", "--threads", "2", "--torque-headroom", "0.9",
+                           "--epsilon", "4", "--robust-friction", "0.1", "--no-bracing-refinement", "--out", first},
+                          (dir / "first.log").string());
+  REQUIRE(plan.WaitExit(300.0));
+  INFO(plan.log());
+  REQUIRE(plan.exit_code() == 0);
+  const nlohmann::json a = nlohmann::json::parse(std::ifstream(first));
+  CHECK(a["options"]["torque_headroom"] == 0.9);
+  CHECK(a["options"]["epsilon"] == 4.0);
+  CHECK(a["options"]["bracing_refinement"] == false);
+  CHECK(a["options"]["time_limit"] == 600.0);
+  // ... and back from its plan.json alone, on 1 thread.
+  test::ChildProcess replan(exe, {scenario_file, "--start", "-1.5707963 0 0 -0.6 0", "--settings", first, "--out", again},
+                            (dir / "again.log").string());
+  REQUIRE(replan.WaitExit(300.0));
+  INFO(replan.log());
+  REQUIRE(replan.exit_code() == 0);
+  const nlohmann::json b = nlohmann::json::parse(std::ifstream(again));
+  CHECK(b["options"] == a["options"]);
+  CHECK(b["u"] == a["u"]);
+  CHECK(b["q"] == a["q"]);
+  CHECK(b["feedback"] == a["feedback"]);
+  // A bad settings file is refused naming the key, before any planning.
+  const std::string bad = (dir / "bad.json").string();
+  std::ofstream(bad) << R"({"torque_headroom": 0.9, "waypoint_tolerence": 0.05})";
+  test::ChildProcess refused(exe, {scenario_file, "--settings", bad}, (dir / "bad.log").string());
+  REQUIRE(refused.WaitExit(30.0));
+  CHECK(refused.exit_code() == 1);
+  CHECK_THAT(refused.log(), Catch::Contains("unknown setting 'waypoint_tolerence'"));
+  std::filesystem::remove_all(dir);
+}

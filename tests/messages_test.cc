@@ -12,6 +12,7 @@
 
 #include "core/insat_planner.h"
 #include "core/plan_json.h"
+#include "core/planner_settings.h"
 #include "insat/plan_t.hpp"
 #include "server/messages.h"
 #include "test_paths.h"
@@ -36,9 +37,7 @@ void CheckSamePlan(plan_t a, plan_t b) {
   CHECK(a.scenario_path == b.scenario_path);
   CHECK(a.scenario_xml == b.scenario_xml);
   CHECK(a.payload_mass == b.payload_mass);
-  CHECK(a.epsilon == b.epsilon);
-  CHECK(a.resolution == b.resolution);
-  CHECK(a.time_limit == b.time_limit);
+  CHECK(a.settings == b.settings);
   CHECK(a.threads == b.threads);
   CHECK(a.planning_time == b.planning_time);
   CHECK(a.queue_time == b.queue_time);
@@ -91,9 +90,13 @@ plan_t FullPlan() {
   m.scenario_path = "/abs/configs/scenarios/gen3_cabinets.xml";
   m.scenario_xml = "<mujoco model=\"x\"/>";
   m.payload_mass = 2.5 + 1e-15;
-  m.epsilon = 1.0 / 3.0;
-  m.resolution = 0.1 + 0.2;
-  m.time_limit = 600.0;
+  {
+    PlannerConfiguration c;  // every setting, some at values that need all 17 digits
+    c.options.epsilon = 1.0 / 3.0;
+    c.options.lattice.resolution = 0.1 + 0.2;
+    c.options.torque_headroom = 0.9;
+    m.settings = SettingsJson(c).dump();
+  }
   m.threads = 3;
   m.planning_time = std::sqrt(2.0);
   m.queue_time = 1e-300;

@@ -263,3 +263,30 @@ TEST_CASE("the headroom binds every trajectory the planner validates") {
   INFO(r.message);
   CHECK_FALSE(r.solved());
 }
+
+TEST_CASE("a search that goes on past fragile plans is the same for 1 and 2 threads") {
+  // Every plan to the goal fails its replays here (0.1 rad start offsets), so the search goes on
+  // past each goal edge; the successors after it in the same expansion must be run for any thread
+  // count (not only where a second thread happened to start them).
+  auto scenario = LedgeInstance();
+  InsatOptions options = InsatOptions::Defaults();
+  options.robustness.start_offset = 0.1;
+  options.max_expansions = 8;
+  PlanStats stats[2];
+  for (int k = 0; k < 2; ++k) {
+    std::shared_ptr<ThreadPool> pool = k == 0 ? nullptr : std::make_shared<ThreadPool>(2);
+    InsatPlanner planner(scenario, options, pool);
+    const PlanResult r = planner.Plan(StopCondition::AfterSeconds(600));
+    INFO(r.message);
+    CHECK_FALSE(r.solved());
+    stats[k] = r.stats;
+  }
+  REQUIRE(stats[0].fragile_plans > 0);
+  CHECK(stats[1].fragile_plans == stats[0].fragile_plans);
+  CHECK(stats[1].expansions == stats[0].expansions);
+  CHECK(stats[1].generated == stats[0].generated);
+  CHECK(stats[1].optimizations == stats[0].optimizations);
+  CHECK(stats[1].optimizations_succeeded == stats[0].optimizations_succeeded);
+  CHECK(stats[1].optimizations_reused == stats[0].optimizations_reused);
+  CHECK(stats[1].open_size == stats[0].open_size);
+}

@@ -21,6 +21,7 @@
 #include "client/task_client.h"
 #include "core/insat_planner.h"
 #include "core/plan_json.h"
+#include "core/planner_settings.h"
 #include "insat/cancel_t.hpp"
 #include "insat/execution_t.hpp"
 #include "insat/robot_status_t.hpp"
@@ -71,7 +72,7 @@ task_t LongTask(const std::string& id) {
   t.task_id = id;
   t.scenario_path = test::ScenarioPath("planar_ledge");
   t.payload_mass = -1.0;
-  t.time_limit = 120.0;
+  t.settings = R"({"time_limit": 120})";
   return t;
 }
 
@@ -153,6 +154,28 @@ TEST_CASE("submit -> plan: the server plans a task and the plan is the in-proces
   CHECK(c["status"] == "solved");
   CHECK(c["q"] == a["q"]);
   CHECK(c["u"] == a["u"]);
+  // Its settings: every one, the server's defaults (the planner's).
+  CHECK(c["options"] == SettingsJson(PlannerConfiguration{InsatOptions::Defaults(), 600.0}));
+
+  // A task's settings reach the planner: insat-client's flags, carried as task_t.settings, and the
+  // plan the in-process planner makes with the same settings.
+  const auto tuned = ScratchDir() / "client-plan-tuned.json";
+  const int rc_tuned = test::RunProgram(Binary("client/insat-client"),
+                                        {"--lcm-url", server.net.url, "--channel-prefix", server.net.prefix, "submit", "planar_ledge",
+                                         "--start", "-1.5707963 0 0 0 -0.1", "--torque-headroom", "0.9", "--epsilon", "3",
+                                         "--wait", "--out", tuned.string()},
+                                        (ScratchDir() / "client-tuned.log").string(), 60.0);
+  CHECK(rc_tuned == 0);
+  const nlohmann::json d = nlohmann::json::parse(std::ifstream(tuned));
+  CHECK(d["options"]["torque_headroom"] == 0.9);
+  CHECK(d["options"]["epsilon"] == 3.0);
+  CHECK(d["max_torque_ratio"].get<double>() <= 0.9 + 1e-9);
+  PlannerConfiguration same;
+  ApplySettings(nlohmann::json{{"torque_headroom", 0.9}, {"epsilon", 3.0}}, same);
+  InsatPlanner tuned_planner(shared, same.options);
+  const PlanResult tuned_local = tuned_planner.Plan();
+  REQUIRE(tuned_local.solved());
+  CHECK(d["u"] == PlanToJson(tuned_local, *shared, same)["u"]);
 }
 
 namespace {
@@ -324,17 +347,23 @@ TEST_CASE("bad input is answered with what is wrong, and the server keeps servin
   t.start_q[0] = 10.0;
   add("out-of-limit-start", t, plan_t::INVALID_START, "start");
   t = TrivialTask("");
-  t.time_limit = -1.0;
-  add("negative-time-limit", t, plan_t::INVALID_REQUEST, "time_limit");
+  t.settings = R"({"time_limit": -1})";
+  add("negative-time-limit", t, plan_t::INVALID_REQUEST, "setting time_limit: -1 is not allowed");
   t = TrivialTask("");
   t.payload_mass = std::numeric_limits<double>::infinity();
   add("infinite-payload", t, plan_t::INVALID_REQUEST, "payload_mass");
   t = TrivialTask("");
-  t.heuristic = 7;
-  add("unknown-heuristic", t, plan_t::INVALID_REQUEST, "heuristic 7");
+  t.settings = R"({"heuristic": "manhattan"})";
+  add("unknown-heuristic", t, plan_t::INVALID_REQUEST, "one of euclidean, static-path");
   t = TrivialTask("");
-  t.waypoint_tolerance = 0.5;  // must stay below resolution / 2
+  t.settings = R"({"waypoint_tolerance": 0.5})";  // must stay below resolution / 2
   add("waypoint-tolerance-too-large", t, plan_t::INVALID_REQUEST, "waypoint_tolerance");
+  t = TrivialTask("");
+  t.settings = R"({"torque_hedroom": 0.9})";
+  add("unknown-setting", t, plan_t::INVALID_REQUEST, "unknown setting 'torque_hedroom'");
+  t = TrivialTask("");
+  t.settings = "{not json";
+  add("settings-not-json", t, plan_t::INVALID_REQUEST, "settings: not JSON");
   for (auto& c : cases) client.Submit(c.task);
 
   // A message of another type on the task channel, and garbage bytes.
