@@ -18,6 +18,7 @@ add_library(insat_core
   lattice.cc
   static_rrt.cc
   insat_planner.cc
+  plan_result.cc
   plan_json.cc
   planner_settings.cc
 )

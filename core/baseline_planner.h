@@ -37,7 +37,6 @@
 
 #include "core/collocation.h"
 #include "core/contact_dynamics.h"
-#include "core/insat_planner.h"
 #include "core/planner.h"
 #include "core/trajectory_validator.h"
 

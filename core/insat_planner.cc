@@ -25,19 +25,6 @@ double Since(Clock::time_point t0) { return std::chrono::duration<double>(Clock:
 constexpr double kInf = std::numeric_limits<double>::infinity();
 }  // namespace
 
-std::string_view ToString(PlanStatus status) {
-  switch (status) {
-    case PlanStatus::kSolved: return "solved";
-    case PlanStatus::kTimeout: return "timeout";
-    case PlanStatus::kCancelled: return "cancelled";
-    case PlanStatus::kInvalidStart: return "invalid_start";
-    case PlanStatus::kInvalidGoal: return "invalid_goal";
-    case PlanStatus::kNoPath: return "no_path";
-    case PlanStatus::kInternalError: return "internal_error";
-  }
-  return "unknown";
-}
-
 double EffortCost(const Trajectory& trajectory, const JointLimits& limits) {
   double J = 0.0;
   for (const auto& u : trajectory.u) J += trajectory.dt * u.cwiseQuotient(limits.torque).squaredNorm();

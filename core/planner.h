@@ -4,17 +4,14 @@
 // scenario the planner was made for, from its start to its goal, and returns a PlanResult whose
 // trajectory (when kSolved) has been validated in plain MuJoCo (core/trajectory_validator.h).
 //
-// PlanResult, PlanProgress and PlanStatus are defined in core/insat_planner.h (they predate this
-// interface); this header includes it at its end, so including either header gives both.
+// PlanResult, PlanProgress and PlanStatus: core/plan_result.h (planner-neutral).
 
 #include <functional>
 
+#include "core/plan_result.h"
 #include "core/stop_condition.h"
 
 namespace insat {
-
-struct PlanResult;
-struct PlanProgress;
 
 class Planner {
  public:
@@ -27,5 +24,3 @@ class Planner {
 };
 
 }  // namespace insat
-
-#include "core/insat_planner.h"  // PlanResult, PlanProgress, PlanStatus
