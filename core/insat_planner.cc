@@ -47,7 +47,7 @@ InsatOptions InsatOptions::Defaults() {
 }
 
 void InsatOptions::Validate() const {
-  if (!(epsilon >= 0.0) || !std::isfinite(epsilon)) throw std::invalid_argument("InsatOptions: epsilon must be >= 0");
+  if (!(epsilon >= 0.0) || !std::isfinite(epsilon)) throw std::invalid_argument(fmt::format("InsatOptions: epsilon must be >= 0 (got {})", epsilon));
   if (!(static_path_epsilon >= 1.0) || !(static_path_inflation >= 1.0) || static_path_max_expansions < 1 ||
       !(static_path_contact_cost >= 0.0)) {
     throw std::invalid_argument("InsatOptions: static_path_epsilon and static_path_inflation must be >= 1, max expansions >= 1, contact cost >= 0");
@@ -58,14 +58,19 @@ void InsatOptions::Validate() const {
   if (!(reopen_margin >= 0.0 && reopen_margin < 1.0)) throw std::invalid_argument("InsatOptions: reopen_margin must be in [0, 1)");
   if (goal_hold_intervals < 0) throw std::invalid_argument("InsatOptions: goal_hold_intervals must be >= 0");
   if (!(waypoint_tolerance >= 0.0) || !(waypoint_tolerance < 0.5 * lattice.resolution)) {
-    throw std::invalid_argument("InsatOptions: waypoint_tolerance must be in [0, resolution/2)");
+    throw std::invalid_argument(fmt::format("InsatOptions: waypoint_tolerance must be in [0, resolution/2) = [0, {:g}) (got {:g})",
+                                            0.5 * lattice.resolution, waypoint_tolerance));
   }
   if (static_path_restarts < 0 || static_path_stall_expansions < 1) {
     throw std::invalid_argument("InsatOptions: static_path_restarts must be >= 0 and static_path_stall_expansions >= 1");
   }
   if (max_segment_attempts < 0) throw std::invalid_argument("InsatOptions: max_segment_attempts must be >= 0");
-  if (!(torque_headroom > 0.0 && torque_headroom <= 1.0)) throw std::invalid_argument("InsatOptions: torque_headroom must be in (0, 1]");
-  if (!(motion_headroom > 0.0 && motion_headroom <= 1.0)) throw std::invalid_argument("InsatOptions: motion_headroom must be in (0, 1]");
+  if (!(torque_headroom > 0.0 && torque_headroom <= 1.0)) {
+    throw std::invalid_argument(fmt::format("InsatOptions: torque_headroom must be in (0, 1] (got {})", torque_headroom));
+  }
+  if (!(motion_headroom > 0.0 && motion_headroom <= 1.0)) {
+    throw std::invalid_argument(fmt::format("InsatOptions: motion_headroom must be in (0, 1] (got {})", motion_headroom));
+  }
   robustness.Validate();
   if (max_expansions < 0) throw std::invalid_argument("InsatOptions: max_expansions must be >= 0");
   segment.Validate();
