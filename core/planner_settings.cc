@@ -18,7 +18,7 @@ using Type = PlannerSetting::Type;
 template <typename Access>
 PlannerSetting Number(std::string key, std::string unit, double min, double max, std::string help, Access access) {
   PlannerSetting s{std::move(key), Type::kNumber, std::move(unit), std::move(help), min, max, {}, nullptr, nullptr};
-  s.get = [access](const PlannerConfiguration& c) { return Json(access(const_cast<PlannerConfiguration&>(c))); };
+  s.get = [access](const PlannerConfiguration& c) { return Json(access(c)); };
   s.set = [access](PlannerConfiguration& c, const Json& v) { access(c) = v.get<double>(); };
   return s;
 }
@@ -26,9 +26,9 @@ PlannerSetting Number(std::string key, std::string unit, double min, double max,
 template <typename Access>
 PlannerSetting Int(std::string key, std::string unit, double min, double max, std::string help, Access access) {
   PlannerSetting s{std::move(key), Type::kInt, std::move(unit), std::move(help), min, max, {}, nullptr, nullptr};
-  s.get = [access](const PlannerConfiguration& c) { return Json(access(const_cast<PlannerConfiguration&>(c))); };
+  s.get = [access](const PlannerConfiguration& c) { return Json(access(c)); };
   s.set = [access](PlannerConfiguration& c, const Json& v) {
-    using T = std::remove_reference_t<decltype(access(c))>;
+    using T = std::remove_reference_t<decltype(access(c))>;  // the field's own type
     access(c) = static_cast<T>(v.get<double>());
   };
   return s;
@@ -37,7 +37,7 @@ PlannerSetting Int(std::string key, std::string unit, double min, double max, st
 template <typename Access>
 PlannerSetting Bool(std::string key, std::string help, Access access) {
   PlannerSetting s{std::move(key), Type::kBool, "", std::move(help), 0, 0, {}, nullptr, nullptr};
-  s.get = [access](const PlannerConfiguration& c) { return Json(access(const_cast<PlannerConfiguration&>(c))); };
+  s.get = [access](const PlannerConfiguration& c) { return Json(access(c)); };
   s.set = [access](PlannerConfiguration& c, const Json& v) { access(c) = v.get<bool>(); };
   return s;
 }
@@ -47,7 +47,7 @@ template <typename T, typename Access>
 PlannerSetting Choice(std::string key, std::vector<std::string> names, std::vector<T> values, std::string help, Access access) {
   PlannerSetting s{std::move(key), Type::kChoice, "", std::move(help), 0, 0, names, nullptr, nullptr};
   s.get = [access, names, values](const PlannerConfiguration& c) {
-    const T v = access(const_cast<PlannerConfiguration&>(c));
+    const T v = access(c);
     for (size_t i = 0; i < values.size(); ++i) {
       if (values[i] == v) return Json(names[i]);
     }
@@ -65,80 +65,80 @@ std::vector<PlannerSetting> MakeTable() {
   std::vector<PlannerSetting> t;
   // The search (Alg. 1).
   t.push_back(Number("epsilon", "", 0, 1e6, "heuristic weight ε of Key = g + ε·h",
-                     [](PlannerConfiguration& c) -> double& { return c.options.epsilon; }));
+                     [](auto& c) -> auto& { return c.options.epsilon; }));
   t.push_back(Number("resolution", "rad", 1e-3, 3.2, "lattice resolution δ per joint",
-                     [](PlannerConfiguration& c) -> double& { return c.options.lattice.resolution; }));
+                     [](auto& c) -> auto& { return c.options.lattice.resolution; }));
   t.push_back(Number("beta", "m", 0, 0.1, "β of Eq. 7: a lattice node within this of a surface is projected onto it",
-                     [](PlannerConfiguration& c) -> double& { return c.options.lattice.surface_band; }));
+                     [](auto& c) -> auto& { return c.options.lattice.surface_band; }));
   t.push_back(Number("time_limit", "s", 1e-3, 1e7, "planning time limit",
-                     [](PlannerConfiguration& c) -> double& { return c.time_limit; }));
+                     [](auto& c) -> auto& { return c.time_limit; }));
   t.push_back(Int("max_expansions", "", 0, 1e9, "stop after this many expansions (0: no limit)",
-                  [](PlannerConfiguration& c) -> int& { return c.options.max_expansions; }));
+                  [](auto& c) -> auto& { return c.options.max_expansions; }));
   t.push_back(Bool("pair_successors",
                    "also the successors q ± δ(e_j − e_j+1) of neighbouring joints (a long arm's translation in a narrow passage)",
-                   [](PlannerConfiguration& c) -> bool& { return c.options.lattice.neighbour_pair_successors; }));
+                   [](auto& c) -> auto& { return c.options.lattice.neighbour_pair_successors; }));
   t.push_back(Number("max_projection", "rad", 0, 3.2, "a contact projection may move a successor at most this far (max-norm; 0: no bound)",
-                     [](PlannerConfiguration& c) -> double& { return c.options.lattice.max_projection_distance; }));
+                     [](auto& c) -> auto& { return c.options.lattice.max_projection_distance; }));
   t.push_back(Number("max_segment", "rad", 0, 100, "skip ancestors farther than this from a successor (max-norm; 0: 2.5 × resolution)",
-                     [](PlannerConfiguration& c) -> double& { return c.options.max_segment_distance; }));
+                     [](auto& c) -> auto& { return c.options.max_segment_distance; }));
   t.push_back(Number("waypoint_tolerance", "rad", 0, 1.6,
                      "an edge to a lattice node other than the goal validates within this of it (max-norm; 0: the goal tolerance; < resolution/2)",
-                     [](PlannerConfiguration& c) -> double& { return c.options.waypoint_tolerance; }));
+                     [](auto& c) -> auto& { return c.options.waypoint_tolerance; }));
   t.push_back(Int("max_attempts", "", 0, 1e6, "ancestors tried per successor (0: all within max_segment)",
-                  [](PlannerConfiguration& c) -> int& { return c.options.max_segment_attempts; }));
+                  [](auto& c) -> auto& { return c.options.max_segment_attempts; }));
   // The trajectory optimizer (SCvx).
   t.push_back(Int("segment_iterations", "", 0, 1000, "SCvx iteration budget of one segment O (0: the braced seed, tracked)",
-                  [](PlannerConfiguration& c) -> int& { return c.options.segment.max_iterations; }));
+                  [](auto& c) -> auto& { return c.options.segment.max_iterations; }));
   t.push_back(Int("whole_iterations", "", 0, 1000, "SCvx iteration budget of the warm-started whole trajectory O_w",
-                  [](PlannerConfiguration& c) -> int& { return c.options.whole.max_iterations; }));
+                  [](auto& c) -> auto& { return c.options.whole.max_iterations; }));
   // The heuristic and the static path.
   t.push_back(Choice<InsatOptions::Heuristic>(
       "heuristic", {"euclidean", "static-path"}, {InsatOptions::Heuristic::kEuclidean, InsatOptions::Heuristic::kStaticPath},
       "h: the paper's Euclidean distance to the goal, or the experience-graph heuristic of a static path searched first",
-      [](PlannerConfiguration& c) -> InsatOptions::Heuristic& { return c.options.heuristic; }));
+      [](auto& c) -> auto& { return c.options.heuristic; }));
   t.push_back(Number("static_eps", "", 1, 1e6, "ε of the static path search",
-                     [](PlannerConfiguration& c) -> double& { return c.options.static_path_epsilon; }));
+                     [](auto& c) -> auto& { return c.options.static_path_epsilon; }));
   t.push_back(Choice<SearchDirection>("static_direction", {"forward", "backward"}, {SearchDirection::kForward, SearchDirection::kBackward},
                                       "static path search from the start, or from the goal (for goals in a narrow passage)",
-                                      [](PlannerConfiguration& c) -> SearchDirection& { return c.options.static_path_direction; }));
+                                      [](auto& c) -> auto& { return c.options.static_path_direction; }));
   t.push_back(Int("static_expansions", "", 1, 1e9, "budget of the lattice static path search",
-                  [](PlannerConfiguration& c) -> int& { return c.options.static_path_max_expansions; }));
+                  [](auto& c) -> auto& { return c.options.static_path_max_expansions; }));
   t.push_back(Number("static_contact_cost", "rad", 0, 1e6,
                      "static path search: added per step that ends in contact (0: path length alone; > 0 prefers free space)",
-                     [](PlannerConfiguration& c) -> double& { return c.options.static_path_contact_cost; }));
+                     [](auto& c) -> auto& { return c.options.static_path_contact_cost; }));
   t.push_back(Choice<InsatOptions::StaticPathSearch>(
       "static_search", {"lattice", "sampling"}, {InsatOptions::StaticPathSearch::kLattice, InsatOptions::StaticPathSearch::kSampling},
       "how the static path is searched: weighted A* on INSAT's lattice, or a bidirectional RRT with constrained straight steps",
-      [](PlannerConfiguration& c) -> InsatOptions::StaticPathSearch& { return c.options.static_path_search; }));
+      [](auto& c) -> auto& { return c.options.static_path_search; }));
   t.push_back(Int("static_samples", "", 1, 1e9, "sampling static search: its budget of samples",
-                  [](PlannerConfiguration& c) -> int& { return c.options.static_rrt.max_samples; }));
+                  [](auto& c) -> auto& { return c.options.static_rrt.max_samples; }));
   t.push_back(Number("static_step", "rad", 1e-4, 1, "sampling static search: max-norm of one step",
-                     [](PlannerConfiguration& c) -> double& { return c.options.static_rrt.step; }));
+                     [](auto& c) -> auto& { return c.options.static_rrt.step; }));
   t.push_back(Number("static_snap", "m", 0, 1,
                      "sampling static search: a free-space step over the torque limit is put down on a surface this near (0: never)",
-                     [](PlannerConfiguration& c) -> double& { return c.options.static_rrt.snap_distance; }));
+                     [](auto& c) -> auto& { return c.options.static_rrt.snap_distance; }));
   t.push_back(Number("static_torque_ratio", "", 0.01, 1, "sampling static search: its nodes' static torque at most this fraction of a limit",
-                     [](PlannerConfiguration& c) -> double& { return c.options.static_rrt.max_torque_ratio; }));
+                     [](auto& c) -> auto& { return c.options.static_rrt.max_torque_ratio; }));
   t.push_back(Int("static_seed", "", 0, 9007199254740992.0, "sampling static search: the seed of its samples",
-                  [](PlannerConfiguration& c) -> std::uint64_t& { return c.options.static_rrt.seed; }));
+                  [](auto& c) -> auto& { return c.options.static_rrt.seed; }));
   t.push_back(Int("static_restarts", "", 0, 1000,
                   "sampling static search: when the best h has not improved for static_stall expansions, sample another path "
                   "(the next seed) and search afresh, at most this many times",
-                  [](PlannerConfiguration& c) -> int& { return c.options.static_path_restarts; }));
+                  [](auto& c) -> auto& { return c.options.static_path_restarts; }));
   t.push_back(Int("static_stall", "", 1, 1e9, "see static_restarts [expansions]",
-                  [](PlannerConfiguration& c) -> int& { return c.options.static_path_stall_expansions; }));
+                  [](auto& c) -> auto& { return c.options.static_path_stall_expansions; }));
   t.push_back(Bool("path_successors", "experience-graph shortcut successors: each expansion also tries the static path's next node",
-                   [](PlannerConfiguration& c) -> bool& { return c.options.static_path_successors; }));
+                   [](auto& c) -> auto& { return c.options.static_path_successors; }));
   t.push_back(Number("static_inflation", "", 1, 1e6, "experience-graph inflation: cost per rad off the static path",
-                     [](PlannerConfiguration& c) -> double& { return c.options.static_path_inflation; }));
+                     [](auto& c) -> auto& { return c.options.static_path_inflation; }));
   // Bookkeeping that changes no plan.
   t.push_back(Bool("reuse_attempts",
                    "take an ancestor-walk attempt's earlier result where an identical one ran before (the plan is the same)",
-                   [](PlannerConfiguration& c) -> bool& { return c.options.reuse_attempts; }));
+                   [](auto& c) -> auto& { return c.options.reuse_attempts; }));
   PlannerSetting full = Bool("full_replays",
                              "replay every failing candidate to its end (default: stop a validation replay at its first violated "
                              "limit; the verdicts, and so the plan, are the same; for measuring)",
-                             [](PlannerConfiguration& c) -> bool& { return c.options.segment.validation.stop_at_first_violation; });
+                             [](auto& c) -> auto& { return c.options.segment.validation.stop_at_first_violation; });
   full.get = [](const PlannerConfiguration& c) { return Json(!c.options.segment.validation.stop_at_first_violation); };
   full.set = [](PlannerConfiguration& c, const Json& v) {
     for (ScvxOptions* s : {&c.options.segment, &c.options.whole}) s->validation.stop_at_first_violation = !v.get<bool>();
@@ -147,34 +147,34 @@ std::vector<PlannerSetting> MakeTable() {
   // After the search.
   t.push_back(Bool("bracing_refinement",
                    "RefineBracing on the search's plan: the surfaces it touches carry load where that validates with lower effort",
-                   [](PlannerConfiguration& c) -> bool& { return c.options.bracing_refinement; }));
+                   [](auto& c) -> auto& { return c.options.bracing_refinement; }));
   // Plans are policies (issue 16).
   t.push_back(Number("torque_headroom", "", 0.05, 1,
                      "the planned feed-forward stays within this fraction of each torque limit; the rest is the feedback law's",
-                     [](PlannerConfiguration& c) -> double& { return c.options.torque_headroom; }));
+                     [](auto& c) -> auto& { return c.options.torque_headroom; }));
   t.push_back(Number("motion_headroom", "", 0.05, 1,
                      "the planned velocities and accelerations stay within this fraction of their limits",
-                     [](PlannerConfiguration& c) -> double& { return c.options.motion_headroom; }));
+                     [](auto& c) -> auto& { return c.options.motion_headroom; }));
   t.push_back(Bool("robustness",
                    "replay the plan found in closed loop under perturbations (start offset, payload, friction, plan.json read "
                    "back); a plan that fails is not solved",
-                   [](PlannerConfiguration& c) -> bool& { return c.options.robustness.enabled; }));
+                   [](auto& c) -> auto& { return c.options.robustness.enabled; }));
   t.push_back(Number("robust_start_offset", "rad", 0, 0.1, "perturbed replays: start offset per joint (0: none)",
-                     [](PlannerConfiguration& c) -> double& { return c.options.robustness.start_offset; }));
+                     [](auto& c) -> auto& { return c.options.robustness.start_offset; }));
   t.push_back(Int("robust_start_patterns", "", 0, 4, "perturbed replays: sign patterns of the start offset (+, −, + −, − +)",
-                  [](PlannerConfiguration& c) -> int& { return c.options.robustness.start_patterns; }));
+                  [](auto& c) -> auto& { return c.options.robustness.start_patterns; }));
   t.push_back(Number("robust_payload", "", 0, 0.99, "perturbed replays: payload mass change, relative, ± (0: none)",
-                     [](PlannerConfiguration& c) -> double& { return c.options.robustness.payload_mass_change; }));
+                     [](auto& c) -> auto& { return c.options.robustness.payload_mass_change; }));
   t.push_back(Number("robust_friction", "", 0, 0.99, "perturbed replays: friction change, relative, ± (0: none)",
-                     [](PlannerConfiguration& c) -> double& { return c.options.robustness.friction_change; }));
+                     [](auto& c) -> auto& { return c.options.robustness.friction_change; }));
   t.push_back(Bool("robust_plan_file", "perturbed replays: also the plan read back from its plan.json text",
-                   [](PlannerConfiguration& c) -> bool& { return c.options.robustness.plan_file; }));
+                   [](auto& c) -> auto& { return c.options.robustness.plan_file; }));
   t.push_back(Bool("robust_stop_at_first_failure", "perturbed replays: end at the first that fails (the verdict is the same)",
-                   [](PlannerConfiguration& c) -> bool& { return c.options.robustness.stop_at_first_failure; }));
+                   [](auto& c) -> auto& { return c.options.robustness.stop_at_first_failure; }));
   PlannerSetting stop = Bool("stop_on_fragile",
                              "end with no_path naming the perturbation when the plan found fails its perturbed replays (default: "
                              "search on for another)",
-                             [](PlannerConfiguration& c) -> bool& { return c.options.search_on_fragile; });
+                             [](auto& c) -> auto& { return c.options.search_on_fragile; });
   stop.get = [](const PlannerConfiguration& c) { return Json(!c.options.search_on_fragile); };
   stop.set = [](PlannerConfiguration& c, const Json& v) { c.options.search_on_fragile = !v.get<bool>(); };
   t.push_back(std::move(stop));
