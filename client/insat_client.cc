@@ -276,13 +276,13 @@ int main(int argc, char** argv) {
   auto on_progress = [&](const progress_t& p) {
     if (quiet) return;
     if (live) {
-      fmt::print(stderr, "\r\033[K[insat-client] {:.1f}/{:.0f} s  expansions {}  OPEN {}  best h {:.3f} rad  optimizations {}",
-                 p.elapsed, p.time_limit, p.expansions, p.open_size, p.best_heuristic, p.optimizations);
+      fmt::print(stderr, "\r\033[K[insat-client] {:.1f}/{:.0f} s  expansions {}  OPEN {}  best h {:.3f} rad  optimizations {}  {}",
+                 p.elapsed, p.time_limit, p.expansions, p.open_size, p.best_heuristic, p.optimizations, p.phase);
       std::fflush(stderr);
     } else if (std::chrono::steady_clock::now() - last_line > std::chrono::seconds(5)) {
       last_line = std::chrono::steady_clock::now();
-      fmt::print(stderr, "[insat-client] {:.1f} s  expansions {}  OPEN {}  best h {:.3f} rad  optimizations {}\n", p.elapsed,
-                 p.expansions, p.open_size, p.best_heuristic, p.optimizations);
+      fmt::print(stderr, "[insat-client] {:.1f} s  expansions {}  OPEN {}  best h {:.3f} rad  optimizations {}  {}\n", p.elapsed,
+                 p.expansions, p.open_size, p.best_heuristic, p.optimizations, p.phase);
     }
   };
   // Wait in slices so that Ctrl-C cancels the task and a silent server is noticed.

@@ -145,12 +145,23 @@ int main(int argc, char** argv) {
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
     }
   });
+  // The progress line: live on a terminal; otherwise (a log) one line at most every 10 s and one
+  // whenever the phase changes.
   const bool live = !quiet && isatty(fileno(stderr));
+  double last_line = -1e9;
+  std::string last_phase;
   auto progress = [&](const PlanProgress& p) {
-    if (!live) return;
-    fmt::print(stderr, "\r\033[K[insat-plan] {:.1f} s  expansions {}  OPEN {}  best h {:.3f} rad  optimizations {}",
-               p.elapsed_seconds, p.expansions, p.open_size, p.best_heuristic, p.optimizations);
-    std::fflush(stderr);
+    if (quiet) return;
+    if (live) {
+      fmt::print(stderr, "\r\033[K[insat-plan] {:.1f} s  expansions {}  OPEN {}  best h {:.3f} rad  optimizations {}  {}",
+                 p.elapsed_seconds, p.expansions, p.open_size, p.best_heuristic, p.optimizations, p.phase);
+      std::fflush(stderr);
+    } else if (p.elapsed_seconds - last_line >= 10.0 || p.phase != last_phase) {
+      last_line = p.elapsed_seconds;
+      last_phase = p.phase;
+      fmt::print(stderr, "[insat-plan] {:.1f} s  expansions {}  OPEN {}  best h {:.3f} rad  optimizations {}  {}\n", p.elapsed_seconds,
+                 p.expansions, p.open_size, p.best_heuristic, p.optimizations, p.phase);
+    }
   };
   if (use_baseline) {
     fmt::print(stderr, "insat-plan: {} ({} DoF), baseline (RRT-Connect {} s + direct collocation), torque limit scale {}, time limit {} s\n",
@@ -180,15 +191,18 @@ int main(int argc, char** argv) {
                s.whole_optimization_seconds, s.seed_seconds, s.rollout_seconds, s.linearize_seconds, s.qp_seconds);
   }
   if (options.heuristic == InsatOptions::Heuristic::kStaticPath) {
-    const bool sampling = options.static_path_search == InsatOptions::StaticPathSearch::kSampling;
-    fmt::print(stderr, "  static path search ({}): {} {} ({} lattice checks) in {:.1f} s, {}\n", sampling ? "sampling" : "lattice",
-               s.static_path_expansions, sampling ? "samples" : "expansions", s.static_path_evaluations, s.static_path_seconds,
-               s.static_path_nodes > 0 ? fmt::format("path of {} nodes", s.static_path_nodes) : std::string("no path (Euclidean heuristic used)"));
+    const char* kind = options.static_path_search == InsatOptions::StaticPathSearch::kSampling  ? "sampling"
+                       : options.static_path_search == InsatOptions::StaticPathSearch::kLattice ? "lattice"
+                                                                                                 : "portfolio";
+    fmt::print(stderr, "  static path search ({}): {} expansions and samples ({} lattice checks) in {:.1f} s, {}\n", kind,
+               s.static_path_expansions, s.static_path_evaluations, s.static_path_seconds,
+               s.static_path_nodes > 0 ? fmt::format("the last search on a path of {} nodes, round {}", s.static_path_nodes, s.static_path_round)
+                                       : std::string("no path (Euclidean heuristic used)"));
     if (s.static_path_restarts > 0) {
-      fmt::print(stderr, "  static path restarts: {} (no better h for {} expansions on the path before)\n", s.static_path_restarts,
-                 options.static_path_stall_expansions);
+      fmt::print(stderr, "  handed on to another static path {} time(s) (no better h for {} expansions, or OPEN empty)\n",
+                 s.static_path_restarts, options.static_path_stall_expansions);
     }
-    if (options.static_path_successors) {
+    if (s.path_successors > 0) {
       fmt::print(stderr, "  shortcut successors onto the static path: {} tried, {} reached\n", s.path_successors, s.path_successors_reached);
     }
   }

@@ -31,6 +31,42 @@ double EffortCost(const Trajectory& trajectory, const JointLimits& limits) {
   return J;
 }
 
+std::string StaticPathRound::Name() const {
+  const std::string name = search == InsatOptions::StaticPathSearch::kSampling ? fmt::format("sampled path (seed {})", seed)
+                                                                                : fmt::format("lattice path (contact cost {:g})", contact_cost);
+  return coarse ? name + ", coarse lattice" : name;
+}
+
+std::vector<StaticPathRound> StaticPathRounds(const InsatOptions& options) {
+  using Search = InsatOptions::StaticPathSearch;
+  std::vector<StaticPathRound> rounds;
+  if (options.heuristic != InsatOptions::Heuristic::kStaticPath) return rounds;
+  const Search search = options.static_path_search;
+  if (search == Search::kLattice || search == Search::kPortfolio) {
+    rounds.push_back({Search::kLattice, false, options.static_path_contact_cost, 0, options.static_path_successors});
+  }
+  if (search == Search::kPortfolio && options.static_path_free_space_cost != options.static_path_contact_cost) {
+    rounds.push_back({Search::kLattice, false, options.static_path_free_space_cost, 0, options.static_path_successors});
+  }
+  if (search == Search::kSampling || search == Search::kPortfolio) {
+    // The portfolio's sampled paths take their shortcut successors: a sampled path's steps turn many
+    // joints together, which single-joint lattice steps only approximate.
+    const bool shortcuts = options.static_path_successors || search == Search::kPortfolio;
+    for (int k = 0; k <= options.static_path_restarts; ++k) {
+      rounds.push_back({Search::kSampling, false, 0.0, options.static_rrt.seed + static_cast<std::uint64_t>(k), shortcuts});
+    }
+  }
+  if (search == Search::kPortfolio && options.coarse_lattice_factor > 1.0) {
+    const size_t fine = rounds.size();
+    for (size_t r = 0; r < fine; ++r) {
+      StaticPathRound coarse = rounds[r];
+      coarse.coarse = true;
+      rounds.push_back(coarse);
+    }
+  }
+  return rounds;
+}
+
 InsatOptions InsatOptions::Defaults() {
   InsatOptions o;
   for (ScvxOptions* s : {&o.segment, &o.whole}) {
@@ -39,10 +75,27 @@ InsatOptions InsatOptions::Defaults() {
     s->validation.stop_at_first_violation = true;  // the search needs verdicts, not whole failed replays
   }
   // Budgets in iterations, never in seconds: a plan must not depend on timing or the thread count.
-  // Most edges validate from the cold seed (0 iterations); a failing edge costs the whole budget.
-  o.segment.max_iterations = 3;
+  // 0: the braced cold seed, tracked, is the edge (its SCvx iterations, 3 and 2 before issue 17,
+  // rescued no edge on the measured scenarios and halved the expansions per second: gen3_cabinets
+  // 31 expansions in 278 s vs 58 in 122 s, 1 thread; docs/BENCHMARKS.md, "Portfolio"). SCvx paying
+  // for itself is issue 18's work; until then --segment-iterations / --whole-iterations turn it on.
+  o.segment.max_iterations = 0;
   o.segment.horizon_retries = 0;
-  o.whole.max_iterations = 2;
+  o.whole.max_iterations = 0;
+  return o;
+}
+
+InsatOptions InsatOptions::Resolved() const {
+  InsatOptions o = *this;
+  const double delta = o.lattice.resolution;
+  if (o.max_segment_distance == 0.0) o.max_segment_distance = 2.5 * delta;
+  if (o.waypoint_tolerance == 0.0) o.waypoint_tolerance = 0.25 * delta;
+  if (o.lattice.max_projection_distance == 0.0) o.lattice.max_projection_distance = 0.5 * delta;
+  // The headroom binds every trajectory the planner validates (O, O_w, the refinement via segment's).
+  for (ScvxOptions* s : {&o.segment, &o.whole}) {
+    s->validation.torque_headroom = o.torque_headroom;
+    s->validation.motion_headroom = o.motion_headroom;
+  }
   return o;
 }
 
@@ -63,6 +116,11 @@ void InsatOptions::Validate() const {
   }
   if (static_path_restarts < 0 || static_path_stall_expansions < 1) {
     throw std::invalid_argument("InsatOptions: static_path_restarts must be >= 0 and static_path_stall_expansions >= 1");
+  }
+  if (!(coarse_lattice_factor >= 1.0) || !std::isfinite(coarse_lattice_factor) ||
+      !(coarse_lattice_factor * lattice.resolution <= 3.2)) {
+    throw std::invalid_argument(fmt::format("InsatOptions: coarse_lattice_factor must be >= 1 with factor × resolution <= 3.2 (got {:g})",
+                                            coarse_lattice_factor));
   }
   if (max_segment_attempts < 0) throw std::invalid_argument("InsatOptions: max_segment_attempts must be >= 0");
   if (!(torque_headroom > 0.0 && torque_headroom <= 1.0)) {
@@ -141,15 +199,15 @@ struct InsatPlanner::Attempt {
 InsatPlanner::InsatPlanner(std::shared_ptr<const Scenario> scenario, const InsatOptions& options,
                            std::shared_ptr<TaskRunner> runner)
     : scenario_(std::move(scenario)),
-      options_(options),
-      lattice_((options.Validate(), scenario_), LatticeFor(options)),
+      options_((options.Validate(), options.Resolved())),
+      lattice_(scenario_, LatticeFor(options_)),
       runner_(runner ? std::move(runner) : std::make_shared<SerialRunner>()) {
-  if (options_.max_segment_distance == 0.0) options_.max_segment_distance = 2.5 * options_.lattice.resolution;
-  // The headroom binds every trajectory the planner validates (O, O_w, the refinement via segment's).
-  options_.segment.validation.torque_headroom = options_.torque_headroom;
-  options_.whole.validation.torque_headroom = options_.torque_headroom;
-  options_.segment.validation.motion_headroom = options_.motion_headroom;
-  options_.whole.validation.motion_headroom = options_.motion_headroom;
+  if (options_.static_path_search == InsatOptions::StaticPathSearch::kPortfolio && options_.coarse_lattice_factor > 1.0) {
+    LatticeOptions coarse = LatticeFor(options_);
+    coarse.resolution *= options_.coarse_lattice_factor;
+    coarse.max_projection_distance *= options_.coarse_lattice_factor;
+    coarse_lattice_ = std::make_unique<Lattice>(scenario_, coarse);
+  }
   const int K = runner_->workers();
   if (K < 1) throw std::invalid_argument("InsatPlanner: the task runner has no workers");
   for (int k = 0; k < K; ++k) {
@@ -165,17 +223,42 @@ InsatPlanner::InsatPlanner(std::shared_ptr<const Scenario> scenario, const Insat
 
 InsatPlanner::~InsatPlanner() = default;
 
+StaticPath InsatPlanner::SearchStaticPath(const StaticPathRound& round, mjData& scratch, const StopCondition& stop,
+                                          PlanStats& stats, bool trace) const {
+  StaticPath path;
+  if (round.search == InsatOptions::StaticPathSearch::kSampling) {
+    StaticRrtOptions sampling = options_.static_rrt;
+    sampling.spacing = std::max(LatticeOf(round).options().resolution, sampling.step);  // path nodes one lattice step apart
+    sampling.seed = round.seed;
+    path = FindStaticPathRrt(LatticeOf(round), scratch, sampling, [&] { return stop.ShouldStop(); });
+  } else {
+    path = FindStaticPath(LatticeOf(round), scratch, options_.static_path_epsilon, options_.static_path_max_expansions,
+                          [&] { return stop.ShouldStop(); }, round.contact_cost, options_.static_path_direction);
+  }
+  stats.static_path_expansions += path.expansions;
+  stats.static_path_seconds += path.seconds;
+  stats.static_path_evaluations += path.evaluations;
+  if (trace) {
+    fmt::print(stderr, "[insat] {}: {} nodes, {} expansions, {:.1f} s\n", round.Name(), path.q.size(), path.expansions, path.seconds);
+    for (size_t k = 0; k < path.q.size(); ++k) {
+      std::string qs;
+      for (Eigen::Index j = 0; j < path.q[k].size(); ++j) qs += fmt::format(" {:.3f}", path.q[k][j]);
+      fmt::print(stderr, "[insat] static path {:2d} q=[{} ] cost-to-go {:.3f}\n", k, qs, path.cost_to_go[k]);
+    }
+  }
+  return path;
+}
+
 int InsatPlanner::threads() const { return runner_->workers(); }
 
 InsatPlanner::Attempt InsatPlanner::TryAncestor(Worker& worker, int a, const SegmentTarget& target, bool goal,
-                                                const StopCondition& stop) {
+                                                double waypoint_tolerance, const StopCondition& stop) {
   const auto t0 = Clock::now();
   Attempt attempt;
   attempt.ran = true;
   // Edges to x^G are held to the validation's goal tolerance; edges to other lattice nodes to the
   // waypoint tolerance where one is set (the optimizers are this worker's own).
-  const double tolerance = goal || options_.waypoint_tolerance <= 0.0 ? options_.segment.validation.goal_tolerance
-                                                                      : options_.waypoint_tolerance;
+  const double tolerance = goal ? options_.segment.validation.goal_tolerance : waypoint_tolerance;
   for (ScvxOptimizer* o : {worker.segment.get(), worker.whole.get()}) {
     if (o->options().validation.goal_tolerance != tolerance) {
       ScvxOptions changed = o->options();
@@ -305,7 +388,7 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
     stats.wall_seconds = Since(t_start);
     stats.search_seconds = std::max(0.0, stats.wall_seconds - worker_wall);
     if (progress) {
-      progress({stats.expansions, stats.open_size, stats.optimizations, stats.best_heuristic, stats.wall_seconds});
+      progress({stats.expansions, stats.open_size, stats.optimizations, stats.best_heuristic, stats.wall_seconds, "done"});
     }
     return result;
   };
@@ -339,100 +422,177 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
   // The attempt memo (reuse_attempts): (the ancestor's trajectory serial, x^G or not, the target q,
   // bit for bit) → the attempt's outcome. Serials are never reused, so it outlives the rounds (the
   // start's attempts hold in every round).
-  using AttemptKey = std::tuple<std::int64_t, bool, std::vector<double>>;
+  using AttemptKey = std::tuple<std::int64_t, bool, double, std::vector<double>>;  // (+ the waypoint tolerance)
   // Goal trajectories that failed their perturbed replays (a memo answer shares the trajectory).
   std::set<std::shared_ptr<const Trajectory>> fragile;  // kept alive: the pointers stay unique
   std::map<AttemptKey, Attempt> memo;
   std::int64_t trajectory_serials = 0;
+  double waypoint_tolerance = options_.waypoint_tolerance;  // the current round's lattice's
   auto memo_key = [&](int a, const Edge& edge) {
     const Eigen::VectorXd& q = edge.target.q;
-    return AttemptKey{nodes_[static_cast<size_t>(a)].trajectory_serial, edge.goal, std::vector<double>(q.data(), q.data() + q.size())};
+    return AttemptKey{nodes_[static_cast<size_t>(a)].trajectory_serial, edge.goal, edge.goal ? 0.0 : waypoint_tolerance,
+                      std::vector<double>(q.data(), q.data() + q.size())};
   };
 
-  // Rounds: one, or with static_path_restarts, another static path (the next seed) and a fresh
-  // search whenever the best h has not improved for static_path_stall_expansions expansions.
-  for (int round = 0;; ++round) {
-    nodes_.clear();
-    // The heuristic: the paper's straight line, or the experience-graph heuristic of a static path.
-    StaticPath static_path;
-    if (options_.heuristic == InsatOptions::Heuristic::kStaticPath) {
-      if (options_.static_path_search == InsatOptions::StaticPathSearch::kSampling) {
-        StaticRrtOptions sampling = options_.static_rrt;
-        sampling.spacing = std::max(options_.lattice.resolution, sampling.step);  // path nodes one lattice step apart
-        sampling.seed += static_cast<std::uint64_t>(round);
-        static_path = FindStaticPathRrt(lattice_, scratch, sampling, [&] { return stop.ShouldStop(); });
-      } else {
-        static_path = FindStaticPath(lattice_, scratch, options_.static_path_epsilon, options_.static_path_max_expansions,
-                                     [&] { return stop.ShouldStop(); }, options_.static_path_contact_cost,
-                                     options_.static_path_direction);
-      }
-      stats.static_path_expansions += static_path.expansions;
-      stats.static_path_seconds += static_path.seconds;
-      stats.static_path_evaluations += static_path.evaluations;
-      if (trace) {
-        for (size_t k = 0; k < static_path.q.size(); ++k) {
-          std::string qs;
-          for (Eigen::Index j = 0; j < static_path.q[k].size(); ++j) qs += fmt::format(" {:.3f}", static_path.q[k][j]);
-          fmt::print(stderr, "[insat] static path {:2d} q=[{} ] cost-to-go {:.3f}\n", k, qs, static_path.cost_to_go[k]);
-        }
-      }
-      switch (static_path.outcome) {
-        case StaticPath::Outcome::kFound:
-          stats.static_path_nodes = static_cast<int>(static_path.q.size());
-          break;
-        case StaticPath::Outcome::kExhausted:
-          return finish(PlanStatus::kNoPath,
-                        fmt::format("no statically feasible lattice path from start to goal ({} nodes searched)", static_path.expansions));
-        case StaticPath::Outcome::kStopped:
-          if (stop.cancelled()) return finish(PlanStatus::kCancelled, "cancelled during the static path search");
-          return finish(PlanStatus::kTimeout, "time limit reached during the static path search");
-        case StaticPath::Outcome::kBudget:
-          break;  // the Euclidean heuristic
-      }
-    }
-    auto heuristic = [&](const Eigen::VectorXd& q) {
-      return static_path.outcome == StaticPath::Outcome::kFound ? static_path.Heuristic(q, options_.static_path_inflation)
-                                                                : lattice_.Heuristic(q);
-    };
-
-    // OPEN: (key, insertion order, node); the insertion order breaks ties deterministically.
-    using Entry = std::tuple<double, std::int64_t, int>;
+  // Rounds (StaticPathRounds): one search per static path, taking turns. A round whose static search
+  // finds no path is dead at once; a round hands on to the next live one (in order, round robin) when
+  // its best h has not improved for its patience (static_path_stall_expansions, doubled at every
+  // hand-on), and resumes where it stopped when its turn comes again: no round's work is lost, and
+  // every round gets unbounded time in the end. Counted in expansions: no timing or thread count
+  // enters. With no round (the Euclidean heuristic) or no static path at all, one Euclidean search.
+  const std::vector<StaticPathRound> rounds = StaticPathRounds(options_);
+  using Entry = std::tuple<double, std::int64_t, int>;  // (key, insertion order, node)
+  struct RoundSearch {
+    StaticPath path;
+    bool searched = false, alive = false, started = false;
+    std::vector<Node> nodes;  // swapped into nodes_ for the round's turn
+    // OPEN; the insertion order breaks ties deterministically.
     std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> open;
     std::int64_t pushes = 0;
     std::map<Lattice::Cell, std::vector<int>> cells;  // a cell's copies (the last is the current one)
+    int expansions = 0, improved_at = 0, patience = 0;
+    double best_h = kInf;
+  };
+  const bool euclidean_only = rounds.empty();
+  std::vector<RoundSearch> searches(euclidean_only ? 1 : rounds.size());
+  for (RoundSearch& R : searches) R.patience = options_.static_path_stall_expansions;
+  std::vector<std::string> no_static_path;  // why the rounds found no path
+  bool lattice_exhausted = false;
+  // Round r's static search (once); false when it found no path. `stopped`: the stop condition hit.
+  bool stopped = false;
+  auto search_round = [&](size_t r) {
+    RoundSearch& R = searches[r];
+    if (R.searched) return R.alive;
+    R.searched = true;
+    if (progress) {
+      progress({stats.expansions, stats.open_size, stats.optimizations, stats.best_heuristic, Since(t_start),
+                fmt::format("static path search: {}, round {} of {}", rounds[r].Name(), r + 1, rounds.size())});
+    }
+    R.path = SearchStaticPath(rounds[r], scratch, stop, stats, trace);
+    R.alive = R.path.outcome == StaticPath::Outcome::kFound;
+    if (R.path.outcome == StaticPath::Outcome::kStopped) {
+      stopped = true;
+      R.searched = false;  // not a verdict
+    } else if (!R.alive) {
+      lattice_exhausted = lattice_exhausted || R.path.outcome == StaticPath::Outcome::kExhausted;
+      no_static_path.push_back(fmt::format("{}: {} after {} {}", rounds[r].Name(),
+                                           R.path.outcome == StaticPath::Outcome::kExhausted ? "exhausted" : "budget spent",
+                                           R.path.expansions, rounds[r].search == InsatOptions::StaticPathSearch::kSampling ? "samples" : "expansions"));
+    }
+    return R.alive;
+  };
+  // The next live round after `r` in round-robin order (searching static paths as it goes); `r`
+  // itself if it is the only one alive; searches.size() when none is.
+  auto next_live = [&](size_t r) {
+    const size_t n = searches.size();
+    for (size_t k = 1; k <= n; ++k) {
+      const size_t c = (r + k) % n;
+      if (euclidean_only ? searches[c].alive : search_round(c)) return c;
+      if (stopped) return n;
+    }
+    return n;
+  };
+  size_t current = 0;
+  if (euclidean_only) {
+    searches[0].alive = true;
+  } else {
+    current = next_live(searches.size() - 1);  // the first live round from round 1 on
+    if (stopped) {
+      if (stop.cancelled()) return finish(PlanStatus::kCancelled, "cancelled during the static path search");
+      return finish(PlanStatus::kTimeout, "time limit reached during the static path search");
+    }
+    if (current == searches.size()) {
+      if (lattice_exhausted && options_.static_path_search == InsatOptions::StaticPathSearch::kLattice) {
+        return finish(PlanStatus::kNoPath, fmt::format("no statically feasible lattice path from start to goal ({} nodes searched)",
+                                                       searches[0].path.expansions));
+      }
+      // No static path: the paper's Euclidean heuristic, one search.
+      searches.assign(1, RoundSearch{});
+      searches[0].alive = true;
+      current = 0;
+    }
+  }
+  const bool on_paths = !euclidean_only && searches.size() == rounds.size();
+  for (;;) {  // one turn of the round `current`
+    RoundSearch& R = searches[current];
+    std::swap(nodes_, R.nodes);  // nodes_ is this round's graph during its turn (TryAncestor reads it)
+    const StaticPath& static_path = R.path;
+    const bool on_path = on_paths;
+    if (on_path) stats.static_path_nodes = static_cast<int>(static_path.q.size());
+    stats.static_path_round = on_path ? static_cast<int>(current) + 1 : 0;
+    const bool path_successors = on_path && rounds[current].path_successors;
+    // The round's lattice, and the distances derived from its δ.
+    const bool coarse = on_path && rounds[current].coarse;
+    const Lattice& lattice = coarse ? *coarse_lattice_ : lattice_;
+    const double scale = coarse ? options_.coarse_lattice_factor : 1.0;
+    const double max_segment_distance = scale * options_.max_segment_distance;
+    waypoint_tolerance = scale * options_.waypoint_tolerance;
+    auto heuristic = [&](const Eigen::VectorXd& q) {
+      return on_path ? static_path.Heuristic(q, options_.static_path_inflation) : lattice.Heuristic(q);
+    };
+    auto& open = R.open;
+    auto& cells = R.cells;
     auto push = [&](int id) {
       Node& node = nodes_[static_cast<size_t>(id)];
       node.key = node.g + options_.epsilon * node.h;
-      open.emplace(node.key, pushes++, id);
+      open.emplace(node.key, R.pushes++, id);
     };
-    {
+    if (!R.started) {
+      R.started = true;
       Node start;
-      start.cell = lattice_.CellOf(xs.q);
+      start.cell = lattice.CellOf(xs.q);
       start.q = xs.q;
       start.g = 0.0;
       start.h = heuristic(xs.q);
       nodes_.push_back(std::move(start));
       cells[nodes_[0].cell].push_back(0);
       push(0);
-      stats.best_heuristic = nodes_[0].h;
+      R.best_h = nodes_[0].h;
     }
-    const bool may_restart = options_.static_path_search == InsatOptions::StaticPathSearch::kSampling &&
-                             static_path.outcome == StaticPath::Outcome::kFound && round < options_.static_path_restarts;
-    int improved_at = stats.expansions;  // the expansion that last lowered the best h
+    stats.best_heuristic = R.best_h;
+    R.improved_at = R.expansions;  // a fresh patience for this turn
     // The live OPEN size: entries of nodes neither closed nor superseded.
     auto open_size = [&] {
       int count = 0;
       for (const Node& n : nodes_) count += (!n.closed && std::isfinite(n.g)) ? 1 : 0;
       return count;
     };
+    auto phase = [&] {
+      return on_path ? fmt::format("search on the {}, round {} of {}", rounds[current].Name(), current + 1, rounds.size())
+                     : std::string("search on the Euclidean heuristic");
+    };
+    // Where the search stands, for an answer that is not a plan: its round, its best h.
+    auto where = [&] {
+      std::string w = on_path ? fmt::format("searching on the {}, round {} of {}", rounds[current].Name(), current + 1, rounds.size())
+                              : std::string("Euclidean heuristic");
+      w += fmt::format("; best h {:.3f} rad, not lowered for {} expansions of this round", R.best_h, R.expansions - R.improved_at);
+      if (!no_static_path.empty()) {
+        w += "; no static path from";
+        for (size_t k = 0; k < no_static_path.size(); ++k) w += (k ? ", " : " ") + no_static_path[k];
+      }
+      return w;
+    };
+    size_t next = current;  // the round whose turn is next
 
     while (true) {
       if (stop.cancelled()) return finish(PlanStatus::kCancelled, "cancelled");
-      if (stop.timed_out()) return finish(PlanStatus::kTimeout, fmt::format("time limit reached after {} expansions", stats.expansions));
-      if (options_.max_expansions > 0 && stats.expansions >= options_.max_expansions) {
-        return finish(PlanStatus::kNoPath, fmt::format("expansion limit {} reached", options_.max_expansions));
+      if (stop.timed_out()) {
+        return finish(PlanStatus::kTimeout, fmt::format("time limit reached after {} expansions ({})", stats.expansions, where()));
       }
-      if (may_restart && stats.expansions - improved_at >= options_.static_path_stall_expansions) break;
+      if (options_.max_expansions > 0 && stats.expansions >= options_.max_expansions) {
+        return finish(PlanStatus::kNoPath, fmt::format("expansion limit {} reached ({})", options_.max_expansions, where()));
+      }
+      if (on_path && R.expansions - R.improved_at >= R.patience) {
+        // The search stalled on this static path: the next live round's turn (this one resumes
+        // later with twice the patience); alone, it goes on.
+        next = next_live(current);
+        if (stopped) continue;  // the checks above end it
+        if (next != current) {
+          R.patience *= 2;
+          break;
+        }
+        R.improved_at = R.expansions;
+      }
       // Pop the best live entry.
       int s = -1;
       while (!open.empty()) {
@@ -446,12 +606,20 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
       }
       if (s < 0) {
         stats.open_size = 0;
+        // This round is done; another round's shortcut successors leave the lattice along its path.
+        R.alive = false;
+        if (on_path) {
+          next = next_live(current);
+          if (stopped) continue;
+          if (next < searches.size() && next != current) break;
+        }
         return finish(PlanStatus::kNoPath,
-                      fmt::format("OPEN is empty after {} expansions: no dynamically feasible path on this lattice "
-                                  "(closest node {:.3f} rad from the goal)", stats.expansions, stats.best_heuristic));
+                      fmt::format("OPEN is empty after {} expansions: no dynamically feasible path on this lattice ({})",
+                                  stats.expansions, where()));
       }
       nodes_[static_cast<size_t>(s)].closed = true;
       ++stats.expansions;
+      ++R.expansions;
       if (trace) {
         const Node& e = nodes_[static_cast<size_t>(s)];
         std::string qs;
@@ -463,15 +631,15 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
       std::vector<int> ancestors;  // start … s
       for (int a = s; a >= 0; a = nodes_[static_cast<size_t>(a)].parent) ancestors.push_back(a);
       std::reverse(ancestors.begin(), ancestors.end());
-      std::vector<Eigen::VectorXd> successors = lattice_.Successors(nodes_[static_cast<size_t>(s)].q);
+      std::vector<Eigen::VectorXd> successors = lattice.Successors(nodes_[static_cast<size_t>(s)].q);
       int path_successor = -1;  // its index in `successors`
-      if (options_.static_path_successors && static_path.outcome == StaticPath::Outcome::kFound) {
+      if (path_successors) {
         // The experience-graph shortcut: the path's node after the one nearest s.
         const Eigen::VectorXd& q_s = nodes_[static_cast<size_t>(s)].q;
         const size_t nearest = static_path.Nearest(q_s);
         if (nearest + 1 < static_path.q.size()) {
           const Eigen::VectorXd& next = static_path.q[nearest + 1];
-          if ((next - q_s).cwiseAbs().maxCoeff() <= options_.max_segment_distance) {
+          if ((next - q_s).cwiseAbs().maxCoeff() <= max_segment_distance) {
             path_successor = static_cast<int>(successors.size());
             successors.push_back(next);
           }
@@ -485,7 +653,7 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
         Edge& edge = edges[static_cast<size_t>(j)];
         try {
           const auto t_lattice = Clock::now();
-          edge.configuration = lattice_.Evaluate(successors[static_cast<size_t>(j)], *workers_[static_cast<size_t>(w)]->scratch);
+          edge.configuration = lattice.Evaluate(successors[static_cast<size_t>(j)], *workers_[static_cast<size_t>(w)]->scratch);
           edge.lattice_seconds = Since(t_lattice);
         } catch (const std::exception& e) {
           edge.error = e.what();
@@ -501,10 +669,10 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
       for (Edge& edge : edges) {
         const LatticeConfiguration& cfg = edge.configuration;
         if (!edge.error.empty() || !cfg.valid()) continue;
-        edge.goal = lattice_.NearGoal(cfg.q);
+        edge.goal = lattice.NearGoal(cfg.q);
         edge.target = edge.goal ? SegmentTarget{xg.q, xg.qd, options_.goal_hold_intervals} : SegmentTarget{cfg.q, std::nullopt, 0};
         for (const int a : ancestors) {
-          if ((nodes_[static_cast<size_t>(a)].q - edge.target.q).cwiseAbs().maxCoeff() <= options_.max_segment_distance) {
+          if ((nodes_[static_cast<size_t>(a)].q - edge.target.q).cwiseAbs().maxCoeff() <= max_segment_distance) {
             edge.walk.push_back(a);
           }
         }
@@ -564,7 +732,7 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
         const Edge& edge = edges[static_cast<size_t>(j)];
         try {
           Attempt done = TryAncestor(*workers_[static_cast<size_t>(w)], edge.walk[static_cast<size_t>(attempt.rank)], edge.target,
-                                     edge.goal, stop);
+                                     edge.goal, waypoint_tolerance, stop);
           done.successor = j;
           done.rank = attempt.rank;
           attempt = std::move(done);
@@ -657,7 +825,7 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
           result.trajectory = *edge.trajectory;
           result.validation = std::move(edge.validation);
           result.validation.replay = result.trajectory;  // kept once, as the trajectory (TryAncestor)
-          stats.best_heuristic = 0.0;
+          R.best_h = stats.best_heuristic = 0.0;
           stats.open_size = open_size();
           std::string message = "validated plan from start to goal (virtual forces off)";
           if (fragile.count(edge.trajectory) == 0) {  // (a memo answer already found fragile is not checked again)
@@ -688,7 +856,7 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
           continue;
         }
         const double cost = EffortCost(*edge.trajectory, scenario_->limits());
-        const Lattice::Cell cell = lattice_.CellOf(cfg.q);
+        const Lattice::Cell cell = lattice.CellOf(cfg.q);
         std::vector<int>& copies = cells[cell];
         int id = -1;
         if (copies.empty()) {
@@ -718,23 +886,24 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
         node.h = heuristic(cfg.q);
         node.trajectory = std::move(edge.trajectory);
         node.trajectory_serial = ++trajectory_serials;
-        if (node.h < stats.best_heuristic) {
-          stats.best_heuristic = node.h;
-          improved_at = stats.expansions;
+        if (node.h < R.best_h) {
+          R.best_h = stats.best_heuristic = node.h;
+          R.improved_at = R.expansions;
         }
         push(id);
       }
       stats.open_size = open_size();
       if (progress) {
-        progress({stats.expansions, stats.open_size, stats.optimizations, stats.best_heuristic, Since(t_start)});
+        progress({stats.expansions, stats.open_size, stats.optimizations, stats.best_heuristic, Since(t_start), phase()});
       }
     }
-    // The search stalled on this static path: the next round samples another.
-    ++stats.static_path_restarts;
+    std::swap(nodes_, R.nodes);
     if (trace) {
-      fmt::print(stderr, "[insat] no better h for {} expansions: a new static path (seed {})\n",
-                 options_.static_path_stall_expansions, options_.static_rrt.seed + static_cast<std::uint64_t>(round) + 1);
+      fmt::print(stderr, "[insat] round {} hands on to round {} ({}) after {} expansions\n", current + 1, next + 1, rounds[next].Name(),
+                 stats.expansions);
     }
+    ++stats.static_path_restarts;
+    current = next;
   }
 }
 

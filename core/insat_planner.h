@@ -68,9 +68,9 @@ struct InsatOptions {
   double reopen_margin = 1e-6;        ///< re-open a CLOSED cell when J_new < (1 − margin)·min J of its copies
   int goal_hold_intervals = 5;        ///< the goal segment holds x^G this many intervals
   /// [rad] max-norm: an edge to a lattice node other than the goal validates when its replay ends
-  /// within this of the node (0: ValidationOptions::goal_tolerance, as for x^G). Lattice nodes are
-  /// waypoints of the search, not part of the problem: the node keeps the state the validated
-  /// trajectory really reached, and the edge to x^G is always held to goal_tolerance. Use < δ/2.
+  /// within this of the node (0: δ/4, Resolved()). Lattice nodes are waypoints of the search, not
+  /// part of the problem: the node keeps the state the validated trajectory really reached, and the
+  /// edge to x^G is always held to ValidationOptions::goal_tolerance. Use < δ/2.
   double waypoint_tolerance = 0.0;
   /// At most this many ancestors are tried per successor (0: all within max_segment_distance): the
   /// farthest (max_segment_attempts − 1) of them, then the expanded node itself.
@@ -83,19 +83,37 @@ struct InsatOptions {
   /// that path, min_k (inflation·‖q − p_k‖ + cost-to-go_k): it leads the search around obstacles that
   /// the straight line to the goal runs into. If no static path is found within the budget, kEuclidean.
   enum class Heuristic { kEuclidean, kStaticPath };
-  Heuristic heuristic = Heuristic::kEuclidean;
-  double static_path_epsilon = 2.0;        ///< ε of the static search
+  Heuristic heuristic = Heuristic::kStaticPath;
+  double static_path_epsilon = 5.0;        ///< ε of the static search
   /// kBackward searches from the goal (FindStaticPath): for goals in a narrow passage.
   SearchDirection static_path_direction = SearchDirection::kForward;
-  int static_path_max_expansions = 500000; ///< its budget
+  /// The lattice static search's budget: the Gen3 paths take 1 700–9 700 expansions; planar_ledge at
+  /// δ = 0.3 takes 215 000 (its sampled paths solve it sooner: docs/BENCHMARKS.md, "Portfolio").
+  int static_path_max_expansions = 100000;
   double static_path_contact_cost = 0.0;  ///< [rad] added per static step in contact (FindStaticPath)
   double static_path_inflation = 10.0;     ///< ≥ 1: cost per rad off the path (how strongly it attracts)
   /// How the static path is searched: kLattice, FindStaticPath over INSAT's own lattice (weighted A*,
   /// the options above); kSampling, FindStaticPathRrt (core/static_rrt.h: a bidirectional RRT with
   /// constrained straight steps), for long arms whose way to the goal needs many joints turning
-  /// together (a narrow passage).
-  enum class StaticPathSearch { kLattice, kSampling };
-  StaticPathSearch static_path_search = StaticPathSearch::kLattice;
+  /// together (a narrow passage); kPortfolio, the default, all of them (StaticPathRounds): the
+  /// lattice path, the lattice path that prefers free space (static_path_free_space_cost), then
+  /// sampled paths, one per seed (static_path_restarts + 1 of them, with shortcut successors). Each
+  /// path has its own search (a round); the rounds take turns (InsatPlanner::Plan): a round whose
+  /// static search finds no path is dropped, a round hands on when its best h has not improved for
+  /// its patience (static_path_stall_expansions, doubled each time it hands on) and resumes where it
+  /// stopped on its next turn. Counted in expansions, never in seconds: the plan does not depend on
+  /// timing or threads.
+  enum class StaticPathSearch { kLattice, kSampling, kPortfolio };
+  StaticPathSearch static_path_search = StaticPathSearch::kPortfolio;
+  /// kPortfolio: the contact cost of its second lattice path [rad per step in contact] (the first has
+  /// static_path_contact_cost).
+  double static_path_free_space_cost = 1.0;
+  /// kPortfolio: its rounds again on a lattice this many times coarser (δ, the waypoint tolerance,
+  /// the projection bound and max_segment_distance scaled by it; 1: no coarse rounds). A coarser step leaves a cell where a
+  /// contact projection pushes every δ step back into it (planar_ledge at δ = 0.2 and its ledge's
+  /// face), and needs fewer expansions on long ways; a finer one threads narrow passages (the Gen3
+  /// cabinets). Which a task needs is not known before: the portfolio searches both.
+  double coarse_lattice_factor = 1.5;
   StaticRrtOptions static_rrt;             ///< kSampling's options
   /// Experience-graph shortcut successors (Phillips et al., RSS 2012): every expansion also gets, as
   /// one more successor, the static path's node after the path node nearest it (when within
@@ -108,13 +126,13 @@ struct InsatOptions {
   /// of optimizing again. Bit-identical plans either way; only the sequential walk's attempts are kept
   /// (not the speculative ones), so what is reused does not depend on the thread count.
   bool reuse_attempts = true;
-  /// kSampling only: when the best h of the search has not improved for static_path_stall_expansions
-  /// expansions, sample another static path (the next seed) and search afresh, at most this many
-  /// times (0: never). The sampled path is one of many; where one of its edges cannot be made
-  /// dynamically (a touch-down from a hold near the torque limit), another path may avoid it.
-  /// Counted in expansions, never in seconds: the plan does not depend on timing or threads.
-  int static_path_restarts = 0;
-  int static_path_stall_expansions = 40;
+  /// The sampled rounds (kSampling, kPortfolio) are this many + 1, seeds static_rrt.seed, +1, …: a
+  /// sampled path is one of many; where one of its edges cannot be made dynamically (a touch-down
+  /// from a hold near the torque limit), another path may avoid it.
+  int static_path_restarts = 2;
+  /// A round's first patience [expansions without a lower best h] before it hands on to the next
+  /// round; doubled at each hand-on.
+  int static_path_stall_expansions = 120;
   /// After the search: RefineBracing on the plan (core/bracing_refinement.h), which lets the surfaces
   /// the plan touches carry load where that validates with lower effort. Off: the search's own plan.
   bool bracing_refinement = true;
@@ -142,9 +160,30 @@ struct InsatOptions {
   /// Defaults for planning: the interior-point QP backend (thread-safe), first-feasible stops, short
   /// iteration budgets, no horizon retries for O_w.
   static InsatOptions Defaults();
+  /// These options with every derived value resolved — the one place where "0: derived" is decided:
+  /// max_segment_distance 0 → 2.5·δ, waypoint_tolerance 0 → δ/4, lattice.max_projection_distance
+  /// 0 → δ/2 (a bound on how far a contact projection may move a successor), and the headrooms carried into
+  /// O's and O_w's validation options. InsatPlanner plans with Resolved().
+  InsatOptions Resolved() const;
   void Validate() const;
 };
 
+
+/// One round of the search (InsatOptions::StaticPathSearch): how its static path is searched.
+struct StaticPathRound {
+  InsatOptions::StaticPathSearch search = InsatOptions::StaticPathSearch::kLattice;  ///< kLattice or kSampling
+  bool coarse = false;         ///< on the coarse lattice (δ·coarse_lattice_factor), not INSAT's own
+  double contact_cost = 0.0;   ///< kLattice: FindStaticPath's contact cost
+  std::uint64_t seed = 1;      ///< kSampling: the sampler's seed
+  bool path_successors = false;  ///< the search on this path takes its shortcut successors
+  std::string Name() const;    ///< "lattice path (contact cost 0)", "sampled path (seed 2), coarse lattice"
+};
+
+/// The rounds of a search, in order: none for the Euclidean heuristic; one lattice path; the
+/// sampled paths of static_path_restarts + 1 seeds; or the portfolio (lattice, lattice preferring
+/// free space, then the sampled ones; then all of them again on the coarse lattice, unless
+/// coarse_lattice_factor is 1).
+std::vector<StaticPathRound> StaticPathRounds(const InsatOptions& options);
 
 class InsatPlanner final : public Planner {
  public:
@@ -170,7 +209,8 @@ class InsatPlanner final : public Planner {
   struct Attempt;
   /// One step of GenerateTrajectory's ancestor walk: φ = O(x_a, x_s') from ancestor a, then, unless a
   /// is the start, O_w(φ_{S→a}, φ) over the whole trajectory.
-  Attempt TryAncestor(Worker& worker, int ancestor, const SegmentTarget& target, bool goal, const StopCondition& stop);
+  Attempt TryAncestor(Worker& worker, int ancestor, const SegmentTarget& target, bool goal, double waypoint_tolerance,
+                      const StopCondition& stop);
   /// RefineBracing on a solved result (its search plan kept in search_trajectory); returns why it was
   /// skipped, or nothing.
   std::string RefinePlan(PlanResult& result, const SegmentTarget& goal, const StopCondition& stop);
@@ -178,10 +218,15 @@ class InsatPlanner final : public Planner {
   /// tries the refined plan, then the search's, each with TV-LQR along it and then with the
   /// optimizer's own gains, and keeps the first that is robust. False: none is (result.robustness says why).
   bool MakeRobust(PlanResult& result, const SegmentTarget& goal, std::string& note);
+  /// The static path of one round (its search's statistics added to `stats`).
+  StaticPath SearchStaticPath(const StaticPathRound& round, mjData& scratch, const StopCondition& stop, PlanStats& stats,
+                              bool trace) const;
+  const Lattice& LatticeOf(const StaticPathRound& round) const { return round.coarse ? *coarse_lattice_ : lattice_; }
 
   std::shared_ptr<const Scenario> scenario_;
   InsatOptions options_;
   Lattice lattice_;
+  std::unique_ptr<Lattice> coarse_lattice_;  // the portfolio's coarse rounds' (coarse_lattice_factor > 1)
   std::shared_ptr<TaskRunner> runner_;
   std::vector<std::unique_ptr<Worker>> workers_;
   std::vector<Node> nodes_;  // the search graph (coordinator only; workers read it during an expansion)

@@ -72,6 +72,7 @@ nlohmann::json PlanToJson(const PlanResult& result, const Scenario& scenario, co
                 {"static_path_nodes", s.static_path_nodes},
                 {"static_path_seconds", s.static_path_seconds},
                 {"static_path_restarts", s.static_path_restarts},
+                {"static_path_round", s.static_path_round},
                 {"path_successors", s.path_successors},
                 {"path_successors_reached", s.path_successors_reached},
                 {"refinement_phases", s.refinement_phases},

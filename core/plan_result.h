@@ -35,7 +35,8 @@ struct PlanStats {
   int static_path_expansions = 0;     ///< kStaticPath: expansions of the static search
   int static_path_evaluations = 0;    ///< kStaticPath: its Lattice::Evaluate calls
   int static_path_nodes = 0;          ///< kStaticPath: nodes of the path found (0: none, Euclidean used)
-  int static_path_restarts = 0;       ///< static_path_restarts: fresh searches on another sampled path
+  int static_path_restarts = 0;       ///< rounds handed on: fresh searches on another static path
+  int static_path_round = 0;          ///< the round of the last search, 1-based (0: the Euclidean heuristic)
   int path_successors = 0;            ///< static_path_successors: shortcut successors generated
   int path_successors_reached = 0;    ///< ... of those, reached by a validated trajectory
   double static_path_seconds = 0.0;
@@ -61,6 +62,7 @@ struct PlanStats {
 struct PlanProgress {
   int expansions = 0, open_size = 0, optimizations = 0;
   double best_heuristic = 0.0, elapsed_seconds = 0.0;
+  std::string phase;  ///< what the planner is doing ("search on the sampled path (seed 2), round 3 of 5")
 };
 
 

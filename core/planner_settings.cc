@@ -77,12 +77,12 @@ std::vector<PlannerSetting> MakeTable() {
   t.push_back(Bool("pair_successors",
                    "also the successors q ± δ(e_j − e_j+1) of neighbouring joints (a long arm's translation in a narrow passage)",
                    [](auto& c) -> auto& { return c.options.lattice.neighbour_pair_successors; }));
-  t.push_back(Number("max_projection", "rad", 0, 3.2, "a contact projection may move a successor at most this far (max-norm; 0: no bound)",
+  t.push_back(Number("max_projection", "rad", 0, 3.2, "a contact projection may move a successor at most this far (max-norm; 0: resolution/2)",
                      [](auto& c) -> auto& { return c.options.lattice.max_projection_distance; }));
   t.push_back(Number("max_segment", "rad", 0, 100, "skip ancestors farther than this from a successor (max-norm; 0: 2.5 × resolution)",
                      [](auto& c) -> auto& { return c.options.max_segment_distance; }));
   t.push_back(Number("waypoint_tolerance", "rad", 0, 1.6,
-                     "an edge to a lattice node other than the goal validates within this of it (max-norm; 0: the goal tolerance; < resolution/2)",
+                     "an edge to a lattice node other than the goal validates within this of it (max-norm; 0: resolution/4; < resolution/2)",
                      [](auto& c) -> auto& { return c.options.waypoint_tolerance; }));
   t.push_back(Int("max_attempts", "", 0, 1e6, "ancestors tried per successor (0: all within max_segment)",
                   [](auto& c) -> auto& { return c.options.max_segment_attempts; }));
@@ -107,9 +107,18 @@ std::vector<PlannerSetting> MakeTable() {
                      "static path search: added per step that ends in contact (0: path length alone; > 0 prefers free space)",
                      [](auto& c) -> auto& { return c.options.static_path_contact_cost; }));
   t.push_back(Choice<InsatOptions::StaticPathSearch>(
-      "static_search", {"lattice", "sampling"}, {InsatOptions::StaticPathSearch::kLattice, InsatOptions::StaticPathSearch::kSampling},
-      "how the static path is searched: weighted A* on INSAT's lattice, or a bidirectional RRT with constrained straight steps",
+      "static_search", {"portfolio", "lattice", "sampling"},
+      {InsatOptions::StaticPathSearch::kPortfolio, InsatOptions::StaticPathSearch::kLattice, InsatOptions::StaticPathSearch::kSampling},
+      "how the static path is searched: weighted A* on INSAT's lattice, a bidirectional RRT with constrained straight steps, or "
+      "the portfolio: the lattice path, the lattice path preferring free space, then sampled paths, each round handing on to the "
+      "next when its search stalls (static_stall)",
       [](auto& c) -> auto& { return c.options.static_path_search; }));
+  t.push_back(Number("static_free_cost", "rad", 0, 1e6, "portfolio: the contact cost of its second lattice path (see static_contact_cost)",
+                     [](auto& c) -> auto& { return c.options.static_path_free_space_cost; }));
+  t.push_back(Number("coarse_factor", "", 1, 10,
+                     "portfolio: its rounds again on a lattice this many times coarser (resolution, waypoint tolerance and max "
+                     "segment scaled; 1: none)",
+                     [](auto& c) -> auto& { return c.options.coarse_lattice_factor; }));
   t.push_back(Int("static_samples", "", 1, 1e9, "sampling static search: its budget of samples",
                   [](auto& c) -> auto& { return c.options.static_rrt.max_samples; }));
   t.push_back(Number("static_step", "rad", 1e-4, 1, "sampling static search: max-norm of one step",
@@ -122,12 +131,14 @@ std::vector<PlannerSetting> MakeTable() {
   t.push_back(Int("static_seed", "", 0, 9007199254740992.0, "sampling static search: the seed of its samples",
                   [](auto& c) -> auto& { return c.options.static_rrt.seed; }));
   t.push_back(Int("static_restarts", "", 0, 1000,
-                  "sampling static search: when the best h has not improved for static_stall expansions, sample another path "
-                  "(the next seed) and search afresh, at most this many times",
+                  "sampling static search and the portfolio: sampled paths beyond the first (seeds static_seed, +1, ...), each "
+                  "searched in its own round",
                   [](auto& c) -> auto& { return c.options.static_path_restarts; }));
-  t.push_back(Int("static_stall", "", 1, 1e9, "see static_restarts [expansions]",
+  t.push_back(Int("static_stall", "", 1, 1e9,
+                  "a round's patience [expansions without a lower best h] before it hands on to the next round, doubled at each "
+                  "hand-on; the round resumes on its next turn",
                   [](auto& c) -> auto& { return c.options.static_path_stall_expansions; }));
-  t.push_back(Bool("path_successors", "experience-graph shortcut successors: each expansion also tries the static path's next node",
+  t.push_back(Bool("path_successors", "experience-graph shortcut successors: each expansion also tries the static path's next node (the portfolio's sampled paths always)",
                    [](auto& c) -> auto& { return c.options.static_path_successors; }));
   t.push_back(Number("static_inflation", "", 1, 1e6, "experience-graph inflation: cost per rad off the static path",
                      [](auto& c) -> auto& { return c.options.static_path_inflation; }));

@@ -369,6 +369,7 @@ void PlanningService::PublishProgress() {
     p.open_size = running_->progress.open_size;
     p.best_heuristic = running_->progress.best_heuristic;
     p.optimizations = running_->progress.optimizations;
+    p.phase = running_->progress.phase;
     p.elapsed = Seconds(Clock::now() - running_->started);
     p.time_limit = running_->time_limit;
   }

@@ -22,6 +22,7 @@
 #include "core/mujoco_support.h"
 #include "core/robustness.h"
 #include "core/static_torque.h"
+#include "core/planner_settings.h"
 #include "core/trajectory_json.h"
 #include "core/trajectory_validator.h"
 #include "test_paths.h"
@@ -33,11 +34,10 @@ TEST_CASE("insat-plan solves planar_ledge from hanging to the ledge, braced, wit
   std::filesystem::create_directories(dir);
   const std::string out = (dir / "planar_ledge.json").string();
   const std::string scenario_file = test::ScenarioPath("planar_ledge");
-  // The command documented in README.md and docs/BENCHMARKS.md ("planar_ledge from hanging").
+  // The defaults, as a user runs it (README.md): no setting but the threads (the static path
+  // portfolio finds its round; docs/BENCHMARKS.md, "Portfolio").
   test::ChildProcess plan(std::string(INSAT_BINARY_DIR) + "/client/insat-plan",
-                          {scenario_file, "--heuristic", "static-path", "--resolution", "0.3", "--segment-iterations", "0",
-                           "--whole-iterations", "0", "--waypoint-tolerance", "0.075", "--threads", "2", "--time-limit",
-                           "1400", "--out", out},
+                          {scenario_file, "--threads", "2", "--time-limit", "1400", "--out", out},
                           (dir / "insat-plan.log").string());
   REQUIRE(plan.WaitExit(1450.0));
   INFO(plan.log());
@@ -47,6 +47,9 @@ TEST_CASE("insat-plan solves planar_ledge from hanging to the ledge, braced, wit
   REQUIRE(f);
   const nlohmann::json j = nlohmann::json::parse(f);
   REQUIRE(j["status"] == "solved");
+  nlohmann::json defaults = SettingsJson(PlannerConfiguration{});  // nothing but the defaults (and the limit)
+  defaults["time_limit"] = 1400.0;
+  CHECK(j["options"] == defaults);
   const Scenario scenario = Scenario::Load(scenario_file);
   const int n = scenario.dof();
 

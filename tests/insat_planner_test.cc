@@ -273,6 +273,67 @@ TEST_CASE("the waypoint tolerance and the attempt cap are checked options") {
   CHECK_THROWS_AS(o.Validate(), std::invalid_argument);
 }
 
+TEST_CASE("the rounds of the static path portfolio, and the derived settings resolved in one place") {
+  using Search = InsatOptions::StaticPathSearch;
+  InsatOptions o = InsatOptions::Defaults();
+  REQUIRE(o.heuristic == InsatOptions::Heuristic::kStaticPath);
+  REQUIRE(o.static_path_search == Search::kPortfolio);
+  // The portfolio: the lattice path, the one preferring free space, then restarts + 1 sampled paths
+  // (seeds counting up from static_seed), those with their shortcut successors.
+  o.static_path_restarts = 2;
+  o.static_rrt.seed = 7;
+  o.coarse_lattice_factor = 1.0;  // no coarse rounds (below)
+  std::vector<StaticPathRound> rounds = StaticPathRounds(o);
+  REQUIRE(rounds.size() == 5);
+  CHECK(rounds[0].search == Search::kLattice);
+  CHECK(rounds[0].contact_cost == o.static_path_contact_cost);
+  CHECK_FALSE(rounds[0].path_successors);
+  CHECK(rounds[1].search == Search::kLattice);
+  CHECK(rounds[1].contact_cost == o.static_path_free_space_cost);
+  for (int k = 0; k < 3; ++k) {
+    CHECK(rounds[static_cast<size_t>(2 + k)].search == Search::kSampling);
+    CHECK(rounds[static_cast<size_t>(2 + k)].seed == 7u + static_cast<unsigned>(k));
+    CHECK(rounds[static_cast<size_t>(2 + k)].path_successors);
+  }
+  CHECK(rounds[3].Name() == "sampled path (seed 8)");
+  for (const StaticPathRound& r : rounds) CHECK_FALSE(r.coarse);
+  // With a coarse lattice, the same five again on it.
+  o.coarse_lattice_factor = 1.5;
+  const std::vector<StaticPathRound> both = StaticPathRounds(o);
+  REQUIRE(both.size() == 10);
+  for (size_t r = 0; r < 5; ++r) {
+    CHECK(both[r + 5].coarse);
+    CHECK(both[r + 5].search == both[r].search);
+    CHECK(both[r + 5].seed == both[r].seed);
+  }
+  CHECK(both[7].Name() == "sampled path (seed 7), coarse lattice");
+  o.coarse_lattice_factor = 1.0;
+  // The same costs twice are one round.
+  o.static_path_free_space_cost = o.static_path_contact_cost;
+  CHECK(StaticPathRounds(o).size() == 4);
+  o.static_path_search = Search::kLattice;
+  REQUIRE(StaticPathRounds(o).size() == 1);
+  CHECK(StaticPathRounds(o)[0].Name() == "lattice path (contact cost 0)");
+  o.static_path_search = Search::kSampling;
+  CHECK(StaticPathRounds(o).size() == 3);
+  CHECK_FALSE(StaticPathRounds(o)[0].path_successors);  // only where asked for outside the portfolio
+  o.heuristic = InsatOptions::Heuristic::kEuclidean;
+  CHECK(StaticPathRounds(o).empty());
+
+  // "0: derived" is decided in Resolved(), nowhere else.
+  InsatOptions d = InsatOptions::Defaults();
+  d.lattice.resolution = 0.3;
+  const InsatOptions r = d.Resolved();
+  CHECK(r.waypoint_tolerance == Approx(0.075));
+  CHECK(r.max_segment_distance == Approx(0.75));
+  CHECK(r.segment.validation.torque_headroom == d.torque_headroom);
+  CHECK(r.whole.validation.motion_headroom == d.motion_headroom);
+  CHECK(r.lattice.max_projection_distance == Approx(0.15));
+  d.waypoint_tolerance = 0.01;
+  CHECK(d.Resolved().waypoint_tolerance == 0.01);  // a value given is kept
+  CHECK_NOTHROW(r.Validate());
+}
+
 TEST_CASE("an invalid start or goal is reported as such") {
   Eigen::VectorXd q(2);
   q << 3.0, 0.0;  // through the wall
@@ -409,8 +470,17 @@ TEST_CASE("the static path search connects start and goal through valid lattice 
   CHECK(FindStaticPath(pendulum_lattice, *dp, 2.0, 10000).outcome == StaticPath::Outcome::kExhausted);
   InsatOptions options = InsatOptions::Defaults();
   options.heuristic = InsatOptions::Heuristic::kStaticPath;
+  options.static_path_search = InsatOptions::StaticPathSearch::kLattice;  // the lattice path alone: a proof
   InsatPlanner planner(pendulum, options);
   const PlanResult result = planner.Plan(StopCondition::AfterSeconds(30));
   CHECK(result.status == PlanStatus::kNoPath);
   CHECK_THAT(result.message, Catch::Contains("no statically feasible lattice path"));
+  // The portfolio (the default) tries every round, then the Euclidean search, and says why each
+  // round had no path.
+  InsatPlanner portfolio(pendulum, InsatOptions::Defaults());
+  const PlanResult all = portfolio.Plan(StopCondition::AfterSeconds(60));
+  INFO(all.message);
+  CHECK(all.status == PlanStatus::kNoPath);
+  CHECK_THAT(all.message, Catch::Contains("OPEN is empty") && Catch::Contains("lattice path (contact cost 0): exhausted") &&
+                              Catch::Contains("sampled path (seed 1)") && Catch::Contains("coarse lattice"));
 }

@@ -43,7 +43,8 @@ TEST_CASE("every setting has one key and one flag, and the defaults are InsatOpt
   CHECK(defaults["segment_iterations"] == d.segment.max_iterations);
   CHECK(defaults["torque_headroom"] == d.torque_headroom);
   CHECK(defaults["time_limit"] == 600.0);
-  CHECK(defaults["heuristic"] == "euclidean");
+  CHECK(defaults["heuristic"] == "static-path");  // issue 17: the static path portfolio by default
+  CHECK(defaults["static_search"] == "portfolio");
   // Every row's default is allowed by its own check.
   for (const PlannerSetting& s : PlannerSettings()) CHECK_NOTHROW(s.Check(defaults[s.key]));
 }

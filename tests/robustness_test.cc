@@ -200,10 +200,26 @@ TEST_CASE("perturbed scenarios and robustness settings refuse bad values") {
   CHECK_THROWS_WITH(bad.Validate(), Catch::Contains("torque_headroom"));
 }
 
+// The configuration these fragile-plan cases were written against (the defaults before issue 17:
+// the paper's Euclidean heuristic, SCvx budgets 3/2, no projection bound, waypoints held to the
+// goal tolerance): its plan of the ledge's last phase fails a 0.1 rad start offset. (The plan of
+// today's defaults absorbs even that.)
+namespace {
+InsatOptions FragileLedgeOptions() {
+  InsatOptions options = InsatOptions::Defaults();
+  options.heuristic = InsatOptions::Heuristic::kEuclidean;
+  options.segment.max_iterations = 3;
+  options.whole.max_iterations = 2;
+  options.lattice.max_projection_distance = 3.2;
+  options.waypoint_tolerance = options.segment.validation.goal_tolerance;
+  options.robustness.start_offset = 0.1;  // 0.1 rad per joint: far beyond what this plan's law can absorb
+  return options;
+}
+}  // namespace
+
 TEST_CASE("a plan that fails its perturbed replays is not solved: the planner names the perturbation") {
   auto scenario = LedgeInstance();
-  InsatOptions options = InsatOptions::Defaults();
-  options.robustness.start_offset = 0.1;  // 0.1 rad per joint: far beyond what this plan's law can absorb
+  InsatOptions options = FragileLedgeOptions();
   options.search_on_fragile = false;
   InsatPlanner planner(scenario, options, std::make_shared<ThreadPool>(2));
   const PlanResult r = planner.Plan(StopCondition::AfterSeconds(120));
@@ -269,8 +285,7 @@ TEST_CASE("a search that goes on past fragile plans is the same for 1 and 2 thre
   // past each goal edge; the successors after it in the same expansion must be run for any thread
   // count (not only where a second thread happened to start them).
   auto scenario = LedgeInstance();
-  InsatOptions options = InsatOptions::Defaults();
-  options.robustness.start_offset = 0.1;
+  InsatOptions options = FragileLedgeOptions();
   options.max_expansions = 8;
   PlanStats stats[2];
   for (int k = 0; k < 2; ++k) {

@@ -27,11 +27,13 @@ std::shared_ptr<const Scenario> Hyper9() {
 
 // The options of scripts/reproduce's hyper9 run (insat-plan --heuristic static-path --static-search
 // sampling --path-successors --segment-iterations 0 --whole-iterations 0 --waypoint-tolerance 0.05),
-// without its --static-restarts 3 (seed 1's path is followed in the first round).
+// without its --static-restarts 3 (seed 1's path alone, one round).
 InsatOptions Hyper9Options() {
   InsatOptions options = InsatOptions::Defaults();
   options.heuristic = InsatOptions::Heuristic::kStaticPath;
   options.static_path_search = InsatOptions::StaticPathSearch::kSampling;
+  options.static_path_restarts = 0;
+  options.lattice.max_projection_distance = 3.2;  // no bound, as in that run (the default is δ/2 now)
   options.static_path_successors = true;
   options.segment.max_iterations = 0;
   options.whole.max_iterations = 0;
@@ -182,12 +184,13 @@ TEST_CASE("hyper9_tube_step: INSAT with the sampling static path and its shortcu
   CHECK(replay.feasible);
 }
 
-TEST_CASE("hyper9_tube_step: a stalled search restarts on another sampled path, the same for 1 and 2 threads") {
+TEST_CASE("hyper9_tube_step: a stalled search hands on to another sampled path's round, the same for 1 and 2 threads") {
   auto scenario = Hyper9();
   InsatOptions options = Hyper9Options();
   options.bracing_refinement = false;
   // Seed 3's path touches down on the tube wall from a free-space hold at 0.947 of joint2's limit,
-  // an edge that fails at the search's 11th expansion: 5 expansions later the search restarts.
+  // an edge that fails at the search's 11th expansion: 5 expansions later its round hands on to seed
+  // 4's (which hands back after its own 5, and so on, each round's patience doubling).
   options.static_rrt.seed = 3;
   options.static_path_restarts = 1;
   options.static_path_stall_expansions = 5;
@@ -200,7 +203,7 @@ TEST_CASE("hyper9_tube_step: a stalled search restarts on another sampled path, 
   const PlanStats &one = results[0].stats, &two = results[1].stats;
   INFO(results[0].message);
   CHECK(results[0].status == PlanStatus::kNoPath);  // the expansion limit
-  CHECK(one.static_path_restarts == 1);
+  CHECK(one.static_path_restarts >= 1);
   CHECK(one.expansions == 24);
   CHECK(one.path_successors_reached >= 10);
   CHECK(two.threads == 2);
