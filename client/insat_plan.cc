@@ -70,17 +70,6 @@ int main(int argc, char** argv) {
                  "also write the search's own plan, before the bracing refinement, as plan.json here");
   app.add_option("--start", start_text, "start configuration q (space-separated, at rest) instead of the 'start' keyframe");
   app.add_flag("--quiet", quiet, "no progress line");
-  std::string planner_name = "insat", endpoint_contact = "refuse";
-  BaselineOptions baseline;
-  app.add_option("--planner", planner_name, "insat, or baseline (the paper's RRT-Connect + direct collocation, contact as collision)")
-      ->check(CLI::IsMember({"insat", "baseline"}))->capture_default_str();
-  app.add_option("--baseline-torque-scale", baseline.torque_limit_scale, "baseline: scale the torque limits (1: real; inf: none); the result reports max |u|/u_lim against the real ones")
-      ->capture_default_str();  // > 0 or inf (BaselineOptions::Validate checks it)
-  app.add_option("--baseline-rrt-time", baseline.rrt_time, "baseline: RRT-Connect time [s]")->check(CLI::PositiveNumber)->capture_default_str();
-  app.add_option("--baseline-endpoint-contact", endpoint_contact, "baseline: refuse a start/goal in contact, or allow it to rest on a contact surface")
-      ->check(CLI::IsMember({"refuse", "allow"}))->capture_default_str();
-  app.add_option("--baseline-rrt-range", baseline.rrt_range, "baseline: RRT-Connect range [rad] (0: OMPL's default)")->check(CLI::NonNegativeNumber)->capture_default_str();
-  app.add_option("--baseline-seed", baseline.seed, "baseline: random seed of RRT-Connect")->capture_default_str();
   CLI11_PARSE(app, argc, argv);
   if (list_settings) {
     fmt::print("{}", SettingsMarkdown());
@@ -90,8 +79,6 @@ int main(int argc, char** argv) {
     fmt::print(stderr, "insat-plan: a scenario file is required (--help)\n");
     return 1;
   }
-  const bool use_baseline = planner_name == "baseline";
-  if (endpoint_contact == "allow") baseline.endpoint_contact = BaselineOptions::EndpointContact::kAllowResting;
   // The settings: the defaults, then --settings FILE, then the flags; one check (ApplySettings).
   PlannerConfiguration configuration;
   try {
@@ -102,6 +89,8 @@ int main(int argc, char** argv) {
     return 1;
   }
   const InsatOptions& options = configuration.options;
+  const BaselineOptions& baseline = configuration.baseline;
+  const bool use_baseline = configuration.planner == PlannerConfiguration::Planner::kBaseline;
   const double time_limit = configuration.time_limit;
 
   std::shared_ptr<const Scenario> scenario;
@@ -122,14 +111,13 @@ int main(int argc, char** argv) {
   }
   std::unique_ptr<Planner> planner;
   try {
+    std::shared_ptr<TaskRunner> runner;
     if (use_baseline) {
-      threads = 1;
-      planner = std::make_unique<BaselinePlanner>(scenario, baseline);
-    } else {
-      std::shared_ptr<TaskRunner> runner;
-      if (threads > 1) runner = std::make_shared<ThreadPool>(threads);
-      planner = std::make_unique<InsatPlanner>(scenario, options, runner);
+      threads = 1;  // single-threaded
+    } else if (threads > 1) {
+      runner = std::make_shared<ThreadPool>(threads);
     }
+    planner = MakePlanner(configuration, scenario, runner);
   } catch (const std::exception& e) {
     fmt::print(stderr, "insat-plan: {}\n", e.what());
     return 1;
@@ -190,7 +178,7 @@ int main(int argc, char** argv) {
     fmt::print(stderr, "  of the optimization: {:.2f} s in O_w; {:.2f} s cold seeds, {:.2f} s rollouts and validations, {:.2f} s linearizations, {:.2f} s QPs\n",
                s.whole_optimization_seconds, s.seed_seconds, s.rollout_seconds, s.linearize_seconds, s.qp_seconds);
   }
-  if (options.heuristic == InsatOptions::Heuristic::kStaticPath) {
+  if (!use_baseline && options.heuristic == InsatOptions::Heuristic::kStaticPath) {
     const char* kind = options.static_path_search == InsatOptions::StaticPathSearch::kSampling  ? "sampling"
                        : options.static_path_search == InsatOptions::StaticPathSearch::kLattice ? "lattice"
                                                                                                  : "portfolio";
@@ -228,12 +216,7 @@ int main(int argc, char** argv) {
       return 1;
     }
     nlohmann::json j = PlanToJson(result, *scenario, configuration);
-    if (use_baseline) {
-      j["planner"] = "baseline";
-      j["options"] = {{"rrt_time", baseline.rrt_time}, {"collision_margin", baseline.collision_margin},
-                      {"torque_limit_scale", std::isfinite(baseline.torque_limit_scale) ? nlohmann::json(baseline.torque_limit_scale) : nlohmann::json("inf")},
-                      {"endpoint_contact", endpoint_contact}, {"seed", baseline.seed}};
-    }
+    if (use_baseline) j["planner"] = "baseline";  // its settings are in "options" with INSAT's (unused)
     f << j.dump(1) << "\n";
     fmt::print(stderr, "  wrote {}\n", out);
   }

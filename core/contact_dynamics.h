@@ -15,7 +15,7 @@
 // linearization can replay an interval from the same memory (as mjd_transitionFD does).
 //
 // Threading: a ContactDynamics owns its mjData and is used by one thread at a time; the model is
-// shared read-only (each worker normally holds its own copy, see workers/worker_context.h).
+// shared read-only (each planner worker holds its own copy, InsatPlanner::Worker).
 
 #include <cstdint>
 #include <functional>

@@ -16,7 +16,9 @@ namespace insat {
 /// plans with exactly them again.
 nlohmann::json PlanToJson(const PlanResult& result, const Scenario& scenario, const PlannerConfiguration& configuration);
 inline nlohmann::json PlanToJson(const PlanResult& result, const Scenario& scenario, const InsatOptions& options) {
-  return PlanToJson(result, scenario, PlannerConfiguration{options});
+  PlannerConfiguration configuration;
+  configuration.options = options;
+  return PlanToJson(result, scenario, configuration);
 }
 
 /// plan.json's "robustness" (the perturbed closed-loop replays).

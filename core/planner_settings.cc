@@ -182,6 +182,35 @@ std::vector<PlannerSetting> MakeTable() {
                    [](auto& c) -> auto& { return c.options.robustness.plan_file; }));
   t.push_back(Bool("robust_stop_at_first_failure", "perturbed replays: end at the first that fails (the verdict is the same)",
                    [](auto& c) -> auto& { return c.options.robustness.stop_at_first_failure; }));
+  // Which planner: INSAT, or the paper's baseline (docs/baseline.md) with its own settings.
+  t.push_back(Choice<PlannerConfiguration::Planner>(
+      "planner", {"insat", "baseline"}, {PlannerConfiguration::Planner::kInsat, PlannerConfiguration::Planner::kBaseline},
+      "INSAT, or the paper's baseline (RRT-Connect + direct collocation, contact as collision; the baseline_ settings)",
+      [](auto& c) -> auto& { return c.planner; }));
+  PlannerSetting scale = Number("baseline_torque_scale", "", 0, 1e6,
+                                "baseline: scale the torque limits (1: the real ones; 0: none); the result reports max |u|/u_lim "
+                                "against the real ones",
+                                [](auto& c) -> auto& { return c.baseline.torque_limit_scale; });
+  scale.get = [](const PlannerConfiguration& c) {
+    const double v = c.baseline.torque_limit_scale;
+    return Json(std::isfinite(v) ? v : 0.0);
+  };
+  scale.set = [](PlannerConfiguration& c, const Json& v) {
+    const double x = v.get<double>();
+    c.baseline.torque_limit_scale = x == 0.0 ? std::numeric_limits<double>::infinity() : x;
+  };
+  t.push_back(std::move(scale));
+  t.push_back(Number("baseline_rrt_time", "s", 1e-3, 1e6, "baseline: RRT-Connect's share of the time",
+                     [](auto& c) -> auto& { return c.baseline.rrt_time; }));
+  t.push_back(Number("baseline_rrt_range", "rad", 0, 100, "baseline: RRT-Connect's range (0: OMPL's default)",
+                     [](auto& c) -> auto& { return c.baseline.rrt_range; }));
+  t.push_back(Int("baseline_seed", "", 0, 4294967295.0, "baseline: the seed of RRT-Connect's random numbers",
+                  [](auto& c) -> auto& { return c.baseline.seed; }));
+  t.push_back(Choice<BaselineOptions::EndpointContact>(
+      "baseline_endpoint_contact", {"refuse", "allow"},
+      {BaselineOptions::EndpointContact::kRefuse, BaselineOptions::EndpointContact::kAllowResting},
+      "baseline: refuse a start or goal in contact (the paper's), or allow them to rest on a contact surface",
+      [](auto& c) -> auto& { return c.baseline.endpoint_contact; }));
   PlannerSetting stop = Bool("stop_on_fragile",
                              "end with no_path naming the perturbation when the plan found fails its perturbed replays (default: "
                              "search on for another)",
@@ -275,10 +304,19 @@ void ApplySettings(const nlohmann::json& settings, PlannerConfiguration& configu
   }
   try {
     next.options.Validate();
+    next.baseline.Validate();
   } catch (const std::invalid_argument& e) {
     throw std::invalid_argument(fmt::format("settings: {}", e.what()));
   }
   configuration = std::move(next);
+}
+
+std::unique_ptr<Planner> MakePlanner(const PlannerConfiguration& configuration, std::shared_ptr<const Scenario> scenario,
+                                     std::shared_ptr<TaskRunner> runner) {
+  if (configuration.planner == PlannerConfiguration::Planner::kBaseline) {
+    return std::make_unique<BaselinePlanner>(std::move(scenario), configuration.baseline);
+  }
+  return std::make_unique<InsatPlanner>(std::move(scenario), configuration.options, std::move(runner));
 }
 
 nlohmann::json SettingsOf(const nlohmann::json& document) {
@@ -288,9 +326,6 @@ nlohmann::json SettingsOf(const nlohmann::json& document) {
   if (!document.contains("format")) return document;  // a settings file: every key must be a setting
   if (document["format"] != "insat-plan/1") {
     throw std::invalid_argument(fmt::format("format {} is not a plan.json (insat-plan/1)", document["format"].dump()));
-  }
-  if (document.value("planner", "insat") != "insat") {
-    throw std::invalid_argument("the plan.json is the baseline's: its options are not INSAT's settings");
   }
   const auto options = document.find("options");
   if (options == document.end() || !options->is_object()) throw std::invalid_argument("the plan.json has no \"options\" object");

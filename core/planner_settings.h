@@ -10,20 +10,31 @@
 // with "--no-" + key (e.g. bracing_refinement: --no-bracing-refinement).
 
 #include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include <nlohmann/json.hpp>
 
+#include "core/baseline_planner.h"
 #include "core/insat_planner.h"
 
 namespace insat {
 
-/// What a task runs with: the planner's options and the task's time limit.
+/// What a task runs with: the planner's options and the task's time limit; which planner (INSAT, or
+/// the paper's baseline with its own options: `"planner": "baseline"`).
 struct PlannerConfiguration {
   InsatOptions options = InsatOptions::Defaults();
   double time_limit = 600.0;  ///< [s]
+  enum class Planner { kInsat, kBaseline };
+  Planner planner = Planner::kInsat;
+  BaselineOptions baseline;   ///< kBaseline's
 };
+
+/// The planner a configuration names, on `scenario` (`runner`: INSAT's workers; the baseline is
+/// single-threaded and ignores it). Throws std::invalid_argument on options its constructor refuses.
+std::unique_ptr<Planner> MakePlanner(const PlannerConfiguration& configuration, std::shared_ptr<const Scenario> scenario,
+                                     std::shared_ptr<TaskRunner> runner = nullptr);
 
 struct PlannerSetting {
   enum class Type { kBool, kInt, kNumber, kChoice };

@@ -34,7 +34,7 @@ int main(int argc, char** argv) {
   app.add_option("--threads", threads, "planner worker threads K (a task may ask for fewer)")->check(CLI::Range(1, 256))->capture_default_str();
   app.add_option("--queue-capacity", options.queue_capacity, "queued tasks beyond the running one; more are refused")->check(CLI::Range(1, 100000))->capture_default_str();
   app.add_option("--keep-plans", options.keep_plans, "final plans kept for plan requests and resubmissions")->check(CLI::Range(1, 1000000))->capture_default_str();
-  app.add_option("--time-limit", options.defaults.time_limit, "default planning time limit of a task [s]")->check(CLI::PositiveNumber)->capture_default_str();
+  app.add_option("--time-limit", options.defaults.configuration.time_limit, "default planning time limit of a task [s]")->check(CLI::PositiveNumber)->capture_default_str();
   app.add_option("--scenario-dir", options.defaults.scenario_dir, "relative scenario paths and inline <include>s resolve here")->capture_default_str();
   app.add_option("--channel-prefix", prefix, "prefix of every channel name (e.g. TEST1_)");
   app.add_option("--channel", overrides, "rename one channel: KEY=NAME (KEY a default name, e.g. INSAT_TASK=MY_TASKS)");
@@ -50,11 +50,10 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
   if (!settings_file.empty()) {
     try {
-      PlannerConfiguration configuration{options.defaults.options, options.defaults.time_limit};
-      const double time_limit = options.defaults.time_limit;
+      PlannerConfiguration& configuration = options.defaults.configuration;
+      const double time_limit = configuration.time_limit;
       ApplySettings(ReadSettingsFile(settings_file), configuration);
-      options.defaults.options = configuration.options;
-      options.defaults.time_limit = app.count("--time-limit") > 0 ? time_limit : configuration.time_limit;
+      if (app.count("--time-limit") > 0) configuration.time_limit = time_limit;
     } catch (const std::invalid_argument& e) {
       fmt::print(stderr, "insat-server: {}\n", e.what());
       return 1;

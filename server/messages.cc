@@ -166,7 +166,7 @@ PreparedTask PrepareTask(const insat::task_t& task, const ServiceDefaults& defau
   // Planner settings: the server's defaults, then the task's (one check: ApplySettings).
   if (task.threads < 0) throw TaskRejected(plan_t::INVALID_REQUEST, fmt::format("threads must be >= 0 (got {})", task.threads));
   p.threads = task.threads == 0 ? defaults.max_threads : std::min(task.threads, defaults.max_threads);
-  PlannerConfiguration configuration{defaults.options, defaults.time_limit};
+  PlannerConfiguration configuration = defaults.configuration;
   if (!task.settings.empty()) {
     nlohmann::json settings;
     try {
@@ -180,8 +180,7 @@ PreparedTask PrepareTask(const insat::task_t& task, const ServiceDefaults& defau
       throw TaskRejected(plan_t::INVALID_REQUEST, e.what());
     }
   }
-  p.options = configuration.options;
-  p.time_limit = configuration.time_limit;
+  p.configuration = std::move(configuration);
   return p;
 }
 
@@ -206,7 +205,7 @@ insat::plan_t PlanMessage(const PlanResult& result, const PreparedTask& task, do
   m.scenario_path = task.scenario_path;
   m.scenario_xml = task.scenario_xml;
   m.payload_mass = task.payload_mass;
-  m.settings = SettingsJson(PlannerConfiguration{task.options, task.time_limit}).dump();
+  m.settings = SettingsJson(task.configuration).dump();
   const PlanStats& s = result.stats;
   m.threads = s.threads;
   m.planning_time = s.wall_seconds;
@@ -230,7 +229,7 @@ insat::plan_t PlanMessage(const PlanResult& result, const PreparedTask& task, do
     m.surface_names.push_back(names.empty() ? std::string() : names.front());
   }
   m.num_surfaces = static_cast<int>(m.surface_names.size());
-  m.torque_headroom = task.options.torque_headroom;
+  m.torque_headroom = task.configuration.options.torque_headroom;
   if (result.robustness.checked) m.robustness = RobustnessJson(result.robustness).dump();
   if (!result.solved()) return m;
 

@@ -19,6 +19,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/insat_planner.h"
+#include "core/planner_settings.h"
 #include "insat/plan_t.hpp"
 #include "insat/task_t.hpp"
 
@@ -45,8 +46,7 @@ class TaskRejected : public std::runtime_error {
 struct ServiceDefaults {
   std::filesystem::path scenario_dir;  ///< relative scenario paths and inline <include>s resolve here
   int max_threads = 1;                 ///< the server's --threads
-  double time_limit = 600.0;           ///< [s]
-  InsatOptions options = InsatOptions::Defaults();
+  PlannerConfiguration configuration;  ///< the planner, its settings and the time limit (a task's apply over them)
 };
 
 /// A task ready for the planner.
@@ -56,9 +56,8 @@ struct PreparedTask {
   std::string scenario_path;  ///< resolved ("" for inline)
   std::string scenario_xml;   ///< the inline MJCF, if any
   double payload_mass = 0.0;
-  InsatOptions options;
+  PlannerConfiguration configuration;  ///< the server's defaults with the task's settings applied
   int threads = 1;
-  double time_limit = 0.0;
 };
 
 /// Loaded scenarios by resolved path (reloaded when the file changes). Thread-safe.

@@ -25,7 +25,7 @@ void ServiceOptions::Validate() const {
   if (!(drop_incoming >= 0.0 && drop_incoming < 1.0) || !(drop_outgoing >= 0.0 && drop_outgoing < 1.0)) {
     throw std::invalid_argument("drop fractions must be in [0, 1)");
   }
-  if (!(defaults.time_limit > 0.0)) throw std::invalid_argument("default time limit must be > 0");
+  if (!(defaults.configuration.time_limit > 0.0)) throw std::invalid_argument("default time limit must be > 0");
 }
 
 PlanningService::PlanningService(ServiceOptions options)
@@ -291,18 +291,18 @@ void PlanningService::PlanningLoop() {
       r.state = TaskState::kRunning;
       task = r.task;
       accepted = r.accepted;
-      stop = StopCondition::AfterSeconds(task->time_limit);
+      stop = StopCondition::AfterSeconds(task->configuration.time_limit);
       running_ = std::make_unique<Running>();
       running_->task_id = id;
       running_->stop = stop;
       running_->started = Clock::now();
-      running_->time_limit = task->time_limit;
+      running_->time_limit = task->configuration.time_limit;
       running_->threads = task->threads;
       ++tasks_planned_;
     }
     const double queue_seconds = Seconds(Clock::now() - accepted);
     Log("task '{}': planning {} on {} thread(s), time limit {} s", task->task_id, task->scenario->name(), task->threads,
-        task->time_limit);
+        task->configuration.time_limit);
 
     insat::plan_t plan;
     try {
@@ -312,8 +312,8 @@ void PlanningService::PlanningLoop() {
         if (!pool) pool = std::make_shared<ThreadPool>(task->threads);
         runner = pool;
       }
-      InsatPlanner planner(task->scenario, task->options, runner);
-      const PlanResult result = planner.Plan(stop, [this](const PlanProgress& p) {
+      std::unique_ptr<Planner> planner = MakePlanner(task->configuration, task->scenario, runner);
+      const PlanResult result = planner->Plan(stop, [this](const PlanProgress& p) {
         std::lock_guard lock(mutex_);
         if (running_) running_->progress = p;
       });

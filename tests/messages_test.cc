@@ -177,7 +177,7 @@ TEST_CASE("plan_t -> plan.json -> plan_t: equal on every field plan.json carries
     task.goal_q = task.goal_qd = task.start_qd;
     task.payload_mass = -1.0;
     const PreparedTask prepared = PrepareTask(task, defaults, cache);
-    InsatPlanner planner(prepared.scenario, prepared.options);
+    InsatPlanner planner(prepared.scenario, prepared.configuration.options);
     const PlanResult result = planner.Plan(StopCondition::AfterSeconds(30));
     REQUIRE(result.solved());
     const plan_t m = PlanMessage(result, prepared, 0.25);
@@ -185,7 +185,7 @@ TEST_CASE("plan_t -> plan.json -> plan_t: equal on every field plan.json carries
     CheckSamePlan(m, RoundTrip(m));
 
     // insat-plan's plan.json of the same result reads as the same trajectory, payload and surfaces.
-    const nlohmann::json file = nlohmann::json::parse(PlanToJson(result, *prepared.scenario, prepared.options).dump(1));
+    const nlohmann::json file = nlohmann::json::parse(PlanToJson(result, *prepared.scenario, prepared.configuration).dump(1));
     const plan_t p = PlanJsonToMessage(file);
     CHECK(int(p.status) == int(plan_t::SOLVED));
     CHECK(p.scenario == m.scenario);

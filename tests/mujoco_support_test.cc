@@ -4,7 +4,7 @@
 
 #include "core/scenario.h"
 #include "test_paths.h"
-#include "workers/worker_context.h"
+#include "core/contact_dynamics.h"
 
 using namespace insat;
 
@@ -30,14 +30,20 @@ TEST_CASE("MJCF load failures carry MuJoCo's message", "[mujoco]") {
   CHECK(ok->ngeom == 1);
 }
 
-TEST_CASE("a worker context owns its own model copy and data", "[mujoco][workers]") {
+TEST_CASE("a worker's model copy is its own, equal to the scenario's, with its own data", "[mujoco][workers]") {
+  // What InsatPlanner::Worker builds per thread: CopyModel, then dynamics and scratch data on the copy.
   auto scenario = std::make_shared<const Scenario>(Scenario::Load(test::TestModelPath("two_link_table")));
-  WorkerContext a(scenario), b(scenario);
-  CHECK(&a.model() != &scenario->model());
-  CHECK(&a.model() != &b.model());
-  CHECK(a.model().ngeom == scenario->model().ngeom);
-  CHECK(a.model().geom_margin[mj_name2id(&a.model(), mjOBJ_GEOM, "table")] ==
+  auto own = [&] {
+    MjModelPtr copy = CopyModel(scenario->model());
+    return std::shared_ptr<const mjModel>(copy.release(), MjModelDeleter{});
+  };
+  const std::shared_ptr<const mjModel> a = own(), b = own();
+  CHECK(a.get() != &scenario->model());
+  CHECK(a.get() != b.get());
+  CHECK(a->ngeom == scenario->model().ngeom);
+  CHECK(a->geom_margin[mj_name2id(a.get(), mjOBJ_GEOM, "table")] ==
         scenario->model().geom_margin[mj_name2id(&scenario->model(), mjOBJ_GEOM, "table")]);
-  CHECK(&a.dynamics().model() == &a.model());
-  CHECK(&a.dynamics().data() != &b.dynamics().data());
+  ContactDynamics da(scenario, a), db(scenario, b);
+  CHECK(&da.model() == a.get());
+  CHECK(&da.data() != &db.data());
 }

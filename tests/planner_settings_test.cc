@@ -1,5 +1,7 @@
 // The planner's settings table (core/planner_settings.h): one name per setting, a check for each,
 // every setting round-trips through JSON, and bad settings are refused naming the key and the value.
+#include <cmath>
+
 #include <catch2/catch.hpp>
 
 #include <set>
@@ -90,13 +92,24 @@ TEST_CASE("bad settings are refused naming the key, the value and what is allowe
   CHECK(SettingsJson(c) == before);
 }
 
-TEST_CASE("a plan.json's options are its settings, a baseline plan's are not") {
+TEST_CASE("a plan.json's options are its settings, a baseline plan's too") {
   PlannerConfiguration c;
   c.options.torque_headroom = 0.9;
   const Json plan = {{"format", "insat-plan/1"}, {"options", SettingsJson(c)}};
   CHECK(SettingsOf(plan) == SettingsJson(c));
-  CHECK_THROWS_WITH(SettingsOf(Json{{"format", "insat-plan/1"}, {"planner", "baseline"}, {"options", Json::object()}}),
-                    Catch::Contains("baseline"));
+  // The baseline's plan records the same table ("planner": "baseline" and its baseline_ rows).
+  PlannerConfiguration b;
+  ApplySettings(Json{{"planner", "baseline"}, {"baseline_torque_scale", 0}, {"baseline_endpoint_contact", "allow"}}, b);
+  CHECK(b.planner == PlannerConfiguration::Planner::kBaseline);
+  CHECK(std::isinf(b.baseline.torque_limit_scale));  // 0: no torque limit
+  CHECK(b.baseline.endpoint_contact == BaselineOptions::EndpointContact::kAllowResting);
+  const Json baseline_plan = {{"format", "insat-plan/1"}, {"planner", "baseline"}, {"options", SettingsJson(b)}};
+  PlannerConfiguration again;
+  ApplySettings(SettingsOf(baseline_plan), again);
+  CHECK(SettingsJson(again) == SettingsJson(b));
+  CHECK(SettingsJson(b)["baseline_torque_scale"] == 0.0);
+  CHECK_THROWS_WITH(ApplySettings(Json{{"planner", "rrt"}}, again), Catch::Contains("planner"));
+  CHECK_THROWS_WITH(ApplySettings(Json{{"baseline_rrt_time", 0}}, again), Catch::Contains("baseline_rrt_time"));
   CHECK_THROWS_WITH(SettingsOf(Json{{"format", "other/2"}}), Catch::Contains("not a plan.json"));
   const Json file = {{"epsilon", 3.0}};
   CHECK(SettingsOf(file) == file);

@@ -155,7 +155,7 @@ TEST_CASE("submit -> plan: the server plans a task and the plan is the in-proces
   CHECK(c["q"] == a["q"]);
   CHECK(c["u"] == a["u"]);
   // Its settings: every one, the server's defaults (the planner's).
-  CHECK(c["options"] == SettingsJson(PlannerConfiguration{InsatOptions::Defaults(), 600.0}));
+  CHECK(c["options"] == SettingsJson(PlannerConfiguration{}));
 
   // A task's settings reach the planner: insat-client's flags, carried as task_t.settings, and the
   // plan the in-process planner makes with the same settings.
@@ -176,6 +176,20 @@ TEST_CASE("submit -> plan: the server plans a task and the plan is the in-proces
   const PlanResult tuned_local = tuned_planner.Plan();
   REQUIRE(tuned_local.solved());
   CHECK(d["u"] == PlanToJson(tuned_local, *shared, same)["u"]);
+
+  // The service runs the baseline too ({"planner": "baseline"}): the same task, whose start rests on
+  // the ledge, is refused by it for what it is (contact is collision to the baseline).
+  const auto baseline = ScratchDir() / "client-plan-baseline.json";
+  test::RunProgram(Binary("client/insat-client"),
+                   {"--lcm-url", server.net.url, "--channel-prefix", server.net.prefix, "submit", "planar_ledge", "--start",
+                    "-1.5707963 0 0 0 -0.1", "--planner", "baseline", "--wait", "--out", baseline.string()},
+                   (ScratchDir() / "client-baseline.log").string(), 60.0);
+  std::ifstream fb(baseline);
+  REQUIRE(fb);
+  const nlohmann::json e = nlohmann::json::parse(fb);
+  CHECK(e["status"] == "invalid_start");
+  CHECK_THAT(e["message"].get<std::string>(), Catch::Contains("the baseline (RRT-Connect + direct collocation) treats every contact"));
+  CHECK(e["options"]["planner"] == "baseline");
 }
 
 namespace {
