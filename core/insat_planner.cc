@@ -512,18 +512,18 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
       current = 0;
     }
   }
-  const bool on_paths = !euclidean_only && searches.size() == rounds.size();
+  // On static paths (the rounds), or one Euclidean search (no rounds, or none found a path).
+  const bool on_path = !euclidean_only && searches.size() == rounds.size();
   for (;;) {  // one turn of the round `current`
     RoundSearch& R = searches[current];
     std::swap(nodes_, R.nodes);  // nodes_ is this round's graph during its turn (TryAncestor reads it)
     const StaticPath& static_path = R.path;
-    const bool on_path = on_paths;
     if (on_path) stats.static_path_nodes = static_cast<int>(static_path.q.size());
     stats.static_path_round = on_path ? static_cast<int>(current) + 1 : 0;
     const bool path_successors = on_path && rounds[current].path_successors;
     // The round's lattice, and the distances derived from its δ.
     const bool coarse = on_path && rounds[current].coarse;
-    const Lattice& lattice = coarse ? *coarse_lattice_ : lattice_;
+    const Lattice& lattice = on_path ? LatticeOf(rounds[current]) : lattice_;
     const double scale = coarse ? options_.coarse_lattice_factor : 1.0;
     const double max_segment_distance = scale * options_.max_segment_distance;
     waypoint_tolerance = scale * options_.waypoint_tolerance;
