@@ -468,6 +468,8 @@ PlanResult BaselinePlanner::Plan(const StopCondition& stop, const ProgressCallba
         for (auto& u : u_ff) u = u.cwiseMax(-u_bound).cwiseMin(u_bound);
         // Tracked: u_i = u_ff,i + M(q_ref,i)(ω²(q_ref − q) + 2ω(q̇_ref − q̇)), within the bound.
         std::vector<Eigen::VectorXd> u_tr(u_ff.size());
+        const double step_limit = options_.validation.torque_step_limit;
+        const Eigen::VectorXd max_step = (step_limit > 0 ? step_limit : 2.0 * kLiftedTrackingBound) * lim.torque;
         std::string tracking_error;
         {
           const mjModel& m = sc.model();
@@ -486,7 +488,11 @@ PlanResult BaselinePlanner::Plan(const StopCondition& stop, const ProgressCallba
             mj_fullM(&m, mass.data(), d.qM);
             const Eigen::Map<const Eigen::Matrix<mjtNum, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> M(mass.data(), n, n);
             const Eigen::VectorXd e = x_ref[i] - x;
-            u_tr[i] = (u_ff[i] + M * (w * w * e.head(n) + 2.0 * w * e.tail(n))).cwiseMax(-u_bound).cwiseMin(u_bound);
+            // slew-limited as the INSAT planner's tracking (ValidationOptions::torque_step_limit)
+            u_tr[i] = SlewLimited(u_ff[i] + M * (w * w * e.head(n) + 2.0 * w * e.tail(n)), i > 0 ? u_tr[i - 1] : Eigen::VectorXd(),
+                                  max_step)
+                          .cwiseMax(-u_bound)
+                          .cwiseMin(u_bound);
             IntervalReport rep;
             dyn.Step(x, u_tr[i], {}, memory, next, &rep);
             if (trace) {
@@ -534,6 +540,7 @@ PlanResult BaselinePlanner::Plan(const StopCondition& stop, const ProgressCallba
             }
             ok = !v.numerical_error && !v.collision && !range && v.max_velocity_ratio <= slack &&
                  v.max_acceleration_ratio <= slack && v.max_surface_penetration <= options_.dynamics.surface_band &&
+                 (step_limit <= 0 || v.max_torque_step_ratio <= step_limit * slack) &&
                  v.goal_error <= options_.validation.goal_tolerance &&
                  (!target.qd || v.goal_velocity_error <= options_.validation.goal_velocity_tolerance) &&
                  (!std::isfinite(S) || v.max_torque_ratio <= S * slack);

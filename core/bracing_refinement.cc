@@ -49,6 +49,8 @@ BracingRefinementResult RefineBracing(ContactDynamics& dynamics, const Trajector
   const JointLimits& lim = scenario.limits();
   // Feed-forward and tracked torques stay within the headroom that the plan's feedback law needs.
   const Eigen::VectorXd ulim_ff = options.validation.torque_headroom * lim.torque;
+  const Eigen::VectorXd max_step =
+      (options.validation.torque_step_limit > 0 ? options.validation.torque_step_limit : 2.0) * lim.torque;
   const int n = scenario.dof();
   const int T = plan.intervals();
   const double dt = dynamics.control_interval();
@@ -117,9 +119,11 @@ BracingRefinementResult RefineBracing(ContactDynamics& dynamics, const Trajector
   // the realized torques and states with the same gains as its feedback law (realized again, it
   // reproduces itself: the feedback term is zero on its own states).
   auto realize = [&](const std::vector<Eigen::VectorXd>& feed_forward, Trajectory& candidate) {
+    Eigen::VectorXd previous;  // the tracked torques slew-limited, as the optimizer's (ValidationOptions::torque_step_limit)
     const RolloutResult r = Rollout(dynamics, reference.x.front(), T, [&](int i, const Eigen::VectorXd& x) {
       const auto k = static_cast<size_t>(i);
-      return Eigen::VectorXd((feed_forward[k] + gains[k] * (x - reference.x[k])).cwiseMax(-ulim_ff).cwiseMin(ulim_ff));
+      const Eigen::VectorXd tracked = feed_forward[k] + gains[k] * (x - reference.x[k]);
+      return previous = SlewLimited(tracked, previous, max_step).cwiseMax(-ulim_ff).cwiseMin(ulim_ff);
     });
     if (r.numerical_error_interval >= 0) return false;
     candidate.dt = dt;

@@ -89,6 +89,11 @@ void ContactDynamics::Step(const Eigen::VectorXd& x, const Eigen::VectorXd& u,
     }
     mj_step2(m, d);
     RecordContacts(memory, report);
+    if (report) {  // |q̇| ≤ q̇_lim at every substep, not only at the interval's end
+      const Eigen::Map<const Eigen::VectorXd> qvel(d->qvel, n_);
+      report->max_velocity_ratio =
+          std::max(report->max_velocity_ratio, qvel.cwiseAbs().cwiseQuotient(scenario_->limits().velocity).maxCoeff());
+    }
     if (bad_count() != bad_before) {
       if (report) {
         report->numerical_error = true;
@@ -170,6 +175,7 @@ void ContactDynamics::RecordContacts(DynamicsMemory& memory, IntervalReport* rep
       }
       if (report) {
         if (c.dist <= options_.touch_distance) report->surfaces_touched |= (std::uint64_t{1} << surface);
+        if (c.dist <= 0.0) report->surfaces_in_contact |= (std::uint64_t{1} << surface);
         report->max_surface_penetration = std::max(report->max_surface_penetration, -c.dist);
       }
     } else if (c.dist < 0.0 && report && !report->collision) {

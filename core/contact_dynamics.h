@@ -52,6 +52,8 @@ struct IntervalReport {
   bool collision = false;                ///< a robot geom penetrated a geom that is not a contact surface
   int collision_robot_geom = -1, collision_other_geom = -1;
   std::uint64_t surfaces_touched = 0;    ///< bit s: contact_surface_geoms()[s] touched (dist ≤ touch_distance)
+  std::uint64_t surfaces_in_contact = 0; ///< bit s: contact_surface_geoms()[s] really in contact (dist ≤ 0)
+  double max_velocity_ratio = 0.0;       ///< max |q̇|/q̇_lim over the joints at every substep's end
   double max_virtual_force = 0.0;        ///< largest |Γ| applied at one pair [N]
   double max_contact_normal_force = 0.0; ///< largest MuJoCo Ω^N at one pair [N]
   std::vector<char> pair_in_range;       ///< per candidate pair: reported within the detection range

@@ -95,6 +95,9 @@ InsatOptions InsatOptions::Resolved() const {
   for (ScvxOptions* s : {&o.segment, &o.whole}) {
     s->validation.torque_headroom = o.torque_headroom;
     s->validation.motion_headroom = o.motion_headroom;
+    s->validation.onset_window = o.onset_window;
+    s->validation.acceleration_window = o.acceleration_window;
+    s->validation.torque_step_limit = o.torque_step_limit;
   }
   return o;
 }
@@ -125,6 +128,15 @@ void InsatOptions::Validate() const {
   if (max_segment_attempts < 0) throw std::invalid_argument("InsatOptions: max_segment_attempts must be >= 0");
   if (!(torque_headroom > 0.0 && torque_headroom <= 1.0)) {
     throw std::invalid_argument(fmt::format("InsatOptions: torque_headroom must be in (0, 1] (got {})", torque_headroom));
+  }
+  if (!(onset_window >= 0.0 && onset_window <= 0.1)) {
+    throw std::invalid_argument(fmt::format("InsatOptions: onset_window must be in [0, 0.1] s (got {})", onset_window));
+  }
+  if (!(acceleration_window >= 0.0 && acceleration_window <= 0.2)) {
+    throw std::invalid_argument(fmt::format("InsatOptions: acceleration_window must be in [0, 0.2] s (got {})", acceleration_window));
+  }
+  if (!(torque_step_limit >= 0.0 && torque_step_limit <= 2.0)) {
+    throw std::invalid_argument(fmt::format("InsatOptions: torque_step_limit must be in [0, 2] (got {})", torque_step_limit));
   }
   if (!(motion_headroom > 0.0 && motion_headroom <= 1.0)) {
     throw std::invalid_argument(fmt::format("InsatOptions: motion_headroom must be in (0, 1] (got {})", motion_headroom));

@@ -143,12 +143,22 @@ struct InsatOptions {
   /// which needs it wherever the real arm is not the model. In (0, 1]. Why 0.95: docs/BENCHMARKS.md
   /// ("Headroom").
   double torque_headroom = 0.95;
-  /// The velocities and windowed accelerations of every trajectory the planner validates stay within
+  /// The velocities and accelerations of every trajectory the planner validates stay within
   /// this fraction of their limits (ValidationOptions::motion_headroom of O, O_w and the refinement):
   /// a perturbed execution deviates a little, and a nominal at its limits may break them. In (0, 1].
   /// Default 1 (the perturbed replays decide): 0.95 kept no gen3_shelf_to_table plan from failing its
   /// perturbed replays and kept hyper9_tube_step's search from reaching the goal (docs/BENCHMARKS.md).
   double motion_headroom = 1.0;
+  /// Eq. 8c's exception (ValidationOptions::onset_window of O, O_w and the refinement): the
+  /// acceleration is not bounded within this long [s] from a contact onset. In [0, 0.1].
+  double onset_window = ValidationOptions{}.onset_window;
+  /// The acceleration is checked as its mean over this long [s] (ValidationOptions::acceleration_window
+  /// of O, O_w and the refinement; one control interval: Eq. 8c as stated). In [0, 0.2].
+  double acceleration_window = ValidationOptions{}.acceleration_window;
+  /// The largest torque step between intervals, a fraction of each limit (ValidationOptions::
+  /// torque_step_limit of O, O_w and the refinement; the tracked torques are slew-limited to it).
+  /// In [0, 2]; 0: unbounded (the default for now: ValidationOptions::torque_step_limit says why).
+  double torque_step_limit = ValidationOptions{}.torque_step_limit;
   /// The plan found is replayed in closed loop under these perturbations (core/robustness.h) with its
   /// feedback law: TV-LQR along the plan (free-space linearization, the segment optimizer's tracking
   /// scales), or where that fails, the optimizer's own tracking gains. A plan that fails every
@@ -162,8 +172,8 @@ struct InsatOptions {
   static InsatOptions Defaults();
   /// These options with every derived value resolved — the one place where "0: derived" is decided:
   /// max_segment_distance 0 → 2.5·δ, waypoint_tolerance 0 → δ/4, lattice.max_projection_distance
-  /// 0 → δ/2 (a bound on how far a contact projection may move a successor), and the headrooms carried into
-  /// O's and O_w's validation options. InsatPlanner plans with Resolved().
+  /// 0 → δ/2 (a bound on how far a contact projection may move a successor), and the headrooms, the onset
+  /// window and the torque step limit carried into O's and O_w's validation options. InsatPlanner plans with Resolved().
   InsatOptions Resolved() const;
   void Validate() const;
 };

@@ -35,7 +35,8 @@ nlohmann::json RobustnessJson(const RobustnessReport& report) {
                        {"goal_error", r.goal_error},
                        {"goal_velocity_error", r.goal_velocity_error},
                        {"max_torque_ratio", r.max_torque_ratio},
-                       {"saturated_intervals", r.saturated_intervals}});
+                       {"saturated_intervals", r.saturated_intervals},
+                       {"max_torque_step_ratio", r.max_torque_step_ratio}});
   }
   return {{"robust", report.robust}, {"message", report.message}, {"seconds", report.seconds}, {"replays", std::move(replays)}};
 }
@@ -102,7 +103,17 @@ nlohmann::json PlanToJson(const PlanResult& result, const Scenario& scenario, co
   const bool with_plan = !traj.u.empty();
   j["max_torque_ratio"] = with_plan ? result.validation.max_torque_ratio : 0.0;
   j["goal_error"] = with_plan ? result.validation.goal_error : 0.0;
-  j["contact_fraction"] = with_plan ? traj.contact_fraction() : 0.0;
+  j["contact_fraction"] = with_plan ? traj.contact_fraction() : 0.0;  // touching: within touch_distance
+  // Eq. 8's limits (ValidationOptions): really in contact (dist ≤ 0), the acceleration as checked and
+  // per interval outside the onset windows and inside them, the largest torque step between intervals.
+  const ValidationReport& v = result.validation;
+  j["in_contact_fraction"] = with_plan ? v.in_contact_fraction : 0.0;
+  j["max_velocity_ratio"] = with_plan ? v.max_velocity_ratio : 0.0;
+  j["max_acceleration_ratio"] = with_plan ? v.max_acceleration_ratio : 0.0;  // as checked (acceleration_window)
+  j["max_interval_acceleration_ratio"] = with_plan ? v.max_interval_acceleration_ratio : 0.0;  // per interval
+  j["max_onset_acceleration_ratio"] = with_plan ? v.max_onset_acceleration_ratio : 0.0;
+  j["onset_intervals"] = with_plan ? v.onset_intervals : 0;
+  j["max_torque_step_ratio"] = with_plan ? v.max_torque_step_ratio : 0.0;
   j["effort"] = with_plan ? EffortCost(traj, scenario.limits()) : 0.0;
   // The headroom the feed-forward kept: 1 − max |u|/u_lim of the nominal replay (its torques are the
   // feed-forward), against InsatOptions::torque_headroom.

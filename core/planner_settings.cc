@@ -166,6 +166,17 @@ std::vector<PlannerSetting> MakeTable() {
   t.push_back(Number("motion_headroom", "", 0.05, 1,
                      "the planned velocities and accelerations stay within this fraction of their limits",
                      [](auto& c) -> auto& { return c.options.motion_headroom; }));
+  t.push_back(Number("onset_window", "s", 0, 0.1,
+                     "Eq. 8c's exception: the acceleration is not bounded within this long from a contact onset (an impact)",
+                     [](auto& c) -> auto& { return c.options.onset_window; }));
+  t.push_back(Number("acceleration_window", "s", 0, 0.2,
+                     "the acceleration is checked as its mean over this long (one control interval or 0: Eq. 8c as stated; "
+                     "plan.json reports the per-interval figure either way)",
+                     [](auto& c) -> auto& { return c.options.acceleration_window; }));
+  t.push_back(Number("torque_step_limit", "", 0, 2,
+                     "the largest torque step between control intervals, a fraction of each limit (0: unbounded); tracked "
+                     "torques are slew-limited to it",
+                     [](auto& c) -> auto& { return c.options.torque_step_limit; }));
   t.push_back(Bool("robustness",
                    "replay the plan found in closed loop under perturbations (start offset, payload, friction, plan.json read "
                    "back); a plan that fails is not solved",

@@ -39,6 +39,7 @@ PerturbedReplay Replay(std::string name, const std::shared_ptr<const Scenario>& 
   r.goal_velocity_error = v.goal_velocity_error;
   r.max_torque_ratio = v.max_torque_ratio;
   r.saturated_intervals = v.saturated_intervals;
+  r.max_torque_step_ratio = v.max_torque_step_ratio;
   return r;
 }
 
@@ -84,6 +85,9 @@ RobustnessReport CheckRobustness(const std::shared_ptr<const Scenario>& scenario
   ValidationOptions perturbed = validation;
   perturbed.torque_headroom = 1.0;  // the law may use the whole limit; it clamps there
   perturbed.motion_headroom = 1.0;  // and the motion its whole limits: the headroom was the nominal's
+  // The law's reaction to the perturbation steps as it must: its steps are reported, the bound is the
+  // nominal feed-forward's (ValidationOptions::torque_step_limit).
+  perturbed.torque_step_limit = 0.0;
   perturbed.stop_at_first_violation = false;  // report the whole replay's goal error
   const State start = plan.state(0);
   const int n = scenario->dof();

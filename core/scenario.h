@@ -43,6 +43,10 @@ class ScenarioError : public std::runtime_error {
 struct State {
   Eigen::VectorXd q;
   Eigen::VectorXd qd;
+  /// The torque applied over the interval that reached this state (a trajectory's final state: its
+  /// last torque), or empty where none is known (a start at rest). A trajectory from this state
+  /// takes its first torque step from it (ValidationOptions::torque_step_limit).
+  Eigen::VectorXd torque;
 };
 
 /// Per-joint limits of the robot (all vectors of size N).

@@ -85,7 +85,8 @@ struct ScvxOptimizer::Problem {
   int n = 0, T = 0, P = 0;
   double dt = 0;
   int first_goal_state = 0;  // goal penalty on states first_goal_state..T
-  int acceleration_window = 1;  // intervals k of the windowed mean acceleration (ValidationOptions)
+  int acceleration_window = 1;  // intervals w of the checked mean acceleration (ValidationOptions)
+  int onset_window = 0;  // intervals of a contact onset's window, where q̈ is not bounded (ValidationOptions)
   const JointLimits* lim = nullptr;
 };
 
@@ -249,11 +250,15 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
   pb.dt = dynamics_.control_interval();
   pb.lim = &scenario().limits();
   pb.acceleration_window = opt.validation.AccelerationWindowIntervals(pb.dt);
+  pb.onset_window = opt.validation.OnsetWindowIntervals(pb.dt);
   const int n = pb.n, P = pb.P, nx = 2 * n;
   const JointLimits& lim = *pb.lim;
   // Every torque the optimizer plans (feed-forward, tracked, the QP's) stays within the headroom
   // (ValidationOptions::torque_headroom): the rest of each limit is the plan's feedback law's.
   const Eigen::VectorXd ulim_ff = opt.validation.torque_headroom * lim.torque;
+  // The largest step a tracked torque takes between intervals (none: the limit itself, in effect).
+  const Eigen::VectorXd max_step =
+      (opt.validation.torque_step_limit > 0 ? opt.validation.torque_step_limit : 2.0) * lim.torque;
 
   Iterate cur;
   Seed cold_seed;
@@ -303,16 +308,18 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
     } else {
       RolloutStopTest stop_test;
       if (validation_only && opt.validation.stop_at_first_violation) {
-        stop_test = [&](const RolloutResult& r, int i) {
-          return RunningViolation(dynamics_, r.x, i + 1, r.reports[static_cast<size_t>(i)], opt.validation);
-        };
+        stop_test = [&](const RolloutResult& r, int i) { return RunningViolation(dynamics_, r, i, opt.validation, from.torque); };
       }
+      // The tracked torques slew-limited (ValidationOptions::torque_step_limit): a feedback term
+      // reacting to a contact transition would otherwise step by a large part of a limit.
+      // The first step is from the torque that reached `from` (a prefix's last), where known.
+      Eigen::VectorXd previous = from.torque.size() == n ? from.torque : Eigen::VectorXd();
       it.rollout = Rollout(
           dynamics_, StackState(from), T,
           [&](int i, const Eigen::VectorXd& x) -> Eigen::VectorXd {
             const auto k = static_cast<size_t>(i);
-            if (i == 0) return it.u[k];
-            return (it.u[k] + (*gains)[k] * (x - (*x_ref)[k])).cwiseMax(-ulim_ff).cwiseMin(ulim_ff);
+            const Eigen::VectorXd tracked = i == 0 ? it.u[k] : Eigen::VectorXd(it.u[k] + (*gains)[k] * (x - (*x_ref)[k]));
+            return previous = SlewLimited(tracked, previous, max_step).cwiseMax(-ulim_ff).cwiseMin(ulim_ff);
           },
           it.theta, /*record_memory=*/true, stop_test);
       for (size_t i = 0; i < it.rollout.u.size(); ++i) it.u[i] = it.rollout.u[i];
@@ -340,11 +347,20 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
       c.goal_error = std::max(c.goal_error, e.head(n).maxCoeff());
     }
     double violation = 0.0;
+    // The validator's limits (CheckReplay): state i's velocity and range, interval i − 1's
+    // acceleration outside onset windows (Eq. 8c) and its torque step.
+    const double step_limit = opt.validation.torque_step_limit;
     for (int i = 1; i <= T; ++i) {
       const auto q = it.rollout.x[i].head(n), qd = it.rollout.x[i].tail(n);
-      const Eigen::VectorXd qdd = WindowedAcceleration(it.rollout.x, i, pb.acceleration_window, pb.dt);
       violation += (qd.cwiseAbs().cwiseQuotient(lim.velocity).array() - opt.validation.motion_headroom).max(0.0).sum();
-      violation += (qdd.cwiseAbs().cwiseQuotient(lim.acceleration).array() - opt.validation.motion_headroom).max(0.0).sum();
+      if (!InOnsetWindow(it.rollout.reports, i - 1, pb.onset_window)) {
+        const Eigen::VectorXd qdd = WindowedAcceleration(it.rollout.x, i - 1, pb.acceleration_window, pb.dt);
+        violation += (qdd.cwiseAbs().cwiseQuotient(lim.acceleration).array() - opt.validation.motion_headroom).max(0.0).sum();
+      }
+      const Eigen::VectorXd* before = i >= 2 ? &it.u[i - 2] : (from.torque.size() == n ? &from.torque : nullptr);
+      if (step_limit > 0 && before != nullptr) {  // in the QP's units: (|Δu|/(s·u_lim) − 1)⁺
+        violation += ((it.u[i - 1] - *before).cwiseAbs().cwiseQuotient(step_limit * lim.torque).array() - 1.0).max(0.0).sum();
+      }
       violation += (q - lim.q_max).array().max(0.0).sum() + (lim.q_min - q).array().max(0.0).sum();
     }
     c.constraint_violation = violation;
@@ -394,7 +410,7 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
                       const RolloutResult* plain = nullptr) {
     const auto t0 = Clock::now();
     ValidationReport v;
-    if (plain != nullptr) v = CheckReplay(dynamics_, *plain, to, opt.validation);
+    if (plain != nullptr) v = CheckReplay(dynamics_, *plain, to, opt.validation, from.torque);
     if (plain == nullptr || v.feasible) {
       v = ValidateTrajectory(dynamics_, from, plan_u, to, opt.validation);
       ++stats.rollouts;
@@ -560,7 +576,8 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
     const int base_sv = base_x + T * nx;
     const int base_sa = base_sv + T * n;
     const int base_sq = base_sa + T * n;
-    const int base_ep = base_sq + T * n;
+    const int base_st = base_sq + T * n;  // torque-step slacks, one per interval and joint
+    const int base_ep = base_st + T * n;
     const int base_em = base_ep + goal_states * goal_dims;
     const int nvar = base_em + goal_states * goal_dims;
     auto iu = [&](int i, int j) { return i * n + j; };
@@ -653,6 +670,7 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
       const int back = std::min(i, pb.acceleration_window);
       const double window_time = back * pb.dt;
       const Eigen::VectorXd& x_prev = cur.rollout.x[i - back];
+      const bool onset = InOnsetWindow(cur.rollout.reports, i - 1, pb.onset_window);  // q̈ not bounded there
       for (int j = 0; j < n; ++j) {
         // (within the motion headroom, as the validator checks them)
         const double vl = opt.validation.motion_headroom * lim.velocity[j], al = opt.validation.motion_headroom * lim.acceleration[j];
@@ -668,9 +686,10 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
         } else {
           qp.upper[sv] = 0.0;
         }
-        // |(q̇_i + δq̇_i − q̇_{i−k} − δq̇_{i−k}) / (k·dt)| ≤ q̈_lim (1 + s), k the acceleration window
+        // |(q̇_i + δq̇_i − q̇_{i−w} − δq̇_{i−w}) / (w·dt)| ≤ q̈_lim (1 + s) outside onset windows (Eq. 8c;
+        // w the acceleration window)
         const double acc = (x[n + j] - x_prev[n + j]) / window_time;
-        if (std::abs(acc) >= opt.limit_screen * al) {
+        if (!onset && std::abs(acc) >= opt.limit_screen * al) {
           int row = add_row(-kInfinity, al - acc);
           A.emplace_back(row, ixs(i, n + j), 1.0 / window_time);
           if (i > back) A.emplace_back(row, ixs(i - back, n + j), -1.0 / window_time);
@@ -694,6 +713,28 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
         } else {
           qp.upper[sq] = 0.0;
         }
+      }
+    }
+    // Torque steps: |u_i + δu_i − u_{i−1} − δu_{i−1}| ≤ s·u_lim (1 + slack) (ValidationOptions::
+    // torque_step_limit), the first from the torque that reached `from` where it is known.
+    for (int i = 0; i < T; ++i) {
+      const bool has_before = i > 0 || from.torque.size() == n;
+      for (int j = 0; j < n; ++j) {
+        const int st = base_st + i * n + j;
+        const double bound = opt.validation.torque_step_limit * lim.torque[j];
+        const double step = has_before ? cur.u[i][j] - (i > 0 ? cur.u[i - 1][j] : from.torque[j]) : 0.0;
+        if (bound <= 0 || !has_before || std::abs(step) < opt.limit_screen * bound) {
+          qp.upper[st] = 0.0;
+          continue;
+        }
+        int row = add_row(-kInfinity, bound - step);
+        A.emplace_back(row, iu(i, j), 1.0);
+        if (i > 0) A.emplace_back(row, iu(i - 1, j), -1.0);
+        A.emplace_back(row, st, -bound);
+        row = add_row(-bound - step, kInfinity);
+        A.emplace_back(row, iu(i, j), 1.0);
+        if (i > 0) A.emplace_back(row, iu(i - 1, j), -1.0);
+        A.emplace_back(row, st, bound);
       }
     }
     // Target: x_i + δx_i − x_target = e⁺ − e⁻ on the goal states.

@@ -52,7 +52,12 @@ struct Trajectory {
     const int n = dof();
     return {x[i].head(n), x[i].tail(n)};
   }
-  State final_state() const { return state(static_cast<int>(x.size()) - 1); }
+  /// The last state, with the last torque applied (State::torque).
+  State final_state() const {
+    State s = state(static_cast<int>(x.size()) - 1);
+    if (!u.empty() && u.size() + 1 == x.size()) s.torque = u.back();
+    return s;
+  }
   /// Fraction of intervals touching any contact surface.
   double contact_fraction() const;
   /// True if every virtual parameter is exactly zero.
@@ -63,5 +68,10 @@ struct Trajectory {
   /// it is u[k] exactly (the nominal replay of a plan reproduces its own states bit for bit).
   Eigen::VectorXd FeedbackTorque(int k, const Eigen::VectorXd& x, const Eigen::VectorXd& torque_limit) const;
 };
+
+/// A slew limit on a commanded torque: `u` within ±max_step of the torque `previous` applied in the
+/// interval before (ValidationOptions::torque_step_limit · u_lim), so that a tracking law's torques take
+/// no step a torque loop could not follow. Empty `previous` (the first interval): `u` as it is.
+Eigen::VectorXd SlewLimited(const Eigen::VectorXd& u, const Eigen::VectorXd& previous, const Eigen::VectorXd& max_step);
 
 }  // namespace insat

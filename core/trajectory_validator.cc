@@ -8,53 +8,95 @@
 
 namespace insat {
 
+int ValidationOptions::OnsetWindowIntervals(double dt) const {
+  return static_cast<int>(std::lround(onset_window / dt));
+}
+
 int ValidationOptions::AccelerationWindowIntervals(double dt) const {
   return std::max(1, static_cast<int>(std::lround(acceleration_window / dt)));
 }
 
-Eigen::VectorXd WindowedAcceleration(const std::vector<Eigen::VectorXd>& x, int i, int window, double dt) {
-  const int n = static_cast<int>(x[static_cast<size_t>(i)].size() / 2);
-  const int back = std::min(i, window);
-  return (x[static_cast<size_t>(i)].tail(n) - x[static_cast<size_t>(i - back)].tail(n)) / (back * dt);
+Eigen::VectorXd IntervalAcceleration(const std::vector<Eigen::VectorXd>& x, int k, double dt) {
+  return WindowedAcceleration(x, k, 1, dt);
+}
+
+Eigen::VectorXd WindowedAcceleration(const std::vector<Eigen::VectorXd>& x, int k, int window, double dt) {
+  const auto i = static_cast<size_t>(k);
+  const Eigen::Index n = x[i].size() / 2;
+  const int w = std::min(k + 1, std::max(1, window));
+  return (x[i + 1].tail(n) - x[i + 1 - static_cast<size_t>(w)].tail(n)) / (w * dt);
+}
+
+bool ContactOnset(const std::vector<IntervalReport>& reports, int k) {
+  if (k <= 0) return false;
+  const auto i = static_cast<size_t>(k);
+  return (reports[i].surfaces_in_contact & ~reports[i - 1].surfaces_in_contact) != 0;
+}
+
+bool InOnsetWindow(const std::vector<IntervalReport>& reports, int k, int window) {
+  for (int o = std::max(1, k - window + 1); o <= k; ++o) {
+    if (ContactOnset(reports, o)) return true;
+  }
+  return false;
 }
 
 namespace {
 
-// The per-state limits of state i ≥ 1 of x = [q; q̇]: max |q̇|/q̇_lim and max windowed |q̈|/q̈_lim over
-// the joints, and whether a joint is out of its range (CheckReplay's and RunningViolation's check).
-struct StateLimits {
-  double velocity_ratio = 0.0, acceleration_ratio = 0.0;
-  Eigen::Index velocity_joint = 0, acceleration_joint = 0;  // where the ratios are largest
+// The limits of interval k of a replay (x[k + 1] and reports[k] computed): max |q̇|/q̇_lim over its
+// substeps, the checked |q̈|/q̈_lim (windowed) and the interval's own, |u_k − u_{k−1}|/u_lim, with the
+// joints, and whether x[k + 1] is out of the joint range (CheckReplay's and RunningViolation's check).
+struct IntervalLimits {
+  double velocity_ratio = 0.0, acceleration_ratio = 0.0, interval_acceleration_ratio = 0.0, torque_step_ratio = 0.0;
+  Eigen::Index velocity_joint = 0, acceleration_joint = 0, torque_step_joint = 0;  // where the ratios are largest
+  bool in_onset_window = false;  // the acceleration is not bounded here
   bool out_of_range = false;
 };
-StateLimits CheckState(const JointLimits& lim, const std::vector<Eigen::VectorXd>& x, int i, int window, double dt) {
+IntervalLimits CheckInterval(const JointLimits& lim, const RolloutResult& r, int k, int window, int onset_window, double dt,
+                             const Eigen::VectorXd& torque_before) {
+  const auto i = static_cast<size_t>(k);
   const Eigen::Index n = lim.torque.size();
-  const auto q = x[static_cast<size_t>(i)].head(n), qd = x[static_cast<size_t>(i)].tail(n);
-  StateLimits c;
-  c.velocity_ratio = qd.cwiseAbs().cwiseQuotient(lim.velocity).maxCoeff(&c.velocity_joint);
+  const Eigen::VectorXd& x = r.x[i + 1];
+  IntervalLimits c;
+  // The substeps' worst velocity (ContactDynamics::Step), and the state's own (a hand-made replay
+  // may carry no substep report).
+  c.velocity_ratio = std::max(r.reports[i].max_velocity_ratio,
+                              x.tail(n).cwiseAbs().cwiseQuotient(lim.velocity).maxCoeff(&c.velocity_joint));
   c.acceleration_ratio =
-      WindowedAcceleration(x, i, window, dt).cwiseAbs().cwiseQuotient(lim.acceleration).maxCoeff(&c.acceleration_joint);
-  c.out_of_range = ((q - lim.q_max).array() > 1e-9).any() || ((lim.q_min - q).array() > 1e-9).any();
+      WindowedAcceleration(r.x, k, window, dt).cwiseAbs().cwiseQuotient(lim.acceleration).maxCoeff(&c.acceleration_joint);
+  c.interval_acceleration_ratio = IntervalAcceleration(r.x, k, dt).cwiseAbs().cwiseQuotient(lim.acceleration).maxCoeff();
+  c.in_onset_window = InOnsetWindow(r.reports, k, onset_window);
+  const Eigen::VectorXd* before = k > 0 ? &r.u[i - 1] : (torque_before.size() == n ? &torque_before : nullptr);
+  if (before != nullptr && i < r.u.size()) {
+    c.torque_step_ratio = (r.u[i] - *before).cwiseAbs().cwiseQuotient(lim.torque).maxCoeff(&c.torque_step_joint);
+  }
+  c.out_of_range = ((x.head(n) - lim.q_max).array() > 1e-9).any() || ((lim.q_min - x.head(n)).array() > 1e-9).any();
   return c;
+}
+
+bool ExceedsTorqueStep(double ratio, const ValidationOptions& options) {
+  return options.torque_step_limit > 0 && ratio > options.torque_step_limit * (1.0 + options.limit_tolerance);
 }
 
 }  // namespace
 
-bool RunningViolation(const ContactDynamics& dynamics, const std::vector<Eigen::VectorXd>& x, int i, const IntervalReport& report,
-                      const ValidationOptions& options) {
+bool RunningViolation(const ContactDynamics& dynamics, const RolloutResult& rollout, int i, const ValidationOptions& options,
+                      const Eigen::VectorXd& torque_before) {
+  const IntervalReport& report = rollout.reports[static_cast<size_t>(i)];
   if (report.collision || report.max_surface_penetration > dynamics.options().surface_band) return true;
   const double dt = dynamics.control_interval();
-  const double slack = 1.0 + options.limit_tolerance;
-  const StateLimits c = CheckState(dynamics.scenario().limits(), x, i, options.AccelerationWindowIntervals(dt), dt);
-  const double bound = options.motion_headroom * slack;
-  return c.velocity_ratio > bound || c.acceleration_ratio > bound || c.out_of_range;
+  const IntervalLimits c = CheckInterval(dynamics.scenario().limits(), rollout, i, options.AccelerationWindowIntervals(dt),
+                                         options.OnsetWindowIntervals(dt), dt, torque_before);
+  const double bound = options.motion_headroom * (1.0 + options.limit_tolerance);
+  return c.velocity_ratio > bound || (!c.in_onset_window && c.acceleration_ratio > bound) ||
+         ExceedsTorqueStep(c.torque_step_ratio, options) || c.out_of_range;
 }
 
 namespace {
-RolloutStopTest StopAtFirstViolation(const ContactDynamics& dynamics, const ValidationOptions& options) {
+RolloutStopTest StopAtFirstViolation(const ContactDynamics& dynamics, const ValidationOptions& options,
+                                     const Eigen::VectorXd& torque_before) {
   if (!options.stop_at_first_violation) return {};
-  return [&dynamics, &options](const RolloutResult& r, int i) {
-    return RunningViolation(dynamics, r.x, i + 1, r.reports[static_cast<size_t>(i)], options);
+  return [&dynamics, &options, &torque_before](const RolloutResult& r, int i) {
+    return RunningViolation(dynamics, r, i, options, torque_before);
   };
 }
 }  // namespace
@@ -70,20 +112,20 @@ ValidationReport ValidateTrajectory(ContactDynamics& dynamics, const State& from
   ValidationReport r = CheckReplay(
       dynamics,
       Rollout(dynamics, StackState(from), T, [&](int k, const Eigen::VectorXd& x) { return plan.FeedbackTorque(k, x, limit); },
-              {}, false, StopAtFirstViolation(dynamics, options)),
-      target, options);
+              {}, false, StopAtFirstViolation(dynamics, options, from.torque)),
+      target, options, from.torque);
   r.replay.feedback = plan.feedback;
   return r;
 }
 
 ValidationReport ValidateTrajectory(ContactDynamics& dynamics, const State& from, const std::vector<Eigen::VectorXd>& u,
                                     const SegmentTarget& target, const ValidationOptions& options) {
-  return CheckReplay(dynamics, Rollout(dynamics, StackState(from), u, {}, false, StopAtFirstViolation(dynamics, options)),
-                     target, options);
+  return CheckReplay(dynamics, Rollout(dynamics, StackState(from), u, {}, false, StopAtFirstViolation(dynamics, options, from.torque)),
+                     target, options, from.torque);
 }
 
 ValidationReport CheckReplay(const ContactDynamics& dynamics, const RolloutResult& replay, const SegmentTarget& target,
-                             const ValidationOptions& options) {
+                             const ValidationOptions& options, const Eigen::VectorXd& torque_before) {
   const Scenario& scenario = dynamics.scenario();
   const JointLimits& lim = scenario.limits();
   const int n = scenario.dof();
@@ -121,21 +163,36 @@ ValidationReport CheckReplay(const ContactDynamics& dynamics, const RolloutResul
     problems.push_back(fmt::format("MuJoCo numerical error at interval {}: {}", replay.numerical_error_interval,
                                    replay.reports[replay.numerical_error_interval].warning));
   }
-  const int window = options.AccelerationWindowIntervals(dt);
+  const int window = options.AccelerationWindowIntervals(dt), onset_window = options.OnsetWindowIntervals(dt);
   bool range_violated = false;
-  std::pair<int, int> worst_velocity{0, 0}, worst_acceleration{0, 0};  // (state, joint)
-  for (size_t i = 1; i < r.replay.x.size(); ++i) {
-    const StateLimits c = CheckState(lim, r.replay.x, static_cast<int>(i), window, dt);
+  int in_contact = 0;
+  // (state or interval, joint) where each limit is broken worst
+  std::pair<int, int> worst_velocity{0, 0}, worst_acceleration{0, 0}, worst_step{0, 0};
+  for (size_t k = 0; k + 1 < r.replay.x.size(); ++k) {
+    const IntervalLimits c = CheckInterval(lim, replay, static_cast<int>(k), window, onset_window, dt, torque_before);
+    const int at = static_cast<int>(k);
     if (c.velocity_ratio > r.max_velocity_ratio) {
       r.max_velocity_ratio = c.velocity_ratio;
-      worst_velocity = {static_cast<int>(i), static_cast<int>(c.velocity_joint)};
+      worst_velocity = {at + 1, static_cast<int>(c.velocity_joint)};
     }
-    if (c.acceleration_ratio > r.max_acceleration_ratio) {
-      r.max_acceleration_ratio = c.acceleration_ratio;
-      worst_acceleration = {static_cast<int>(i), static_cast<int>(c.acceleration_joint)};
+    if (c.in_onset_window) {
+      ++r.onset_intervals;
+      r.max_onset_acceleration_ratio = std::max(r.max_onset_acceleration_ratio, c.interval_acceleration_ratio);
+    } else {
+      r.max_interval_acceleration_ratio = std::max(r.max_interval_acceleration_ratio, c.interval_acceleration_ratio);
+      if (c.acceleration_ratio > r.max_acceleration_ratio) {
+        r.max_acceleration_ratio = c.acceleration_ratio;
+        worst_acceleration = {at, static_cast<int>(c.acceleration_joint)};
+      }
+    }
+    if (c.torque_step_ratio > r.max_torque_step_ratio) {
+      r.max_torque_step_ratio = c.torque_step_ratio;
+      worst_step = {at, static_cast<int>(c.torque_step_joint)};
     }
     range_violated |= c.out_of_range;
+    if (replay.reports[k].surfaces_in_contact != 0) ++in_contact;
   }
+  if (!replay.reports.empty()) r.in_contact_fraction = static_cast<double>(in_contact) / static_cast<double>(r.replay.x.size() - 1);
   // Where a limit is broken worst: the joint and the time of that state (or interval's start).
   auto where = [&](const std::pair<int, int>& at) {
     return fmt::format("{} at {:.2f} s", scenario.joint_names()[static_cast<size_t>(at.second)], at.first * dt);
@@ -155,6 +212,10 @@ ValidationReport CheckReplay(const ContactDynamics& dynamics, const RolloutResul
   if (r.max_acceleration_ratio > motion_bound) {
     problems.push_back(
         fmt::format("acceleration {:.3f}x its limit ({}{})", r.max_acceleration_ratio, where(worst_acceleration), motion_note));
+  }
+  if (ExceedsTorqueStep(r.max_torque_step_ratio, options)) {
+    problems.push_back(fmt::format("torque step {:.3f}x its limit between intervals ({}; at most {:.3f}x)", r.max_torque_step_ratio,
+                                   where(worst_step), options.torque_step_limit));
   }
   if (range_violated) problems.push_back("a joint left its range");
   if (r.collision) {

@@ -6,8 +6,9 @@
 //   - the target is reached: |q − q_to| ≤ goal_tolerance (and |q̇ − q̇_to| ≤ goal_velocity_tolerance
 //     when the target prescribes a velocity) on the final `hold_intervals` + 1 states;
 //   - |u| ≤ torque_headroom · u_lim at every interval (the feedback law's room: see
-//     ValidationOptions::torque_headroom), |q̇| ≤ q̇_lim and joint limits at every state, and the
-//     mean acceleration over a short window (ValidationOptions::acceleration_window) ≤ q̈_lim;
+//     ValidationOptions::torque_headroom) and |u_{k+1} − u_k| ≤ torque_step_limit · u_lim,
+//     |q̇| ≤ q̇_lim at every substep, joint limits at every state, and |q̈| ≤ q̈_lim on every
+//     control interval except a short window from a contact onset (ValidationOptions::onset_window);
 //   - no robot geom penetrates a non-surface geom at all, and contact surfaces by no more than β.
 // The replayed states and applied torques (not the optimizer's) become the trajectory that is
 // reported, with the plan's feedback law: replayed again from the same start, it reproduces itself
@@ -42,23 +43,40 @@ struct ValidationOptions {
   /// friction). The planner sets it (InsatOptions::Defaults: 0.9); a perturbed replay checks 1, since
   /// there the law may use the whole limit (it clamps at ±u_lim).
   double torque_headroom = 1.0;
-  /// The velocities and (windowed) accelerations must stay within this fraction of their limits (1:
+  /// The velocities and accelerations must stay within this fraction of their limits (1:
   /// the limits themselves). A nominal plan at its limits leaves nothing for a perturbed execution,
   /// which the feedback law keeps near the plan but not on it (a touch-down a little earlier, a
   /// slide a little faster): the planner sets it (InsatOptions::motion_headroom); a perturbed replay
   /// checks 1.
   double motion_headroom = 1.0;
-  /// |q̈| ≤ q̈_lim is checked on the mean acceleration over windows of this length [s] (at least one
-  /// control interval): (q̇_i − q̇_{i−k}) / (k·dt). The limit bounds the commanded motion; a contact
-  /// onset in MuJoCo's soft contact decelerates a link within ~2 solref time constants (0.04 s), a
-  /// transient no finite-gain controller avoids. See docs/ARCHITECTURE.md ("Acceleration limits").
+  /// Eq. 8c bounds q̈ at every time step: |q̈_k| ≤ q̈_lim with q̈_k = (q̇_{k+1} − q̇_k)/dt of each
+  /// control interval k. The one exception is the window of `onset_window` [s] from a contact onset
+  /// (an interval in which a surface is in contact, dist ≤ 0, that was not in the interval before):
+  /// an impact that MuJoCo's soft contact stops within ~2 solref time constants (0.04 s), a transient
+  /// no finite-gain controller avoids. Its accelerations are reported apart
+  /// (ValidationReport::max_onset_acceleration_ratio). See docs/ARCHITECTURE.md ("Acceleration limits").
+  /// `acceleration_window` [s]: q̈ is checked as the mean over this long, (q̇_{k+1} − q̇_{k+1−w})/(w·dt);
+  /// one control interval (or 0) is Eq. 8c as stated. The default is still 0.1 s: the planner's
+  /// trajectories do not yet meet the per-interval bound on contact phases (docs/BENCHMARKS.md,
+  /// "Per-interval limits"); ValidationReport::max_interval_acceleration_ratio reports it on every plan.
   double acceleration_window = 0.1;
+  double onset_window = 0.06;
+  /// |u_{k+1} − u_k| ≤ torque_step_limit · u_lim between consecutive intervals (a torque loop takes
+  /// no steps; 0: unbounded). The nominal plan's feed-forward is held to it; a perturbed replay
+  /// reports its steps (the feedback law's reaction) without a bound (core/robustness.h). Default 0
+  /// for now: at 0.2 the planner's tracked candidates are slew-limited and planar_ledge and
+  /// gen3_cabinets are solved within it, but the bracing refinement's plans fail their perturbed
+  /// replays (docs/BENCHMARKS.md, "Per-interval limits"). ValidationReport::max_torque_step_ratio
+  /// reports the steps of every plan.
+  double torque_step_limit = 0.0;
   /// ValidateTrajectory ends the replay at the first state that breaks a limit checked along the way
-  /// (velocity, windowed acceleration, joint range, a collision, penetration > β; RunningViolation):
+  /// (velocity, acceleration, torque step, joint range, a collision, penetration > β; RunningViolation):
   /// the verdict is the same, but the report covers the replay only up to there (no target check).
   /// For optimizers and planners that need the verdict, not the rest of a failed replay.
   bool stop_at_first_violation = false;
-  /// Intervals k of the acceleration window for control interval dt.
+  /// Intervals of the onset window for control interval dt (0 if onset_window is 0).
+  int OnsetWindowIntervals(double dt) const;
+  /// Intervals w ≥ 1 of the acceleration window for control interval dt.
   int AccelerationWindowIntervals(double dt) const;
 };
 
@@ -69,29 +87,50 @@ struct ValidationReport {
   double goal_velocity_error = 0.0;      ///< worst |q̇ − q̇_to| (prescribed velocity only)
   double max_torque_ratio = 0.0;         ///< max |u|/u_lim of the applied torques
   int saturated_intervals = 0;           ///< intervals where an applied torque sat at its limit (the law clamped)
-  double max_velocity_ratio = 0.0;       ///< max |q̇|/q̇_lim
-  double max_acceleration_ratio = 0.0;   ///< max |q̈|/q̈_lim (windowed mean q̈)
+  double max_velocity_ratio = 0.0;       ///< max |q̇|/q̇_lim (at every substep)
+  double max_acceleration_ratio = 0.0;   ///< max |q̈|/q̈_lim as checked (mean over acceleration_window), outside the onset windows
+  double max_interval_acceleration_ratio = 0.0;  ///< max |q̈_k|/q̈_lim per interval (Eq. 8c as stated), outside the onset windows
+  double max_onset_acceleration_ratio = 0.0;  ///< max |q̈_k|/q̈_lim per interval inside the onset windows (not bounded)
+  int onset_intervals = 0;               ///< intervals inside an onset window
+  double max_torque_step_ratio = 0.0;    ///< max |u_{k+1} − u_k|/u_lim
+  double in_contact_fraction = 0.0;      ///< fraction of intervals really in contact (dist ≤ 0) with a surface
   double max_surface_penetration = 0.0;  ///< [m]
   bool collision = false;
   bool numerical_error = false;
   Trajectory replay;                     ///< plain-MuJoCo states and applied torques, θ all zero, the plan's feedback law
 };
 
-/// Mean acceleration over the window ending at state i of states x = [q; q̇]:
-/// (q̇_i − q̇_{i−k}) / (k·dt) with k = min(i, window) (the validator's and SCvx's q̈, i ≥ 1).
-Eigen::VectorXd WindowedAcceleration(const std::vector<Eigen::VectorXd>& x, int i, int window, double dt);
+/// The acceleration of control interval k of states x = [q; q̇]: (q̇_{k+1} − q̇_k)/dt (Eq. 8c).
+Eigen::VectorXd IntervalAcceleration(const std::vector<Eigen::VectorXd>& x, int k, double dt);
 
-/// Whether state i of `x` (i ≥ 1) or the interval that reached it (`report`) breaks a limit that
-/// CheckReplay checks at every state: |q̇| ≤ q̇_lim, the windowed |q̈| ≤ q̈_lim, the joint range, no
-/// collision, surface penetration ≤ β, with CheckReplay's own thresholds (a replay that breaks none
-/// of them anywhere passes these checks of CheckReplay).
-bool RunningViolation(const ContactDynamics& dynamics, const std::vector<Eigen::VectorXd>& x, int i, const IntervalReport& report,
-                      const ValidationOptions& options);
+/// The mean acceleration over the `window` intervals ending with interval k:
+/// (q̇_{k+1} − q̇_{k+1−w})/(w·dt), w = min(k + 1, window) (the validator's and SCvx's checked q̈;
+/// IntervalAcceleration for window 1).
+Eigen::VectorXd WindowedAcceleration(const std::vector<Eigen::VectorXd>& x, int k, int window, double dt);
+
+/// Whether interval k is a contact onset: a surface is in contact (IntervalReport::surfaces_in_contact)
+/// that was not in interval k − 1 (interval 0 never is: the start's contacts are given).
+bool ContactOnset(const std::vector<IntervalReport>& reports, int k);
+
+/// Whether interval k lies in the window of `window` intervals from a contact onset (ContactOnset at
+/// one of k − window + 1 … k), where the acceleration is not bounded.
+bool InOnsetWindow(const std::vector<IntervalReport>& reports, int k, int window);
+
+/// Whether interval i of `rollout` (x[i + 1] and reports[i] computed) breaks a limit that CheckReplay
+/// checks along the way: |q̇| ≤ q̇_lim at every substep, the checked |q̈| ≤ q̈_lim outside onset windows, the
+/// torque step from interval i − 1, the joint range, no collision, surface penetration ≤ β, with
+/// CheckReplay's own thresholds (a replay that breaks none of them anywhere passes these checks of
+/// CheckReplay).
+/// `torque_before`: the torque applied before interval 0 (State::torque; empty: none), from which
+/// interval 0's torque step is measured.
+bool RunningViolation(const ContactDynamics& dynamics, const RolloutResult& rollout, int i, const ValidationOptions& options,
+                      const Eigen::VectorXd& torque_before = {});
 
 /// Replays `plan` from `from` in closed loop — interval k applies plan.FeedbackTorque(k, x(t_k), u_lim)
 /// — with the virtual contact model off and checks the limits (up to the first violation with
 /// options.stop_at_first_violation). The report's replay carries plan.feedback. `from` may differ
-/// from plan.state(0) (a perturbed start); plan.x must then still hold the T reference states.
+/// from plan.state(0) (a perturbed start); plan.x must then still hold the T reference states. The
+/// first torque step is measured from from.torque where it is known (a segment after a prefix).
 ValidationReport ValidateTrajectory(ContactDynamics& dynamics, const State& from, const Trajectory& plan,
                                     const SegmentTarget& target, const ValidationOptions& options = {});
 
@@ -106,7 +145,8 @@ ValidationReport ValidateTrajectory(ContactDynamics& dynamics, const State& from
 /// still replayed by ValidateTrajectory. A replay whose stop test ended it
 /// (RolloutResult::stopped_interval) is reported infeasible, its target unchecked. The report's
 /// replay has no feedback law: the caller attaches the one that made `replay`.
+/// `torque_before` as for RunningViolation (ValidateTrajectory passes from.torque).
 ValidationReport CheckReplay(const ContactDynamics& dynamics, const RolloutResult& replay, const SegmentTarget& target,
-                             const ValidationOptions& options = {});
+                             const ValidationOptions& options = {}, const Eigen::VectorXd& torque_before = {});
 
 }  // namespace insat

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# scripts/trr and scripts/fig8 on a real plan (the baseline on gen3_cabinets_freespace, ~3 s):
+# scripts/trr, scripts/fig8 and scripts/plan-limits on a real plan (the baseline on gen3_cabinets_freespace, ~3 s):
 # TRR of a plan against itself is 0, a shifted start is refused, Fig. 8 is written, bad input fails.
 set -euo pipefail
 root=$1
@@ -43,4 +43,10 @@ if "$root/scripts/trr" "$tmp/plan.json" "$root/README.md" >/dev/null 2>&1; then 
 head -c 8 "$tmp/fig8.png" | od -An -tx1 | grep -q "89 50 4e 47" || fail "fig8 output is not a PNG"
 echo '{"status": "no_path", "message": "x"}' >"$tmp/none.json"
 if "$root/scripts/fig8" "$tmp/none.json" --out "$tmp/none.png" >/dev/null 2>&1; then fail "fig8 drew an unsolved plan"; fi
+# scripts/plan-limits computes the largest torque step from the plan's torques as the validator does.
+row=$("$root/scripts/plan-limits" "$tmp/plan.json" | tail -1)
+step=$(echo "$row" | awk -F'|' '{gsub(/ /, "", $7); print $7}')
+want=$(python3 -c "import json; print('%.3f' % json.load(open('$tmp/plan.json'))['max_torque_step_ratio'])")
+[[ "$step" == "$want" ]] || fail "plan-limits' torque step $step is not plan.json's $want ($row)"
+if "$root/scripts/plan-limits" "$tmp/none.json" >/dev/null 2>&1; then fail "plan-limits read a plan without states"; fi
 echo "evaluation scripts: ok"

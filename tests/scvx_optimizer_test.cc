@@ -50,6 +50,18 @@ TEST_CASE("torque-limited pendulum swing-up: pumps energy, validated upright", "
   CHECK(std::memcmp(replay.replay.x.back().data(), r.trajectory.x.back().data(), 2 * sizeof(double)) == 0);
 }
 
+TEST_CASE("with a torque step limit the swing-up is smooth: the QP and the merit bound the steps", "[scvx][validator]") {
+  auto scenario = Load("pendulum");  // |u| <= 1.5 N·m: a bang-bang pump would step by 3 N·m
+  ScvxOptions options = WithIntervals(150);
+  options.validation.torque_step_limit = 0.2;
+  ScvxOptimizer dut(scenario, options);
+  const OptimizationResult r = dut.Optimize(scenario->start(), GoalOf(*scenario), StopCondition::AfterSeconds(120));
+  INFO(r.message);
+  REQUIRE(r.feasible());
+  CHECK(r.validation.max_torque_step_ratio <= 0.2 * (1 + 1e-9));
+  CHECK(std::abs(r.trajectory.final_state().q[0] - M_PI) <= 0.02);
+}
+
 TEST_CASE("the interior-point QP backend solves the swing-up too, and is deterministic", "[scvx][qp]") {
   auto scenario = Load("pendulum");
   ScvxOptions options = WithIntervals(150);
@@ -222,6 +234,55 @@ TEST_CASE("the validator rejects torques over the limit and names the reason", "
   CHECK(r.max_torque_ratio == Approx(1.6 / 1.5));
 }
 
+TEST_CASE("torque steps between intervals are bounded, the first from the torque that reached the start", "[scvx][validator]") {
+  auto scenario = Load("pendulum");  // |u| <= 1.5 N·m
+  ContactDynamics dynamics(scenario);
+  std::vector<Eigen::VectorXd> u(20, Eigen::VectorXd::Constant(1, 0.3));
+  for (size_t i = 10; i < u.size(); ++i) u[i].setConstant(0.8);  // a step of 0.5 N·m = 0.333 of the limit
+  const SegmentTarget target = GoalOf(*scenario, 0);
+  ValidationOptions bounded;
+  bounded.torque_step_limit = 0.2;
+  const ValidationReport stepped = ValidateTrajectory(dynamics, scenario->start(), u, target, bounded);
+  CHECK(stepped.max_torque_step_ratio == Approx(0.5 / 1.5));
+  CHECK_THAT(stepped.message, Catch::Contains("torque step 0.333x its limit between intervals") && Catch::Contains("at 0.20 s"));
+  ValidationOptions unbounded;
+  unbounded.torque_step_limit = 0.0;
+  CHECK_THAT(ValidateTrajectory(dynamics, scenario->start(), u, target, unbounded).message, !Catch::Contains("torque step"));
+  // The first interval steps from the torque that reached the start, where it is known.
+  const std::vector<Eigen::VectorXd> steady(20, Eigen::VectorXd::Constant(1, 0.3));
+  State after = scenario->start();
+  CHECK(ValidateTrajectory(dynamics, after, steady, target, bounded).max_torque_step_ratio == 0.0);
+  after.torque = Eigen::VectorXd::Constant(1, 0.9);
+  const ValidationReport first = ValidateTrajectory(dynamics, after, steady, target, bounded);
+  CHECK(first.max_torque_step_ratio == Approx(0.6 / 1.5));
+  CHECK_THAT(first.message, Catch::Contains("torque step 0.400x its limit between intervals") && Catch::Contains("at 0.00 s"));
+  // A tracking law's slew limit keeps its steps within the bound.
+  const Eigen::VectorXd max_step = Eigen::VectorXd::Constant(1, 0.2 * 1.5);
+  CHECK(SlewLimited(Eigen::VectorXd::Constant(1, 0.8), Eigen::VectorXd::Constant(1, 0.3), max_step)[0] == Approx(0.6));
+  CHECK(SlewLimited(Eigen::VectorXd::Constant(1, -0.8), Eigen::VectorXd::Constant(1, 0.3), max_step)[0] == Approx(0.0).margin(1e-12));
+  CHECK(SlewLimited(Eigen::VectorXd::Constant(1, 0.5), Eigen::VectorXd::Constant(1, 0.3), max_step)[0] == 0.5);
+  CHECK(SlewLimited(Eigen::VectorXd::Constant(1, 0.8), Eigen::VectorXd(), max_step)[0] == 0.8);  // nothing before
+}
+
+TEST_CASE("a contact onset opens a window where the acceleration is not bounded", "[scvx][validator]") {
+  // Surfaces really in contact per interval: onsets where a bit appears that the interval before lacks.
+  std::vector<IntervalReport> reports(8);
+  const std::uint64_t in_contact[] = {0b01, 0b01, 0b00, 0b01, 0b01, 0b11, 0b10, 0b10};
+  for (size_t k = 0; k < reports.size(); ++k) reports[k].surfaces_in_contact = in_contact[k];
+  std::vector<int> onsets, windowed;
+  for (int k = 0; k < 8; ++k) {
+    if (ContactOnset(reports, k)) onsets.push_back(k);
+    if (InOnsetWindow(reports, k, 2)) windowed.push_back(k);
+  }
+  CHECK(onsets == std::vector<int>{3, 5});  // interval 0 never is (the start's contacts are given); a lift-off is not
+  CHECK(windowed == std::vector<int>{3, 4, 5, 6});
+  for (int k = 0; k < 8; ++k) CHECK_FALSE(InOnsetWindow(reports, k, 0));  // no window: every interval bounded
+  ValidationOptions options;
+  CHECK(options.OnsetWindowIntervals(0.02) == 3);  // 0.06 s
+  options.acceleration_window = 0.0;
+  CHECK(options.AccelerationWindowIntervals(0.02) == 1);  // Eq. 8c per interval
+}
+
 TEST_CASE("CheckReplay judges a recorded plain rollout exactly as the validator's own replay", "[scvx][validator]") {
   auto scenario = Load("pendulum");
   ContactDynamics dynamics(scenario);
@@ -261,7 +322,12 @@ TEST_CASE("a replay stopped at its first violation keeps the verdict; a feasible
                                   !Catch::Contains("misses the target"));
   REQUIRE(stopped.replay.x.size() == 2);
   CHECK(stopped.replay.x[1] == whole.replay.x[1]);
-  CHECK(RunningViolation(dynamics, whole.replay.x, 1, IntervalReport{}, full));
+  RolloutResult first;  // the first interval of the replay, as the rollout reports it
+  first.x = {whole.replay.x[0], whole.replay.x[1]};
+  first.u = {whole.replay.u[0]};
+  first.reports.resize(1);
+  first.intervals = 1;
+  CHECK(RunningViolation(dynamics, first, 0, full));
   // A trajectory that breaks nothing runs to its end and gets the same report either way.
   const std::vector<Eigen::VectorXd> rest(30, Eigen::VectorXd::Zero(1));
   const SegmentTarget stay{scenario->start().q, std::nullopt, 5};

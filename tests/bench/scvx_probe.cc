@@ -357,10 +357,10 @@ int main(int argc, char** argv) {
   if (dump) {
     const Trajectory& replay = r.validation.replay;
     const JointLimits& lim = scenario->limits();
-    const int n = scenario->dof(), window = options.validation.AccelerationWindowIntervals(replay.dt);
+    const int n = scenario->dof();
     for (size_t i = 0; i + 1 < replay.x.size(); ++i) {
       const Eigen::VectorXd acc =
-          WindowedAcceleration(replay.x, static_cast<int>(i + 1), window, replay.dt).cwiseAbs().cwiseQuotient(lim.acceleration);
+          IntervalAcceleration(replay.x, static_cast<int>(i), replay.dt).cwiseAbs().cwiseQuotient(lim.acceleration);
       std::string q, qd;
       for (int j = 0; j < n; ++j) {
         q += fmt::format(" {:6.3f}", replay.x[i + 1][j]);
