@@ -46,7 +46,7 @@ struct State {
   /// The torque applied over the interval that reached this state (a trajectory's final state: its
   /// last torque), or empty where none is known (a start at rest). A trajectory from this state
   /// takes its first torque step from it (ValidationOptions::torque_step_limit).
-  Eigen::VectorXd torque;
+  Eigen::VectorXd torque = {};
 };
 
 /// Per-joint limits of the robot (all vectors of size N).
