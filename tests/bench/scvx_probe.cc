@@ -118,6 +118,12 @@ int main(int argc, char** argv) {
   double refine_ramp = -1.0;
   app.add_option("--refine-ramp", refine_ramp, "with --refine-bracing: BracingRefinementOptions::ramp_duration [s] (default: the option's)");
   int refine_passes = -1;
+  double refine_motion_headroom = 0.0;
+  app.add_option("--refine-motion-headroom", refine_motion_headroom,
+                 "with --refine-bracing: the refinement's candidates within this fraction of the velocity and acceleration limits "
+                 "(ValidationOptions::motion_headroom; default: the option's)");
+  double torque_step_limit = -1.0;
+  app.add_option("--torque-step-limit", torque_step_limit, "ValidationOptions::torque_step_limit (default: the option's)");
   app.add_option("--refine-passes", refine_passes, "with --refine-bracing: BracingRefinementOptions::passes (default: the option's)");
   std::string out_file;
   app.add_option("--out", out_file, "with --refine-bracing: write the refined plan (the input plan.json with q, qd, u, contact replaced)");
@@ -207,6 +213,7 @@ int main(int argc, char** argv) {
   if (goal_penalty > 0) options.goal_penalty = goal_penalty;
   if (free_gains >= 0) options.free_space_tracking_gains = free_gains != 0;
   if (goal_tolerance > 0) options.validation.goal_tolerance = goal_tolerance;
+  if (torque_step_limit >= 0) options.validation.torque_step_limit = torque_step_limit;
   ScvxOptimizer optimizer(scenario, options);
   if (successors > 0) {
     const State from = scenario->start();  // the keyframe, or --start
@@ -293,6 +300,7 @@ int main(int argc, char** argv) {
     ro.validation = options.validation;
     if (refine_ramp >= 0) ro.ramp_duration = refine_ramp;
     if (refine_passes > 0) ro.passes = refine_passes;
+    if (refine_motion_headroom > 0) ro.validation.motion_headroom = refine_motion_headroom;
     const BracingRefinementResult r = RefineBracing(dynamics, t, to, ro);
     fmt::print("refine-bracing {}: {} contact phases, {} braced ({} candidates validated), effort {:.4f} -> {:.4f} "
                "({:+.1f} %), contact {:.2f} -> {:.2f}, {:.1f} s | {}\n",
