@@ -817,6 +817,18 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
       fmt::print(stderr, "    candidate: eff {:.4g} virt {:.4g} goal {:.4g} viol {:.4g} max|u|/lim {:.3f} numerr {}\n", cand.cost.effort,
                  cand.cost.virtual_penalty, cand.cost.goal_error, cand.cost.constraint_violation, cand.cost.max_torque_ratio,
                  cand.rollout.numerical_error_interval);
+      // Where the candidate's rollout leaves the QP's predicted states (the linear model's validity).
+      int first_gap = -1;
+      double gap = 0.0, predicted_step = 0.0, torque_step = 0.0;
+      for (size_t i = 1; i < cand.rollout.x.size(); ++i) {
+        const double e = (cand.rollout.x[i] - x_ref[i]).head(n).cwiseAbs().maxCoeff();
+        if (first_gap < 0 && e > 0.01) first_gap = static_cast<int>(i);
+        gap = std::max(gap, e);
+        predicted_step = std::max(predicted_step, (x_ref[i] - cur.rollout.x[i]).head(n).cwiseAbs().maxCoeff());
+      }
+      for (int i = 0; i < T; ++i) torque_step = std::max(torque_step, (cand.u[i] - cur.u[i]).cwiseAbs().maxCoeff());
+      fmt::print(stderr, "    prediction: max |δq| {:.4g} rad, max |δu| {:.4g} N·m; the rollout leaves it by > 0.01 rad at state {} of {}, "
+                 "by {:.4g} rad at most\n", predicted_step, torque_step, first_gap, T, gap);
     }
     if (rho < opt.rho0) {
       radius /= opt.trust_shrink;  // reject
