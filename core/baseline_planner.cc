@@ -469,7 +469,7 @@ PlanResult BaselinePlanner::Plan(const StopCondition& stop, const ProgressCallba
         // Tracked: u_i = u_ff,i + M(q_ref,i)(ω²(q_ref − q) + 2ω(q̇_ref − q̇)), within the bound.
         std::vector<Eigen::VectorXd> u_tr(u_ff.size());
         const double step_limit = options_.validation.torque_step_limit;
-        const Eigen::VectorXd max_step = (step_limit > 0 ? step_limit : 2.0 * kLiftedTrackingBound) * lim.torque;
+        const Eigen::VectorXd max_step = options_.validation.TorqueStepBound(lim.torque);
         std::string tracking_error;
         {
           const mjModel& m = sc.model();

@@ -49,8 +49,7 @@ BracingRefinementResult RefineBracing(ContactDynamics& dynamics, const Trajector
   const JointLimits& lim = scenario.limits();
   // Feed-forward and tracked torques stay within the headroom that the plan's feedback law needs.
   const Eigen::VectorXd ulim_ff = options.validation.torque_headroom * lim.torque;
-  const Eigen::VectorXd max_step =
-      (options.validation.torque_step_limit > 0 ? options.validation.torque_step_limit : 2.0) * lim.torque;
+  const Eigen::VectorXd max_step = options.validation.TorqueStepBound(lim.torque);
   const int n = scenario.dof();
   const int T = plan.intervals();
   const double dt = dynamics.control_interval();

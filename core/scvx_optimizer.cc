@@ -256,9 +256,8 @@ OptimizationResult ScvxOptimizer::SolveWithHorizon(const State& from, const Warm
   // Every torque the optimizer plans (feed-forward, tracked, the QP's) stays within the headroom
   // (ValidationOptions::torque_headroom): the rest of each limit is the plan's feedback law's.
   const Eigen::VectorXd ulim_ff = opt.validation.torque_headroom * lim.torque;
-  // The largest step a tracked torque takes between intervals (none: the limit itself, in effect).
-  const Eigen::VectorXd max_step =
-      (opt.validation.torque_step_limit > 0 ? opt.validation.torque_step_limit : 2.0) * lim.torque;
+  // The largest step a tracked torque takes between intervals (empty: unbounded).
+  const Eigen::VectorXd max_step = opt.validation.TorqueStepBound(lim.torque);
 
   Iterate cur;
   Seed cold_seed;

@@ -33,7 +33,7 @@ FeedbackLaw ShareGains(const std::vector<Eigen::MatrixXd>& gains) {
 }
 
 Eigen::VectorXd SlewLimited(const Eigen::VectorXd& u, const Eigen::VectorXd& previous, const Eigen::VectorXd& max_step) {
-  if (previous.size() == 0) return u;
+  if (previous.size() == 0 || max_step.size() == 0) return u;
   return u.cwiseMax(previous - max_step).cwiseMin(previous + max_step);
 }
 

@@ -70,8 +70,8 @@ struct Trajectory {
 };
 
 /// A slew limit on a commanded torque: `u` within ±max_step of the torque `previous` applied in the
-/// interval before (ValidationOptions::torque_step_limit · u_lim), so that a tracking law's torques take
-/// no step a torque loop could not follow. Empty `previous` (the first interval): `u` as it is.
+/// interval before (ValidationOptions::TorqueStepBound), so that a tracking law's torques take no step
+/// a torque loop could not follow. Empty `previous` (the first interval) or `max_step` (unbounded): `u`.
 Eigen::VectorXd SlewLimited(const Eigen::VectorXd& u, const Eigen::VectorXd& previous, const Eigen::VectorXd& max_step);
 
 }  // namespace insat

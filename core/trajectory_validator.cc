@@ -16,6 +16,11 @@ int ValidationOptions::AccelerationWindowIntervals(double dt) const {
   return std::max(1, static_cast<int>(std::lround(acceleration_window / dt)));
 }
 
+Eigen::VectorXd ValidationOptions::TorqueStepBound(const Eigen::VectorXd& torque_limit) const {
+  if (!(torque_step_limit > 0)) return {};
+  return torque_step_limit * torque_limit;
+}
+
 Eigen::VectorXd IntervalAcceleration(const std::vector<Eigen::VectorXd>& x, int k, double dt) {
   return WindowedAcceleration(x, k, 1, dt);
 }

@@ -78,6 +78,9 @@ struct ValidationOptions {
   int OnsetWindowIntervals(double dt) const;
   /// Intervals w ≥ 1 of the acceleration window for control interval dt.
   int AccelerationWindowIntervals(double dt) const;
+  /// The largest torque step per joint, torque_step_limit · torque_limit, or empty where unbounded
+  /// (the bound a tracking law's SlewLimited takes).
+  Eigen::VectorXd TorqueStepBound(const Eigen::VectorXd& torque_limit) const;
 };
 
 struct ValidationReport {

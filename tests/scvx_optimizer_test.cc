@@ -262,6 +262,9 @@ TEST_CASE("torque steps between intervals are bounded, the first from the torque
   CHECK(SlewLimited(Eigen::VectorXd::Constant(1, -0.8), Eigen::VectorXd::Constant(1, 0.3), max_step)[0] == Approx(0.0).margin(1e-12));
   CHECK(SlewLimited(Eigen::VectorXd::Constant(1, 0.5), Eigen::VectorXd::Constant(1, 0.3), max_step)[0] == 0.5);
   CHECK(SlewLimited(Eigen::VectorXd::Constant(1, 0.8), Eigen::VectorXd(), max_step)[0] == 0.8);  // nothing before
+  CHECK(bounded.TorqueStepBound(Eigen::VectorXd::Constant(1, 1.5)) == max_step);
+  REQUIRE(unbounded.TorqueStepBound(Eigen::VectorXd::Constant(1, 1.5)).size() == 0);  // unbounded: no slew limit
+  CHECK(SlewLimited(Eigen::VectorXd::Constant(1, 0.8), Eigen::VectorXd::Constant(1, -1.5), Eigen::VectorXd())[0] == 0.8);
 }
 
 TEST_CASE("a contact onset opens a window where the acceleration is not bounded", "[scvx][validator]") {
