@@ -68,6 +68,7 @@ void ContactDynamics::Step(const Eigen::VectorXd& x, const Eigen::VectorXd& u,
   if (report) {
     *report = IntervalReport{};
     report->pair_in_range.assign(pairs_.size(), 0);
+    report->pair_in_contact.assign(pairs_.size(), 0);
   }
   std::copy_n(x.data(), n_, d->qpos);
   std::copy_n(x.data() + n_, n_, d->qvel);
@@ -167,15 +168,16 @@ void ContactDynamics::RecordContacts(DynamicsMemory& memory, IntervalReport* rep
     const int other = robot1 ? c.geom2 : c.geom1;
     const int surface = surface_index_[other];
     if (surface >= 0) {
+      const int p = PairIndex(c.geom1, c.geom2);
       if (c.efc_address >= 0) {
         mjtNum wrench[6];
         mj_contactForce(m, d, i, wrench);
-        const int p = PairIndex(c.geom1, c.geom2);
         if (p >= 0) memory.normal_force[p] += wrench[0];
       }
       if (report) {
         if (c.dist <= options_.touch_distance) report->surfaces_touched |= (std::uint64_t{1} << surface);
         if (c.dist <= 0.0) report->surfaces_in_contact |= (std::uint64_t{1} << surface);
+        if (c.dist <= 0.0 && p >= 0) report->pair_in_contact[static_cast<size_t>(p)] = 1;
         report->max_surface_penetration = std::max(report->max_surface_penetration, -c.dist);
       }
     } else if (c.dist < 0.0 && report && !report->collision) {

@@ -35,7 +35,13 @@ Eigen::VectorXd WindowedAcceleration(const std::vector<Eigen::VectorXd>& x, int 
 bool ContactOnset(const std::vector<IntervalReport>& reports, int k) {
   if (k <= 0) return false;
   const auto i = static_cast<size_t>(k);
-  return (reports[i].surfaces_in_contact & ~reports[i - 1].surfaces_in_contact) != 0;
+  if ((reports[i].surfaces_in_contact & ~reports[i - 1].surfaces_in_contact) != 0) return true;
+  // A robot geom touching down on a surface that another geom already rests on is an impact too.
+  const std::vector<char>&now = reports[i].pair_in_contact, &before = reports[i - 1].pair_in_contact;
+  for (size_t p = 0; p < now.size() && p < before.size(); ++p) {
+    if (now[p] && !before[p]) return true;
+  }
+  return false;
 }
 
 bool InOnsetWindow(const std::vector<IntervalReport>& reports, int k, int window) {

@@ -51,7 +51,8 @@ struct ValidationOptions {
   double motion_headroom = 1.0;
   /// Eq. 8c bounds q̈ at every time step: |q̈_k| ≤ q̈_lim with q̈_k = (q̇_{k+1} − q̇_k)/dt of each
   /// control interval k. The one exception is the window of `onset_window` [s] from a contact onset
-  /// (an interval in which a surface is in contact, dist ≤ 0, that was not in the interval before):
+  /// (an interval in which a robot geom is in contact with a surface, dist ≤ 0, that it was not in
+  /// contact with in the interval before: a link landing, also on a surface another link rests on):
   /// an impact that MuJoCo's soft contact stops within ~2 solref time constants (0.04 s), a transient
   /// no finite-gain controller avoids. Its accelerations are reported apart
   /// (ValidationReport::max_onset_acceleration_ratio). See docs/ARCHITECTURE.md ("Acceleration limits").
@@ -112,7 +113,9 @@ Eigen::VectorXd IntervalAcceleration(const std::vector<Eigen::VectorXd>& x, int 
 Eigen::VectorXd WindowedAcceleration(const std::vector<Eigen::VectorXd>& x, int k, int window, double dt);
 
 /// Whether interval k is a contact onset: a surface is in contact (IntervalReport::surfaces_in_contact)
-/// that was not in interval k − 1 (interval 0 never is: the start's contacts are given).
+/// that was not in interval k − 1, or a candidate pair (robot geom, surface) is in contact that was not
+/// (IntervalReport::pair_in_contact: a second link landing on a surface already touched). Interval 0
+/// never is: the start's contacts are given.
 bool ContactOnset(const std::vector<IntervalReport>& reports, int k);
 
 /// Whether interval k lies in the window of `window` intervals from a contact onset (ContactOnset at

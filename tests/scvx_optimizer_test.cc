@@ -286,6 +286,22 @@ TEST_CASE("a contact onset opens a window where the acceleration is not bounded"
   CHECK(options.AccelerationWindowIntervals(0.02) == 1);  // Eq. 8c per interval
 }
 
+TEST_CASE("a robot geom touching down on a surface already in contact is an onset too", "[scvx][validator]") {
+  // One surface in contact throughout; pair 0 (one link) rests on it, pair 1 (another link) touches
+  // down at interval 2, lifts off at 4 and touches down again at 5: each touch-down is an impact.
+  std::vector<IntervalReport> reports(7);
+  const char pair1[] = {0, 0, 1, 1, 0, 1, 1};
+  for (size_t k = 0; k < reports.size(); ++k) {
+    reports[k].surfaces_in_contact = 0b1;
+    reports[k].pair_in_contact = {1, pair1[k]};
+  }
+  std::vector<int> onsets;
+  for (int k = 0; k < 7; ++k) {
+    if (ContactOnset(reports, k)) onsets.push_back(k);
+  }
+  CHECK(onsets == std::vector<int>{2, 5});
+}
+
 TEST_CASE("CheckReplay judges a recorded plain rollout exactly as the validator's own replay", "[scvx][validator]") {
   auto scenario = Load("pendulum");
   ContactDynamics dynamics(scenario);

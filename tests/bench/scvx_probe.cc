@@ -124,7 +124,9 @@ int main(int argc, char** argv) {
   app.add_option("--refine-motion-headroom", refine_motion_headroom,
                  "with --refine-bracing: the refinement's candidates within this fraction of the velocity and acceleration limits "
                  "(ValidationOptions::motion_headroom; default: the option's)");
-  double torque_step_limit = -1.0;
+  double torque_step_limit = -1.0, acceleration_window = -1.0;
+  app.add_option("--acceleration-window", acceleration_window,
+                 "ValidationOptions::acceleration_window [s] (one control interval or 0: Eq. 8c per interval; default: the option's)");
   double torque_headroom = -1.0, motion_headroom = -1.0;
   app.add_option("--torque-headroom", torque_headroom, "ValidationOptions::torque_headroom (default: the option's, 1; the planner's is 0.95)");
   app.add_option("--motion-headroom", motion_headroom, "ValidationOptions::motion_headroom (default: the option's, 1; the planner's SCvx on the plan: 0.95)");
@@ -166,11 +168,20 @@ int main(int argc, char** argv) {
       u.push_back(ui);
     }
     ContactDynamics dynamics(scenario);
-    const ValidationReport v = ValidateTrajectory(dynamics, scenario->start(), u, {scenario->goal().q, scenario->goal().qd, hold});
+    ValidationOptions checks;  // the limits as given on the command line
+    if (torque_step_limit >= 0) checks.torque_step_limit = torque_step_limit;
+    if (acceleration_window >= 0) checks.acceleration_window = acceleration_window;
+    if (torque_headroom > 0) checks.torque_headroom = torque_headroom;
+    if (motion_headroom > 0) checks.motion_headroom = motion_headroom;
+    const ValidationReport v =
+        ValidateTrajectory(dynamics, scenario->start(), u, {scenario->goal().q, scenario->goal().qd, hold}, checks);
     fmt::print("replay of {} ({} intervals, {:.2f} s): {} | goal error {:.4f} rad, max |u|/u_lim {:.3f}, |qd|/lim {:.3f}, "
-               "windowed |qdd|/lim {:.3f}, penetration {:.4f} m, collision {}\n",
+               "checked |qdd|/lim {:.3f}, per interval {:.3f} outside and {:.3f} inside {} onset-window intervals, "
+               "max torque step {:.3f}, penetration {:.4f} m, collision {}\n",
                replay_file, u.size(), u.size() * dynamics.control_interval(), v.message, v.goal_error, v.max_torque_ratio,
-               v.max_velocity_ratio, v.max_acceleration_ratio, v.max_surface_penetration, v.collision ? "yes" : "no");
+               v.max_velocity_ratio, v.max_acceleration_ratio, v.max_interval_acceleration_ratio,
+               v.max_onset_acceleration_ratio, v.onset_intervals, v.max_torque_step_ratio, v.max_surface_penetration,
+               v.collision ? "yes" : "no");
     return v.feasible ? 0 : 1;
   }
   if (!robustness_file.empty()) {
@@ -222,6 +233,7 @@ int main(int argc, char** argv) {
   if (free_gains >= 0) options.free_space_tracking_gains = free_gains != 0;
   if (goal_tolerance > 0) options.validation.goal_tolerance = goal_tolerance;
   if (torque_step_limit >= 0) options.validation.torque_step_limit = torque_step_limit;
+  if (acceleration_window >= 0) options.validation.acceleration_window = acceleration_window;
   if (torque_headroom > 0) options.validation.torque_headroom = torque_headroom;
   if (motion_headroom > 0) options.validation.motion_headroom = motion_headroom;
   ScvxOptimizer optimizer(scenario, options);
