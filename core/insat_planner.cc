@@ -267,21 +267,10 @@ StaticPath InsatPlanner::SearchStaticPath(const StaticPathRound& round, mjData& 
 
 int InsatPlanner::threads() const { return runner_->workers(); }
 
-InsatPlanner::Attempt InsatPlanner::TryAncestor(Worker& worker, int a, const SegmentTarget& target, bool goal,
-                                                double waypoint_tolerance, const StopCondition& stop) {
+InsatPlanner::Attempt InsatPlanner::TryAncestor(Worker& worker, int a, const SegmentTarget& target, const StopCondition& stop) {
   const auto t0 = Clock::now();
   Attempt attempt;
   attempt.ran = true;
-  // Edges to x^G are held to the validation's goal tolerance; edges to other lattice nodes to the
-  // waypoint tolerance where one is set (the optimizers are this worker's own).
-  const double tolerance = goal ? options_.segment.validation.goal_tolerance : waypoint_tolerance;
-  for (ScvxOptimizer* o : {worker.segment.get(), worker.whole.get()}) {
-    if (o->options().validation.goal_tolerance != tolerance) {
-      ScvxOptions changed = o->options();
-      changed.validation.goal_tolerance = tolerance;
-      o->set_options(changed);
-    }
-  }
   const Node& ancestor = nodes_[static_cast<size_t>(a)];
   const State from = ancestor.trajectory ? ancestor.trajectory->final_state() : scenario_->start();
   // A validated result: its trajectory, shared from here on (edge, memo, node), and its report
@@ -342,9 +331,7 @@ void InsatPlanner::OptimizePlan(PlanResult& result, const SegmentTarget& goal, c
   if (options_.plan_iterations == 0) return;
   ScvxOptimizer& optimizer = *workers_.front()->whole;  // the workers are idle between expansions
   const ScvxOptions search_options = optimizer.options();
-  // From the settings, not from the optimizer's current options: TryAncestor sets the goal tolerance
-  // of the edge the worker ran last (a waypoint's or x^G's), which depends on the thread count.
-  ScvxOptions polish = options_.whole;
+  ScvxOptions polish = options_.whole;  // the settings' (the edges' tolerances travel in their targets)
   polish.max_iterations = options_.plan_iterations;
   polish.stop_at_first_feasible = false;  // the lowest-effort validated iterate, not the first
   polish.validation.motion_headroom = std::min(polish.validation.motion_headroom, options_.plan_motion_headroom);
@@ -491,7 +478,7 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
   double waypoint_tolerance = options_.waypoint_tolerance;  // the current round's lattice's
   auto memo_key = [&](int a, const Edge& edge) {
     const Eigen::VectorXd& q = edge.target.q;
-    return AttemptKey{nodes_[static_cast<size_t>(a)].trajectory_serial, edge.goal, edge.goal ? 0.0 : waypoint_tolerance,
+    return AttemptKey{nodes_[static_cast<size_t>(a)].trajectory_serial, edge.goal, edge.target.tolerance.value_or(0.0),
                       std::vector<double>(q.data(), q.data() + q.size())};
   };
 
@@ -731,7 +718,10 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
         const LatticeConfiguration& cfg = edge.configuration;
         if (!edge.error.empty() || !cfg.valid()) continue;
         edge.goal = lattice.NearGoal(cfg.q);
-        edge.target = edge.goal ? SegmentTarget{xg.q, xg.qd, options_.goal_hold_intervals} : SegmentTarget{cfg.q, std::nullopt, 0};
+        // Edges to x^G are held to the validation's goal tolerance, edges to other lattice nodes to
+        // the round's waypoint tolerance.
+        edge.target = edge.goal ? SegmentTarget{xg.q, xg.qd, options_.goal_hold_intervals, std::nullopt}
+                                : SegmentTarget{cfg.q, std::nullopt, 0, waypoint_tolerance};
         for (const int a : ancestors) {
           if ((nodes_[static_cast<size_t>(a)].q - edge.target.q).cwiseAbs().maxCoeff() <= max_segment_distance) {
             edge.walk.push_back(a);
@@ -792,8 +782,7 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
         if (attempt.reused || j > first_goal.load() || first_success[static_cast<size_t>(j)].load() < attempt.rank || stop.ShouldStop()) return;
         const Edge& edge = edges[static_cast<size_t>(j)];
         try {
-          Attempt done = TryAncestor(*workers_[static_cast<size_t>(w)], edge.walk[static_cast<size_t>(attempt.rank)], edge.target,
-                                     edge.goal, waypoint_tolerance, stop);
+          Attempt done = TryAncestor(*workers_[static_cast<size_t>(w)], edge.walk[static_cast<size_t>(attempt.rank)], edge.target, stop);
           done.successor = j;
           done.rank = attempt.rank;
           attempt = std::move(done);

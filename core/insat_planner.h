@@ -228,9 +228,9 @@ class InsatPlanner final : public Planner {
   struct Edge;
   struct Attempt;
   /// One step of GenerateTrajectory's ancestor walk: φ = O(x_a, x_s') from ancestor a, then, unless a
-  /// is the start, O_w(φ_{S→a}, φ) over the whole trajectory.
-  Attempt TryAncestor(Worker& worker, int ancestor, const SegmentTarget& target, bool goal, double waypoint_tolerance,
-                      const StopCondition& stop);
+  /// is the start, O_w(φ_{S→a}, φ) over the whole trajectory; both held to the target's tolerance
+  /// (SegmentTarget::tolerance: the waypoint tolerance, or unset at x^G).
+  Attempt TryAncestor(Worker& worker, int ancestor, const SegmentTarget& target, const StopCondition& stop);
   /// RefineBracing on a solved result (its search plan kept in search_trajectory); returns why it was
   /// skipped, or nothing.
   std::string RefinePlan(PlanResult& result, const SegmentTarget& goal, const StopCondition& stop);

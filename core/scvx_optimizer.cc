@@ -387,7 +387,7 @@ void ScvxOptimizer::Solve::InitialIterate(int move_intervals, Seed* precomputed)
   target_x_.resize(nx_);
   target_x_ << to_.q, to_.qd.value_or(Eigen::VectorXd::Zero(n_));
   goal_band_.resize(nx_);
-  goal_band_ << Eigen::VectorXd::Constant(n_, opt_.goal_band * opt_.validation.goal_tolerance),
+  goal_band_ << Eigen::VectorXd::Constant(n_, opt_.goal_band * to_.Tolerance(opt_.validation.goal_tolerance)),
       Eigen::VectorXd::Constant(n_, opt_.goal_band * opt_.validation.goal_velocity_tolerance);
   weight_ = seed_ ? opt_.virtual_weight_max : opt_.virtual_weight_initial;
   radius_ = seed_ ? opt_.trust_region_initial / 10.0 : opt_.trust_region_initial;

@@ -258,8 +258,9 @@ ValidationReport CheckReplay(const ContactDynamics& dynamics, const RolloutResul
         r.goal_velocity_error = std::max(r.goal_velocity_error, (r.replay.x[i].tail(n) - *target.qd).cwiseAbs().maxCoeff());
       }
     }
-    if (!(r.goal_error <= options.goal_tolerance)) {
-      problems.push_back(fmt::format("misses the target by {:.4f} rad (tolerance {})", r.goal_error, options.goal_tolerance));
+    const double tolerance = target.Tolerance(options.goal_tolerance);
+    if (!(r.goal_error <= tolerance)) {
+      problems.push_back(fmt::format("misses the target by {:.4f} rad (tolerance {})", r.goal_error, tolerance));
     }
     if (target.qd && !(r.goal_velocity_error <= options.goal_velocity_tolerance)) {
       problems.push_back(fmt::format("target velocity off by {:.4f} rad/s (tolerance {})", r.goal_velocity_error,

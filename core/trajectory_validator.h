@@ -3,7 +3,7 @@
 // force off) from the start state — in closed loop, with the plan's feedback law applied once per
 // control interval (Trajectory::FeedbackTorque), or open loop for a torque sequence alone — and checks
 // every limit of Eq. 1 on the torques actually applied:
-//   - the target is reached: |q − q_to| ≤ goal_tolerance (and |q̇ − q̇_to| ≤ goal_velocity_tolerance
+//   - the target is reached: |q − q_to| ≤ its tolerance (SegmentTarget::tolerance, else goal_tolerance) (and |q̇ − q̇_to| ≤ goal_velocity_tolerance
 //     when the target prescribes a velocity) on the final `hold_intervals` + 1 states;
 //   - |u| ≤ torque_headroom · u_lim at every interval (the feedback law's room: see
 //     ValidationOptions::torque_headroom) and |u_{k+1} − u_k| ≤ torque_step_limit · u_lim,
@@ -31,6 +31,10 @@ struct SegmentTarget {
   Eigen::VectorXd q;                  ///< size N [rad]
   std::optional<Eigen::VectorXd> qd;  ///< size N [rad/s], or free
   int hold_intervals = 0;             ///< the target must hold for this many final intervals
+  /// [rad], max-norm: how near q the trajectory must end; unset: ValidationOptions::goal_tolerance.
+  /// INSAT's edges to lattice nodes other than x^G carry the waypoint tolerance here.
+  std::optional<double> tolerance;
+  double Tolerance(double goal_tolerance) const { return tolerance.value_or(goal_tolerance); }
 };
 
 struct ValidationOptions {

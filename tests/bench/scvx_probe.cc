@@ -345,6 +345,10 @@ int main(int argc, char** argv) {
     if (refine_ramp >= 0) ro.ramp_duration = refine_ramp;
     if (refine_passes > 0) ro.passes = refine_passes;
     if (refine_motion_headroom > 0) ro.validation.motion_headroom = refine_motion_headroom;
+    if (tracking_scale > 0) {  // the candidates' tracking gains, as SCvx's
+      ro.tracking_position_scale = tracking_scale;
+      ro.tracking_velocity_scale = 10.0 * tracking_scale;
+    }
     const BracingRefinementResult r = RefineBracing(dynamics, t, to, ro);
     fmt::print("refine-bracing {}: {} contact phases, {} braced ({} candidates validated), effort {:.4f} -> {:.4f} "
                "({:+.1f} %), contact {:.2f} -> {:.2f}, {:.1f} s | {}\n",
