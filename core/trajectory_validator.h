@@ -33,7 +33,7 @@ struct SegmentTarget {
   int hold_intervals = 0;             ///< the target must hold for this many final intervals
   /// [rad], max-norm: how near q the trajectory must end; unset: ValidationOptions::goal_tolerance.
   /// INSAT's edges to lattice nodes other than x^G carry the waypoint tolerance here.
-  std::optional<double> tolerance;
+  std::optional<double> tolerance = std::nullopt;
   double Tolerance(double goal_tolerance) const { return tolerance.value_or(goal_tolerance); }
 };
 

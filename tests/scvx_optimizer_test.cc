@@ -234,6 +234,24 @@ TEST_CASE("the validator rejects torques over the limit and names the reason", "
   CHECK(r.max_torque_ratio == Approx(1.6 / 1.5));
 }
 
+TEST_CASE("a target's own tolerance overrides the validation's goal tolerance", "[scvx][validator]") {
+  // INSAT's edges to lattice nodes carry the waypoint tolerance in their target; x^G's is unset.
+  auto scenario = Load("pendulum");
+  ContactDynamics dynamics(scenario);
+  const std::vector<Eigen::VectorXd> u(10, Eigen::VectorXd::Zero(1));  // hangs at rest: q stays 0
+  SegmentTarget near{Eigen::VectorXd::Constant(1, 0.03), std::nullopt, 0};  // 0.03 rad away
+  ValidationOptions options;  // goal_tolerance 0.02
+  const ValidationReport strict = ValidateTrajectory(dynamics, scenario->start(), u, near, options);
+  CHECK_FALSE(strict.feasible);
+  CHECK_THAT(strict.message, Catch::Contains("misses the target by 0.0300 rad (tolerance 0.02)"));
+  near.tolerance = 0.05;
+  const ValidationReport waypoint = ValidateTrajectory(dynamics, scenario->start(), u, near, options);
+  INFO(waypoint.message);
+  CHECK(waypoint.feasible);
+  CHECK(near.Tolerance(options.goal_tolerance) == 0.05);
+  CHECK(GoalOf(*scenario).Tolerance(options.goal_tolerance) == options.goal_tolerance);
+}
+
 TEST_CASE("torque steps between intervals are bounded, the first from the torque that reached the start", "[scvx][validator]") {
   auto scenario = Load("pendulum");  // |u| <= 1.5 N·m
   ContactDynamics dynamics(scenario);
