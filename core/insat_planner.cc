@@ -374,7 +374,7 @@ bool InsatPlanner::MakeRobust(PlanResult& result, const SegmentTarget& goal, std
   std::vector<Candidate> plans{{&result.trajectory, &result.validation, optimized ? "optimized" : refined ? "refined" : "search's"}};
   if (optimized) plans.push_back({&result.unoptimized_trajectory, &result.unoptimized_validation, refined ? "refined" : "search's"});
   if (refined) plans.push_back({&result.search_trajectory, &result.search_validation, "search's"});
-  RobustnessReport first;  // the refined plan's first replays: what a fragile plan reports, with that law
+  RobustnessReport first;  // the first candidate's first replays: what a fragile plan reports, with that law
   FeedbackLaw first_law;
   std::string first_source;
   bool robust = false;

@@ -158,21 +158,21 @@ int main(int argc, char** argv) {
                computed_torque, v.message, v.max_acceleration_ratio, v.max_velocity_ratio, v.max_surface_penetration);
     return v.feasible ? 0 : 1;
   }
+  // The limits given on the command line, over the validation options they change.
+  auto apply_limits = [&](ValidationOptions& v) {
+    if (goal_tolerance > 0) v.goal_tolerance = goal_tolerance;
+    if (torque_step_limit >= 0) v.torque_step_limit = torque_step_limit;
+    if (acceleration_window >= 0) v.acceleration_window = acceleration_window;
+    if (torque_headroom > 0) v.torque_headroom = torque_headroom;
+    if (motion_headroom > 0) v.motion_headroom = motion_headroom;
+  };
   if (!replay_file.empty()) {
     std::ifstream in(replay_file);
     const nlohmann::json plan = nlohmann::json::parse(in);
-    std::vector<Eigen::VectorXd> u;
-    for (const auto& row : plan.at("u")) {
-      Eigen::VectorXd ui(scenario->dof());
-      for (int j = 0; j < scenario->dof(); ++j) ui[j] = row.at(static_cast<size_t>(j)).get<double>();
-      u.push_back(ui);
-    }
+    const std::vector<Eigen::VectorXd> u = ReadTrajectoryJson(plan, scenario->dof()).u;
     ContactDynamics dynamics(scenario);
-    ValidationOptions checks;  // the limits as given on the command line
-    if (torque_step_limit >= 0) checks.torque_step_limit = torque_step_limit;
-    if (acceleration_window >= 0) checks.acceleration_window = acceleration_window;
-    if (torque_headroom > 0) checks.torque_headroom = torque_headroom;
-    if (motion_headroom > 0) checks.motion_headroom = motion_headroom;
+    ValidationOptions checks;
+    apply_limits(checks);
     const ValidationReport v =
         ValidateTrajectory(dynamics, scenario->start(), u, {scenario->goal().q, scenario->goal().qd, hold}, checks);
     fmt::print("replay of {} ({} intervals, {:.2f} s): {} | goal error {:.4f} rad, max |u|/u_lim {:.3f}, |qd|/lim {:.3f}, "
@@ -231,11 +231,7 @@ int main(int argc, char** argv) {
   if (trust_region > 0) options.trust_region_initial = trust_region;
   if (goal_penalty > 0) options.goal_penalty = goal_penalty;
   if (free_gains >= 0) options.free_space_tracking_gains = free_gains != 0;
-  if (goal_tolerance > 0) options.validation.goal_tolerance = goal_tolerance;
-  if (torque_step_limit >= 0) options.validation.torque_step_limit = torque_step_limit;
-  if (acceleration_window >= 0) options.validation.acceleration_window = acceleration_window;
-  if (torque_headroom > 0) options.validation.torque_headroom = torque_headroom;
-  if (motion_headroom > 0) options.validation.motion_headroom = motion_headroom;
+  apply_limits(options.validation);
   ScvxOptimizer optimizer(scenario, options);
   if (successors > 0) {
     // Every edge twice: the seed alone (0 iterations) and SCvx (--iterations), for what SCvx adds
@@ -294,14 +290,10 @@ int main(int argc, char** argv) {
     double seconds = 0.0;
     for (size_t k = 1; k < path.size(); ++k) {
       const bool last = k + 1 == path.size();
+      // The edge to x^G is held to the validation's own goal tolerance (--goal-tolerance is for waypoints).
       const SegmentTarget to = last && (path[k] - scenario->goal().q).norm() < 1e-6
-                                   ? SegmentTarget{scenario->goal().q, scenario->goal().qd, hold}
+                                   ? SegmentTarget{scenario->goal().q, scenario->goal().qd, hold, ValidationOptions{}.goal_tolerance}
                                    : SegmentTarget{path[k], std::nullopt, 0};
-      if (to.qd) {  // the edge to x^G: always the validation's own goal tolerance (--goal-tolerance is for waypoints)
-        ScvxOptions strict = options;
-        strict.validation.goal_tolerance = ValidationOptions{}.goal_tolerance;
-        optimizer.set_options(strict);
-      }
       const OptimizationResult r = optimizer.Optimize(from, to, StopCondition::AfterSeconds(600));
       seconds += r.stats.wall_seconds;
       const State end = r.validation.replay.x.empty() ? from : r.validation.replay.final_state();
@@ -309,10 +301,9 @@ int main(int argc, char** argv) {
                  r.feasible() ? "OK  " : "FAIL", r.stats.iterations, r.stats.wall_seconds, end.qd.cwiseAbs().maxCoeff(),
                  r.validation.message);
       failures += r.feasible() ? 0 : 1;
-      // Continue from where the (validated, or else the returned) replay ended, unless the edge failed on more
-      // than the target (a limit, a collision): then its end is no state the planner would ever continue from.
       // The next edge starts where this one's replay ended, also after a failure that only missed the
-      // target; after any other failure (a limit, a collision) the chain stops.
+      // target; after any other failure (a limit, a collision) the chain stops: its end is no state the
+      // planner would ever continue from.
       const ValidationReport& v = r.validation;
       if (!r.feasible() && (v.replay.x.empty() || v.collision || v.numerical_error || v.max_velocity_ratio > 1.0 ||
                             v.max_acceleration_ratio > 1.0 || v.max_torque_ratio > 1.0 ||
@@ -331,11 +322,7 @@ int main(int argc, char** argv) {
     ContactDynamics dynamics(scenario);
     Trajectory t;
     t.dt = dynamics.control_interval();
-    for (const auto& row : plan.at("u")) {
-      Eigen::VectorXd ui(scenario->dof());
-      for (int j = 0; j < scenario->dof(); ++j) ui[j] = row.at(static_cast<size_t>(j)).get<double>();
-      t.u.push_back(ui);
-    }
+    t.u = ReadTrajectoryJson(plan, scenario->dof()).u;
     const SegmentTarget to{scenario->goal().q, scenario->goal().qd, hold};
     const RolloutResult replay = Rollout(dynamics, StackState(scenario->start()), t.u);
     t.x = replay.x;
@@ -382,11 +369,7 @@ int main(int argc, char** argv) {
     std::ifstream in(refine_file);
     const nlohmann::json plan = nlohmann::json::parse(in);
     WarmStart warm;
-    for (const auto& row : plan.at("u")) {
-      Eigen::VectorXd ui(scenario->dof());
-      for (int j = 0; j < scenario->dof(); ++j) ui[j] = row.at(static_cast<size_t>(j)).get<double>();
-      warm.u.push_back(ui);
-    }
+    warm.u = ReadTrajectoryJson(plan, scenario->dof()).u;
     const SegmentTarget to{scenario->goal().q, scenario->goal().qd, hold};
     const ValidationReport before = ValidateTrajectory(optimizer.dynamics(), scenario->start(), warm.u, to, options.validation);
     const OptimizationResult r = optimizer.OptimizeWarm(scenario->start(), warm, to, StopCondition::AfterSeconds(3600));
