@@ -214,7 +214,8 @@ int main(int argc, char** argv) {
       fmt::print(stderr, "  SCvx on the plan: {} iterations, {} steps accepted, effort {:.4f} -> {:.4f} ({:+.1f} %) in {:.1f} s{}\n",
                  s.plan_optimization_iterations, s.plan_optimization_accepted, before, after,
                  before > 0 ? 100.0 * (after / before - 1.0) : 0.0, s.plan_optimization_seconds,
-                 after < before ? (kept ? "; kept" : "; not kept (see the feedback law line)") : "");
+                 after < before ? (kept ? "; kept" : "; not kept (see the feedback law line)")
+                                : "; no validated iterate below the effort it started from: not kept");
     }
   }
   if (!out.empty()) {

@@ -10,6 +10,8 @@
 #include <nlohmann/json.hpp>
 
 #include "core/bracing_refinement.h"
+#include "core/linearization.h"
+#include "core/mujoco_support.h"
 #include "core/plan_json.h"
 #include "core/robustness.h"
 #include "core/trajectory_json.h"
@@ -140,6 +142,22 @@ int main(int argc, char** argv) {
                  "along the plan (free-space linearization, --tracking-scale), each replayed in closed loop under the "
                  "perturbations of core/robustness.h towards the goal held --hold intervals")
       ->check(CLI::ExistingFile);
+  std::string law_file;
+  app.add_option("--law-replay", law_file,
+                 "instead of optimizing: replay plan.json with its feedback law from the start (offset by --law-offset per "
+                 "joint), its feed-forward averaged over --ff-smoothing intervals and its gains scaled by --law-scale; "
+                 "prints the verdict and, per joint, the largest per-interval acceleration and how often it alternates in sign")
+      ->check(CLI::ExistingFile);
+  int ff_smoothing = 1;
+  app.add_option("--ff-smoothing", ff_smoothing, "with --law-replay: moving average of the feed-forward over this many intervals (1: none)");
+  double law_scale = 1.0, law_offset = 0.0;
+  app.add_option("--law-scale", law_scale, "with --law-replay: the gains K scaled by this");
+  app.add_option("--law-offset", law_offset, "with --law-replay: the start offset per joint [rad] (all +)");
+  double law_torque_scale = 0.0;
+  app.add_option("--law-torque-scale", law_torque_scale,
+                 "with --law-replay or --robustness: a TV-LQR law along the plan (free space, --tracking-scale) whose torque "
+                 "cost is in units of M_jj(q_0) a_lim,j times this (capped at u_lim,j) instead of u_lim,j: a law that "
+                 "corrects an error within the acceleration limit (0: not tried)");
   bool dump = false;
   app.add_flag("--dump", dump, "print the returned iterate's plain-MuJoCo replay per interval (q, windowed acceleration, torque, contact)");
   CLI11_PARSE(app, argc, argv);
@@ -166,6 +184,27 @@ int main(int argc, char** argv) {
     if (torque_headroom > 0) v.torque_headroom = torque_headroom;
     if (motion_headroom > 0) v.motion_headroom = motion_headroom;
   };
+  // EXPERIMENT (docs/BENCHMARKS.md, fifteenth session): TV-LQR whose torque cost is in units of the
+  // torque that accelerates each joint at its acceleration limit.
+  auto acceleration_scaled_law = [&](const Trajectory& plan, double c) {
+    const mjModel& m = scenario->model();
+    MjDataPtr d = MakeData(m);
+    const int n = scenario->dof();
+    std::copy_n(plan.x.front().data(), n, d->qpos);
+    mj_forward(&m, d.get());
+    std::vector<mjtNum> mass(static_cast<size_t>(m.nv) * m.nv);
+    mj_fullM(&m, mass.data(), d->qM);
+    Eigen::VectorXd unit(n);
+    for (int j = 0; j < n; ++j) {
+      unit[j] = std::min(scenario->limits().torque[j], c * mass[static_cast<size_t>(j) * m.nv + j] * scenario->limits().acceleration[j]);
+    }
+    fmt::print("acceleration-scaled law: torque units [{}] N.m\n", fmt::join(unit, " "));
+    ContactDynamics dynamics(scenario);
+    std::vector<IntervalJacobians> jac;
+    LinearizeAlong(*MakeFreeSpaceDynamics(dynamics), plan.x, plan.u, LinearizationOptions{}, jac);
+    const double scale = tracking_scale > 0 ? tracking_scale : ScvxOptions{}.tracking_position_scale;
+    return ShareGains(TrackingGains(jac, scale, 10.0 * scale, unit));
+  };
   if (!replay_file.empty()) {
     std::ifstream in(replay_file);
     const nlohmann::json plan = nlohmann::json::parse(in);
@@ -182,6 +221,63 @@ int main(int argc, char** argv) {
                v.max_velocity_ratio, v.max_acceleration_ratio, v.max_interval_acceleration_ratio,
                v.max_onset_acceleration_ratio, v.onset_intervals, v.max_torque_step_ratio, v.max_surface_penetration,
                v.collision ? "yes" : "no");
+    return v.feasible ? 0 : 1;
+  }
+  if (!law_file.empty()) {
+    std::ifstream in(law_file);
+    Trajectory plan = ReadTrajectoryJson(nlohmann::json::parse(in), scenario->dof());
+    const int n = scenario->dof();
+    const int T = plan.intervals();
+    if (ff_smoothing > 1) {
+      const std::vector<Eigen::VectorXd> raw = plan.u;
+      const int half = ff_smoothing / 2;
+      for (int k = 0; k < T; ++k) {
+        Eigen::VectorXd sum = Eigen::VectorXd::Zero(n);
+        int count = 0;
+        for (int i = std::max(0, k - half); i <= std::min(T - 1, k + half); ++i, ++count) sum += raw[static_cast<size_t>(i)];
+        plan.u[static_cast<size_t>(k)] = sum / count;
+      }
+    }
+    if (law_torque_scale > 0) plan.feedback = acceleration_scaled_law(plan, law_torque_scale);
+    if (law_scale != 1.0) {
+      std::vector<Eigen::MatrixXd> gains;
+      for (const auto& K : plan.feedback) gains.push_back(law_scale * *K);
+      plan.feedback = ShareGains(gains);
+    }
+    State from = plan.state(0);
+    from.q.array() += law_offset;
+    ContactDynamics dynamics(scenario);
+    ValidationOptions checks;
+    apply_limits(checks);
+    checks.stop_at_first_violation = false;
+    const ValidationReport v = ValidateTrajectory(dynamics, from, plan, {scenario->goal().q, scenario->goal().qd, hold}, checks);
+    fmt::print("law replay of {} (smoothing {}, gains x{}, offset {}): {} | per-interval |qdd|/lim {:.3f} outside, {:.3f} inside onset "
+               "windows, max torque step {:.3f}, goal error {:.4f}\n",
+               law_file, ff_smoothing, law_scale, law_offset, v.message, v.max_interval_acceleration_ratio,
+               v.max_onset_acceleration_ratio, v.max_torque_step_ratio, v.goal_error);
+    const Trajectory& r = v.replay;
+    const JointLimits& lim = scenario->limits();
+    for (int j = 0; j < n; ++j) {
+      double largest = 0.0;
+      int alternations = 0;
+      double previous = 0.0;
+      for (int k = 0; k + 1 < static_cast<int>(r.x.size()); ++k) {
+        const double a = IntervalAcceleration(r.x, k, r.dt)[j] / lim.acceleration[j];
+        largest = std::max(largest, std::abs(a));
+        if (k > 0 && a * previous < 0 && std::abs(a) > 0.25 && std::abs(previous) > 0.25) ++alternations;
+        previous = a;
+      }
+      fmt::print("  {:10s} per-interval |qdd|/lim {:.2f}, sign alternations above 0.25 of the limit {}\n",
+                 scenario->joint_names()[static_cast<size_t>(j)], largest, alternations);
+    }
+    if (dump) {
+      for (int k = 0; k + 1 < static_cast<int>(r.x.size()); ++k) {
+        const Eigen::VectorXd a = IntervalAcceleration(r.x, k, r.dt).cwiseQuotient(lim.acceleration);
+        std::string row;
+        for (int j = 0; j < n; ++j) row += fmt::format(" {:6.2f}", a[j]);
+        fmt::print("  {:4d} {:6.2f} qdd/lim[{} ] contact {}\n", k, k * r.dt, row, k < static_cast<int>(r.contact.size()) ? int(r.contact[k]) : -1);
+      }
+    }
     return v.feasible ? 0 : 1;
   }
   if (!robustness_file.empty()) {
@@ -206,6 +302,10 @@ int main(int argc, char** argv) {
     ContactDynamics dynamics(scenario);
     plan.feedback = ShareGains(TrackingGainsAlong(*MakeFreeSpaceDynamics(dynamics), plan.x, plan.u, LinearizationOptions{}, scale, 10.0 * scale));
     print(fmt::format("TV-LQR along the plan (free space, {} rad, {} rad/s)", scale, 10.0 * scale), plan);
+    if (law_torque_scale > 0) {
+      plan.feedback = acceleration_scaled_law(plan, law_torque_scale);
+      print(fmt::format("TV-LQR along the plan, torque in units of {} M_jj a_lim,j", law_torque_scale), plan);
+    }
     return 0;
   }
   ScvxOptions options;
