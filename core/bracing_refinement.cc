@@ -25,6 +25,8 @@ void BracingRefinementOptions::Validate() const {
   require(ramp_duration >= 0.0, "ramp_duration must be >= 0");
   require(passes >= 1, "passes must be >= 1");
   require(tracking_position_scale > 0.0 && tracking_velocity_scale > 0.0, "tracking scales must be > 0");
+  require(step_weight >= 0.0, "step_weight must be >= 0");
+  require(brace_smoothing >= 0.0 && brace_smoothing <= 1.0, "brace_smoothing must be in [0, 1] s");
 }
 
 namespace {
@@ -102,16 +104,23 @@ BracingRefinementResult RefineBracing(ContactDynamics& dynamics, const Trajector
     phases.emplace_back(i, j);
     i = j;
   }
+  // u_brace averaged over brace_smoothing within each phase (a centred moving average).
+  const int half = static_cast<int>(std::lround(options.brace_smoothing / dt)) / 2;
+  for (const auto& [begin, end] : phases) AverageWithin(u_brace, begin, end, half);
   result.phases = static_cast<int>(phases.size());
   if (phases.empty()) {
     result.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
     return result;
   }
 
-  // Tracking gains from the free-space dynamics linearized along the replay.
+  // Tracking gains from the free-space dynamics linearized along the replay: the plan's law (memoryless)
+  // and the candidates' tracking law (with memory of the last torque, charging the torque step).
+  std::vector<IntervalJacobians> jacobians;
+  LinearizeAlong(*MakeFreeSpaceDynamics(dynamics), reference.x, reference.u, LinearizationOptions{}, jacobians);
   const std::vector<Eigen::MatrixXd> gains =
-      TrackingGainsAlong(*MakeFreeSpaceDynamics(dynamics), reference.x, reference.u, LinearizationOptions{},
-                         options.tracking_position_scale, options.tracking_velocity_scale);
+      TrackingGains(jacobians, options.tracking_position_scale, options.tracking_velocity_scale, lim.torque);
+  const MemoryTrackingGains tracking = TrackingGainsWithMemory(jacobians, options.tracking_position_scale,
+                                                               options.tracking_velocity_scale, lim.torque, options.step_weight);
 
   const FeedbackLaw law = ShareGains(gains);  // every candidate's law: the same gains, shared
   // A feed-forward realized in plain MuJoCo while tracking the reference states: the candidate plan is
@@ -121,7 +130,8 @@ BracingRefinementResult RefineBracing(ContactDynamics& dynamics, const Trajector
     Eigen::VectorXd previous;  // the tracked torques slew-limited, as the optimizer's (ValidationOptions::torque_step_limit)
     const RolloutResult r = Rollout(dynamics, reference.x.front(), T, [&](int i, const Eigen::VectorXd& x) {
       const auto k = static_cast<size_t>(i);
-      const Eigen::VectorXd tracked = feed_forward[k] + gains[k] * (x - reference.x[k]);
+      Eigen::VectorXd tracked = feed_forward[k] + tracking.state[k] * (x - reference.x[k]);
+      if (i > 0) tracked += tracking.previous[k] * (previous - feed_forward[k - 1]);
       return previous = SlewLimited(tracked, previous, max_step).cwiseMax(-ulim_ff).cwiseMin(ulim_ff);
     });
     if (r.numerical_error_interval >= 0) return false;

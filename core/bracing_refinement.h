@@ -17,8 +17,12 @@
 // rollouts). A candidate is kept only if its realized torques validate (ValidateTrajectory: plain
 // MuJoCo, open loop, every limit, the goal held) with lower effort Σ dt ‖u/u_lim‖² (Eq. 8's
 // torque term) than the plan so far; a kept candidate becomes the plan the next ones start from
-// (its realized torques and states). The result is never worse than the input and is validated
-// like any plan. Deterministic: no threads, no randomness.
+// (its realized torques and states). The tracking law has memory of its last torque and charges the
+// torque step (step_weight), and u_brace is averaged over brace_smoothing within a phase: a law that
+// corrects within one control interval and a u_brace that jumps between intervals make the realized
+// torques, the refined plan's feed-forward, chatter (docs/BENCHMARKS.md, "Fifteenth session"). The
+// result is never worse than the input and is validated like any plan. Deterministic: no threads,
+// no randomness.
 
 #include <vector>
 
@@ -39,6 +43,15 @@ struct BracingRefinementOptions {
   double ramp_duration = 0.1;     ///< [s] the braced torques ramp in after a touch-down and out before a lift-off
   double tracking_position_scale = 0.01;  ///< [rad] LQR state weight 1/scale² (as ScvxOptions)
   double tracking_velocity_scale = 0.1;   ///< [rad/s]
+  /// The candidates' tracking law charges the torque step too (TrackingGainsWithMemory, S = this × R;
+  /// 0: the memoryless TV-LQR law). The plan's own law stays memoryless: on the plan's states its
+  /// feedback term is zero either way. The planner derives it from the torque-step bound
+  /// (InsatOptions::Resolved).
+  double step_weight = 0.0;
+  /// [s] u_brace averaged over this long within a contact phase: the bracing QP's per-interval
+  /// solutions jump between the contacts that can carry the load (0: per interval). The planner
+  /// derives it from the torque-step bound (InsatOptions::Resolved).
+  double brace_smoothing = 0.0;
   ValidationOptions validation;
   void Validate() const;
 };

@@ -99,6 +99,16 @@ InsatOptions InsatOptions::Resolved() const {
     s->validation.acceleration_window = o.acceleration_window;
     s->validation.torque_step_limit = o.torque_step_limit;
   }
+  // Under a torque-step bound b the refinement tracks with a law that charges the torque step, a step
+  // of b/2 costing as much as a whole limit's torque (S = (2/b)² R), and averages u_brace over its ramp:
+  // its realized torques, the refined plan's feed-forward, then step by a fraction of b instead of
+  // being clamped at it (docs/BENCHMARKS.md, "Fifteenth session"). Unbounded: the memoryless law.
+  // (The cold seeds' ScvxOptions::seed_smoothing is not derived: it restores gen3_shelf_to_table's first
+  // edges under the bound but moves gen3_cabinets' search off its braced plan; docs/BENCHMARKS.md.)
+  if (o.torque_step_limit > 0.0) {
+    if (o.refinement.step_weight == 0.0) o.refinement.step_weight = std::pow(2.0 / o.torque_step_limit, 2);
+    if (o.refinement.brace_smoothing == 0.0) o.refinement.brace_smoothing = o.refinement.ramp_duration;
+  }
   return o;
 }
 

@@ -183,7 +183,9 @@ struct InsatOptions {
   /// These options with every derived value resolved — the one place where "0: derived" is decided:
   /// max_segment_distance 0 → 2.5·δ, waypoint_tolerance 0 → δ/4, lattice.max_projection_distance
   /// 0 → δ/2 (a bound on how far a contact projection may move a successor), and the headrooms, the onset
-  /// window and the torque step limit carried into O's and O_w's validation options. InsatPlanner plans with Resolved().
+  /// window and the torque step limit carried into O's and O_w's validation options, and under a torque
+  /// step limit b the refinement's step_weight (2/b)² and brace_smoothing its ramp_duration (where 0).
+  /// InsatPlanner plans with Resolved().
   InsatOptions Resolved() const;
   void Validate() const;
 };

@@ -137,6 +137,42 @@ std::vector<Eigen::MatrixXd> TrackingGains(const std::vector<IntervalJacobians>&
   return K;
 }
 
+MemoryTrackingGains TrackingGainsWithMemory(const std::vector<IntervalJacobians>& J, double position_scale, double velocity_scale,
+                                            const Eigen::VectorXd& torque_limit, double step_weight) {
+  if (!(step_weight >= 0.0)) throw std::invalid_argument("TrackingGainsWithMemory: step_weight must be >= 0");
+  const Eigen::Index n = torque_limit.size(), nx = 2 * n, nz = 3 * n;
+  Eigen::VectorXd qdiag(nx);
+  qdiag << Eigen::VectorXd::Constant(n, 1.0 / (position_scale * position_scale)),
+      Eigen::VectorXd::Constant(n, 1.0 / (velocity_scale * velocity_scale));
+  const Eigen::MatrixXd R = torque_limit.cwiseInverse().cwiseAbs2().asDiagonal();
+  const Eigen::MatrixXd S = step_weight * R;
+  // z = [δx; δu_{i−1}], z' = Az z + Bz δu_i; the cost zᵀQz z + δuᵀRz δu + 2 zᵀN δu.
+  Eigen::MatrixXd Qz = Eigen::MatrixXd::Zero(nz, nz);
+  Qz.topLeftCorner(nx, nx) = qdiag.asDiagonal();
+  Qz.bottomRightCorner(n, n) = S;
+  Eigen::MatrixXd N = Eigen::MatrixXd::Zero(nz, n);
+  N.bottomRows(n) = -S;
+  const Eigen::MatrixXd Rz = R + S;
+  Eigen::MatrixXd Az = Eigen::MatrixXd::Zero(nz, nz), Bz = Eigen::MatrixXd::Zero(nz, n);
+  Bz.bottomRows(n).setIdentity();
+  Eigen::MatrixXd P = Eigen::MatrixXd::Zero(nz, nz);
+  P.topLeftCorner(nx, nx) = qdiag.asDiagonal();  // the terminal cost: TrackingGains' Q on the state
+  MemoryTrackingGains K;
+  K.state.resize(J.size());
+  K.previous.resize(J.size());
+  for (int i = static_cast<int>(J.size()) - 1; i >= 0; --i) {
+    Az.topLeftCorner(nx, nx) = J[static_cast<size_t>(i)].A;
+    Bz.topRows(nx) = J[static_cast<size_t>(i)].B;
+    const Eigen::MatrixXd G = Bz.transpose() * P * Az + N.transpose();
+    const Eigen::MatrixXd Ki = -(Rz + Bz.transpose() * P * Bz).ldlt().solve(G);
+    P = Qz + Az.transpose() * P * Az + G.transpose() * Ki;
+    P = 0.5 * (P + P.transpose());
+    K.state[static_cast<size_t>(i)] = Ki.leftCols(nx);
+    K.previous[static_cast<size_t>(i)] = Ki.rightCols(n);
+  }
+  return K;
+}
+
 std::vector<Eigen::MatrixXd> TrackingGainsAlong(ContactDynamics& dynamics, const std::vector<Eigen::VectorXd>& x,
                                                 const std::vector<Eigen::VectorXd>& u, const LinearizationOptions& options,
                                                 double position_scale, double velocity_scale, int* rollouts) {

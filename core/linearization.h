@@ -53,6 +53,20 @@ int LinearizeAlong(ContactDynamics& dynamics, const std::vector<Eigen::VectorXd>
 std::vector<Eigen::MatrixXd> TrackingGains(const std::vector<IntervalJacobians>& J, double position_scale,
                                            double velocity_scale, const Eigen::VectorXd& torque_limit);
 
+/// A tracking law with memory of its last torque: u_i = u_ref,i + K_x,i (x_i − x_ref,i) + K_u,i (u_{i−1} −
+/// u_ref,i−1), where u_{i−1} is the torque applied in the interval before (δu_{−1} = 0). The LQR of
+/// TrackingGains on the state [δx; δu_{i−1}] whose cost also charges the torque step,
+///   δxᵀQδx + δuᵀRδu + (δu_i − δu_{i−1})ᵀ S (δu_i − δu_{i−1}),   S = step_weight · R,
+/// so that a correction is spread over several intervals instead of one (a light joint's TV-LQR
+/// response is nearly deadbeat: an acceleration and a deceleration on consecutive intervals).
+/// step_weight 0 gives TrackingGains' K_x and K_u = 0.
+struct MemoryTrackingGains {
+  std::vector<Eigen::MatrixXd> state;     ///< K_x,i: N × 2N
+  std::vector<Eigen::MatrixXd> previous;  ///< K_u,i: N × N
+};
+MemoryTrackingGains TrackingGainsWithMemory(const std::vector<IntervalJacobians>& J, double position_scale, double velocity_scale,
+                                            const Eigen::VectorXd& torque_limit, double step_weight);
+
 /// TrackingGains along a trajectory (states x_0..x_T, torques u_0..u_{T−1}) of `dynamics` linearized
 /// by LinearizeAlong — normally the free-space dynamics (MakeFreeSpaceDynamics): gains from finite
 /// differences across MuJoCo's contacts destabilize braced motions (docs/ARCHITECTURE.md, "Cold

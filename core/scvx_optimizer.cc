@@ -71,6 +71,7 @@ void ScvxOptions::Validate() const {
   require(min_duration > 0 && max_duration >= min_duration, "need 0 < min_duration <= max_duration");
   require(horizon_retries >= 0 && horizon_growth > 1, "need horizon_retries >= 0 and horizon_growth > 1");
   require(max_iterations >= 0, "max_iterations must be >= 0 (0: the seed alone)");
+  require(seed_smoothing >= 0 && seed_smoothing <= 1, "seed_smoothing must be in [0, 1] s");
   require(trust_region_initial > trust_region_min && trust_region_min > 0, "need trust_region_initial > trust_region_min > 0");
   require(rho0 <= rho1 && rho1 <= rho2 && rho2 < 1, "need rho0 <= rho1 <= rho2 < 1");
   require(trust_expand > 1 && trust_shrink > 1, "trust_expand and trust_shrink must be > 1");
@@ -185,6 +186,7 @@ ScvxOptimizer::Seed ScvxOptimizer::ColdSeed(const State& from, const SegmentTarg
     seed.gains[i].resize(n, 2 * n);
     seed.gains[i] << -w * w * M, -2.0 * w * M;
   }
+  AverageWithin(seed.u, 0, intervals, static_cast<int>(std::lround(options_.seed_smoothing / dt)) / 2);
   return seed;
 }
 

@@ -37,4 +37,16 @@ Eigen::VectorXd SlewLimited(const Eigen::VectorXd& u, const Eigen::VectorXd& pre
   return u.cwiseMax(previous - max_step).cwiseMin(previous + max_step);
 }
 
+void AverageWithin(std::vector<Eigen::VectorXd>& v, int begin, int end, int half) {
+  if (half <= 0 || begin >= end) return;
+  const std::vector<Eigen::VectorXd> raw(v.begin() + begin, v.begin() + end);
+  const int n = end - begin;
+  for (int i = 0; i < n; ++i) {
+    const int first = std::max(0, i - half), last = std::min(n - 1, i + half);
+    Eigen::VectorXd sum = Eigen::VectorXd::Zero(raw[static_cast<size_t>(i)].size());
+    for (int k = first; k <= last; ++k) sum += raw[static_cast<size_t>(k)];
+    v[static_cast<size_t>(begin + i)] = sum / (last - first + 1);
+  }
+}
+
 }  // namespace insat

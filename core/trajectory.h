@@ -74,4 +74,8 @@ struct Trajectory {
 /// a torque loop could not follow. Empty `previous` (the first interval) or `max_step` (unbounded): `u`.
 Eigen::VectorXd SlewLimited(const Eigen::VectorXd& u, const Eigen::VectorXd& previous, const Eigen::VectorXd& max_step);
 
+/// `v` with each of v[begin, end) replaced by the mean of v[i − half, i + half] clipped to [begin, end)
+/// (a centred moving average within the range; half 0: unchanged).
+void AverageWithin(std::vector<Eigen::VectorXd>& v, int begin, int end, int half);
+
 }  // namespace insat

@@ -73,6 +73,18 @@ TEST_CASE("bracing refinement lets the shelf carry the payload of a plan resting
   // Deterministic.
   const BracingRefinementResult twice = RefineBracing(dynamics, plan, hold);
   CHECK(twice.effort_after == r.effort_after);
+
+  // Under a torque-step bound, tracked with the law that charges the step and a smoothed u_brace: the
+  // refined plan still lets the board carry the payload and steps by less than the bound.
+  BracingRefinementOptions smooth;
+  smooth.validation.torque_step_limit = 0.2;
+  smooth.step_weight = 100.0;
+  smooth.brace_smoothing = 0.1;
+  const BracingRefinementResult s = RefineBracing(dynamics, plan, hold, smooth);
+  INFO("smooth: effort " << s.effort_before << " -> " << s.effort_after << "; " << s.validation.message);
+  CHECK(s.validation.feasible);
+  CHECK(s.effort_after < 0.8 * s.effort_before);
+  CHECK(s.validation.max_torque_step_ratio <= 0.2 + 1e-9);
 }
 
 TEST_CASE("bracing refinement leaves a plan in free space as it is, and refuses one that does not validate",

@@ -359,6 +359,14 @@ TEST_CASE("the rounds of the static path portfolio, and the derived settings res
   d.waypoint_tolerance = 0.01;
   CHECK(d.Resolved().waypoint_tolerance == 0.01);  // a value given is kept
   CHECK_NOTHROW(r.Validate());
+  // Without a torque-step bound the refinement tracks with the memoryless law; under a bound b its law
+  // charges the step, S = (2/b)² R, and u_brace is averaged over its ramp.
+  CHECK(r.refinement.step_weight == 0.0);
+  CHECK(r.refinement.brace_smoothing == 0.0);
+  d.torque_step_limit = 0.2;
+  const InsatOptions bounded = d.Resolved();
+  CHECK(bounded.refinement.step_weight == Approx(100.0));
+  CHECK(bounded.refinement.brace_smoothing == d.refinement.ramp_duration);
 }
 
 TEST_CASE("an invalid start or goal is reported as such") {

@@ -128,4 +128,33 @@ TEST_CASE("free-space dynamics and linearization along a trajectory", "[lineariz
   CHECK(K.front().cols() == 4);
   CHECK(K.front().allFinite());
   CHECK_THROWS_AS(LinearizeAlong(*free, {f.x}, u, {}, along), std::invalid_argument);
+
+  // The law with memory: without a cost on the torque step it is TrackingGains' law; with one, it
+  // reacts to a state error with a smaller first torque and keeps part of its last correction.
+  const MemoryTrackingGains plain = TrackingGainsWithMemory(along, 0.01, 0.1, f.scenario->limits().torque, 0.0);
+  REQUIRE(plain.state.size() == u.size());
+  for (size_t i = 0; i < u.size(); ++i) {
+    CHECK((plain.state[i] - K[i]).cwiseAbs().maxCoeff() <= 1e-9 * K[i].cwiseAbs().maxCoeff());
+    CHECK(plain.previous[i].cwiseAbs().maxCoeff() == 0.0);
+  }
+  const MemoryTrackingGains smooth = TrackingGainsWithMemory(along, 0.01, 0.1, f.scenario->limits().torque, 100.0);
+  CHECK(smooth.state.front().rows() == 2);
+  CHECK(smooth.state.front().cols() == 4);
+  CHECK(smooth.previous.front().rows() == 2);
+  CHECK(smooth.previous.front().cols() == 2);
+  // On the linear model from a 0.01 rad error: the law with memory steps its torque by less.
+  auto largest_step = [&](const MemoryTrackingGains& law) {
+    Eigen::VectorXd dx = Eigen::VectorXd::Zero(4), du_before = Eigen::VectorXd::Zero(2);
+    dx[0] = 0.01;
+    double step = 0.0;
+    for (size_t i = 0; i < u.size(); ++i) {
+      const Eigen::VectorXd du = law.state[i] * dx + law.previous[i] * du_before;
+      step = std::max(step, (du - du_before).cwiseAbs().maxCoeff());
+      dx = along[i].A * dx + along[i].B * du;
+      du_before = du;
+    }
+    return step;
+  };
+  CHECK(largest_step(smooth) < 0.5 * largest_step(plain));
+  CHECK_THROWS_AS(TrackingGainsWithMemory(along, 0.01, 0.1, f.scenario->limits().torque, -1.0), std::invalid_argument);
 }

@@ -283,6 +283,20 @@ TEST_CASE("torque steps between intervals are bounded, the first from the torque
   CHECK(bounded.TorqueStepBound(Eigen::VectorXd::Constant(1, 1.5)) == max_step);
   REQUIRE(unbounded.TorqueStepBound(Eigen::VectorXd::Constant(1, 1.5)).size() == 0);  // unbounded: no slew limit
   CHECK(SlewLimited(Eigen::VectorXd::Constant(1, 0.8), Eigen::VectorXd::Constant(1, -1.5), Eigen::VectorXd())[0] == 0.8);
+  // A feed-forward averaged within a range (the seed's and the refinement's smoothing): the window is
+  // clipped to the range, values outside it are untouched.
+  std::vector<Eigen::VectorXd> v;
+  for (double a : {0.0, 3.0, 0.0, 3.0, 0.0, 9.0}) v.push_back(Eigen::VectorXd::Constant(1, a));
+  AverageWithin(v, 1, 5, 1);
+  CHECK(v[0][0] == 0.0);
+  CHECK(v[1][0] == Approx(1.5));  // (3 + 0) / 2: the window stops at the range's start
+  CHECK(v[2][0] == Approx(2.0));
+  CHECK(v[3][0] == Approx(1.0));
+  CHECK(v[4][0] == Approx(1.5));
+  CHECK(v[5][0] == 9.0);
+  std::vector<Eigen::VectorXd> same = v;
+  AverageWithin(same, 0, 6, 0);
+  for (size_t k = 0; k < v.size(); ++k) CHECK(same[k] == v[k]);
 }
 
 TEST_CASE("a contact onset opens a window where the acceleration is not bounded", "[scvx][validator]") {

@@ -96,6 +96,8 @@ int main(int argc, char** argv) {
   app.add_option("--seed-bracing-fraction", bracing_fraction, "ScvxOptions::seed_bracing_fraction (default: the option's)");
   int seed_lqr_rounds = -1;
   app.add_option("--seed-lqr-rounds", seed_lqr_rounds, "ScvxOptions::seed_lqr_rounds (default: the option's)");
+  double seed_smoothing = -1.0;
+  app.add_option("--seed-smoothing", seed_smoothing, "ScvxOptions::seed_smoothing [s] (default: the option's; the planner's under a torque-step bound: 0.1)");
   double goal_penalty = -1.0;
   app.add_option("--goal-penalty", goal_penalty, "ScvxOptions::goal_penalty (default: the option's)");
   int free_gains = -1;
@@ -122,6 +124,11 @@ int main(int argc, char** argv) {
   double refine_ramp = -1.0;
   app.add_option("--refine-ramp", refine_ramp, "with --refine-bracing: BracingRefinementOptions::ramp_duration [s] (default: the option's)");
   int refine_passes = -1;
+  double refine_step_weight = -1.0, refine_brace_smoothing = -1.0;
+  app.add_option("--refine-step-weight", refine_step_weight,
+                 "with --refine-bracing: BracingRefinementOptions::step_weight (the tracking law's cost on the torque step; default: the option's)");
+  app.add_option("--refine-brace-smoothing", refine_brace_smoothing,
+                 "with --refine-bracing: BracingRefinementOptions::brace_smoothing [s] (default: the option's)");
   double refine_motion_headroom = 0.0;
   app.add_option("--refine-motion-headroom", refine_motion_headroom,
                  "with --refine-bracing: the refinement's candidates within this fraction of the velocity and acceleration limits "
@@ -228,16 +235,7 @@ int main(int argc, char** argv) {
     Trajectory plan = ReadTrajectoryJson(nlohmann::json::parse(in), scenario->dof());
     const int n = scenario->dof();
     const int T = plan.intervals();
-    if (ff_smoothing > 1) {
-      const std::vector<Eigen::VectorXd> raw = plan.u;
-      const int half = ff_smoothing / 2;
-      for (int k = 0; k < T; ++k) {
-        Eigen::VectorXd sum = Eigen::VectorXd::Zero(n);
-        int count = 0;
-        for (int i = std::max(0, k - half); i <= std::min(T - 1, k + half); ++i, ++count) sum += raw[static_cast<size_t>(i)];
-        plan.u[static_cast<size_t>(k)] = sum / count;
-      }
-    }
+    AverageWithin(plan.u, 0, T, ff_smoothing / 2);
     if (law_torque_scale > 0) plan.feedback = acceleration_scaled_law(plan, law_torque_scale);
     if (law_scale != 1.0) {
       std::vector<Eigen::MatrixXd> gains;
@@ -328,6 +326,7 @@ int main(int argc, char** argv) {
   if (kinetic >= 0) options.seed_kinetic_friction = kinetic != 0;
   if (bracing_fraction > 0) options.seed_bracing_fraction = bracing_fraction;
   if (seed_lqr_rounds >= 0) options.seed_lqr_rounds = seed_lqr_rounds;
+  if (seed_smoothing >= 0) options.seed_smoothing = seed_smoothing;
   if (trust_region > 0) options.trust_region_initial = trust_region;
   if (goal_penalty > 0) options.goal_penalty = goal_penalty;
   if (free_gains >= 0) options.free_space_tracking_gains = free_gains != 0;
@@ -431,6 +430,8 @@ int main(int argc, char** argv) {
     ro.validation = options.validation;
     if (refine_ramp >= 0) ro.ramp_duration = refine_ramp;
     if (refine_passes > 0) ro.passes = refine_passes;
+    if (refine_step_weight >= 0) ro.step_weight = refine_step_weight;
+    if (refine_brace_smoothing >= 0) ro.brace_smoothing = refine_brace_smoothing;
     if (refine_motion_headroom > 0) ro.validation.motion_headroom = refine_motion_headroom;
     if (tracking_scale > 0) {  // the candidates' tracking gains, as SCvx's
       ro.tracking_position_scale = tracking_scale;
