@@ -119,8 +119,12 @@ BracingRefinementResult RefineBracing(ContactDynamics& dynamics, const Trajector
   LinearizeAlong(*MakeFreeSpaceDynamics(dynamics), reference.x, reference.u, LinearizationOptions{}, jacobians);
   const std::vector<Eigen::MatrixXd> gains =
       TrackingGains(jacobians, options.tracking_position_scale, options.tracking_velocity_scale, lim.torque);
-  const MemoryTrackingGains tracking = TrackingGainsWithMemory(jacobians, options.tracking_position_scale,
-                                                               options.tracking_velocity_scale, lim.torque, options.step_weight);
+  MemoryTrackingGains memory;  // without a cost on the step: none, the candidates track with `gains`
+  if (options.step_weight > 0.0) {
+    memory = TrackingGainsWithMemory(jacobians, options.tracking_position_scale, options.tracking_velocity_scale, lim.torque,
+                                     options.step_weight);
+  }
+  const std::vector<Eigen::MatrixXd>& state_gains = memory.state.empty() ? gains : memory.state;
 
   const FeedbackLaw law = ShareGains(gains);  // every candidate's law: the same gains, shared
   // A feed-forward realized in plain MuJoCo while tracking the reference states: the candidate plan is
@@ -130,8 +134,8 @@ BracingRefinementResult RefineBracing(ContactDynamics& dynamics, const Trajector
     Eigen::VectorXd previous;  // the tracked torques slew-limited, as the optimizer's (ValidationOptions::torque_step_limit)
     const RolloutResult r = Rollout(dynamics, reference.x.front(), T, [&](int i, const Eigen::VectorXd& x) {
       const auto k = static_cast<size_t>(i);
-      Eigen::VectorXd tracked = feed_forward[k] + tracking.state[k] * (x - reference.x[k]);
-      if (i > 0) tracked += tracking.previous[k] * (previous - feed_forward[k - 1]);
+      Eigen::VectorXd tracked = feed_forward[k] + state_gains[k] * (x - reference.x[k]);
+      if (i > 0 && !memory.previous.empty()) tracked += memory.previous[k] * (previous - feed_forward[k - 1]);
       return previous = SlewLimited(tracked, previous, max_step).cwiseMax(-ulim_ff).cwiseMin(ulim_ff);
     });
     if (r.numerical_error_interval >= 0) return false;

@@ -98,13 +98,13 @@ InsatOptions InsatOptions::Resolved() const {
     s->validation.onset_window = o.onset_window;
     s->validation.acceleration_window = o.acceleration_window;
     s->validation.torque_step_limit = o.torque_step_limit;
+    s->seed_smoothing = o.seed_smoothing;
   }
   // Under a torque-step bound b the refinement tracks with a law that charges the torque step, a step
   // of b/2 costing as much as a whole limit's torque (S = (2/b)² R), and averages u_brace over its ramp:
   // its realized torques, the refined plan's feed-forward, then step by a fraction of b instead of
   // being clamped at it (docs/BENCHMARKS.md, "Fifteenth session"). Unbounded: the memoryless law.
-  // (The cold seeds' ScvxOptions::seed_smoothing is not derived: it restores gen3_shelf_to_table's first
-  // edges under the bound but moves gen3_cabinets' search off its braced plan; docs/BENCHMARKS.md.)
+  // (The cold seeds' seed_smoothing is not derived from the bound: see InsatOptions::seed_smoothing.)
   if (o.torque_step_limit > 0.0) {
     if (o.refinement.step_weight == 0.0) o.refinement.step_weight = std::pow(2.0 / o.torque_step_limit, 2);
     if (o.refinement.brace_smoothing == 0.0) o.refinement.brace_smoothing = o.refinement.ramp_duration;
@@ -148,6 +148,9 @@ void InsatOptions::Validate() const {
   }
   if (!(acceleration_window >= 0.0 && acceleration_window <= 0.2)) {
     throw std::invalid_argument(fmt::format("InsatOptions: acceleration_window must be in [0, 0.2] s (got {})", acceleration_window));
+  }
+  if (!(seed_smoothing >= 0.0 && seed_smoothing <= 1.0)) {
+    throw std::invalid_argument(fmt::format("InsatOptions: seed_smoothing must be in [0, 1] s (got {})", seed_smoothing));
   }
   if (!(torque_step_limit >= 0.0 && torque_step_limit <= 2.0)) {
     throw std::invalid_argument(fmt::format("InsatOptions: torque_step_limit must be in [0, 2] (got {})", torque_step_limit));

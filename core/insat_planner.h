@@ -169,6 +169,10 @@ struct InsatOptions {
   /// torque_step_limit of O, O_w and the refinement; the tracked torques are slew-limited to it).
   /// In [0, 2]; 0: unbounded (the default for now: ValidationOptions::torque_step_limit says why).
   double torque_step_limit = ValidationOptions{}.torque_step_limit;
+  /// [s] the cold seeds' feed-forward averaged over this long (ScvxOptions::seed_smoothing of O and O_w;
+  /// 0: none, the default: it restores gen3_shelf_to_table's first edges under a torque-step bound but
+  /// moves gen3_cabinets' search off its braced plan, docs/BENCHMARKS.md "Under the torque-step bound").
+  double seed_smoothing = 0.0;
   /// The plan found is replayed in closed loop under these perturbations (core/robustness.h) with its
   /// feedback law: TV-LQR along the plan (free-space linearization, the segment optimizer's tracking
   /// scales), or where that fails, the optimizer's own tracking gains. A plan that fails every
@@ -183,7 +187,8 @@ struct InsatOptions {
   /// These options with every derived value resolved — the one place where "0: derived" is decided:
   /// max_segment_distance 0 → 2.5·δ, waypoint_tolerance 0 → δ/4, lattice.max_projection_distance
   /// 0 → δ/2 (a bound on how far a contact projection may move a successor), and the headrooms, the onset
-  /// window and the torque step limit carried into O's and O_w's validation options, and under a torque
+  /// window and the torque step limit carried into O's and O_w's validation options, the seed smoothing
+  /// into O's and O_w's, and under a torque
   /// step limit b the refinement's step_weight (2/b)² and brace_smoothing its ramp_duration (where 0).
   /// InsatPlanner plans with Resolved().
   InsatOptions Resolved() const;

@@ -115,14 +115,24 @@ int LinearizeAlong(ContactDynamics& dynamics, const std::vector<Eigen::VectorXd>
   return rollouts;
 }
 
+namespace {
+
+// The tracking LQR's weights: Q = diag(1/position_scale², 1/velocity_scale²) on the state error and
+// R = diag(1/u_lim²) on the torque.
+Eigen::MatrixXd StateWeight(Eigen::Index n, double position_scale, double velocity_scale) {
+  Eigen::VectorXd q(2 * n);
+  q << Eigen::VectorXd::Constant(n, 1.0 / (position_scale * position_scale)),
+      Eigen::VectorXd::Constant(n, 1.0 / (velocity_scale * velocity_scale));
+  return q.asDiagonal();
+}
+Eigen::MatrixXd TorqueWeight(const Eigen::VectorXd& torque_limit) { return torque_limit.cwiseInverse().cwiseAbs2().asDiagonal(); }
+
+}  // namespace
+
 std::vector<Eigen::MatrixXd> TrackingGains(const std::vector<IntervalJacobians>& J, double position_scale,
                                            double velocity_scale, const Eigen::VectorXd& torque_limit) {
-  const Eigen::Index n = torque_limit.size();
-  Eigen::VectorXd qdiag(2 * n);
-  qdiag << Eigen::VectorXd::Constant(n, 1.0 / (position_scale * position_scale)),
-      Eigen::VectorXd::Constant(n, 1.0 / (velocity_scale * velocity_scale));
-  const Eigen::MatrixXd Q = qdiag.asDiagonal();
-  const Eigen::MatrixXd R = torque_limit.cwiseInverse().cwiseAbs2().asDiagonal();
+  const Eigen::MatrixXd Q = StateWeight(torque_limit.size(), position_scale, velocity_scale);
+  const Eigen::MatrixXd R = TorqueWeight(torque_limit);
   std::vector<Eigen::MatrixXd> K(J.size());
   Eigen::MatrixXd P = Q;
   for (int i = static_cast<int>(J.size()) - 1; i >= 0; --i) {
@@ -141,14 +151,12 @@ MemoryTrackingGains TrackingGainsWithMemory(const std::vector<IntervalJacobians>
                                             const Eigen::VectorXd& torque_limit, double step_weight) {
   if (!(step_weight >= 0.0)) throw std::invalid_argument("TrackingGainsWithMemory: step_weight must be >= 0");
   const Eigen::Index n = torque_limit.size(), nx = 2 * n, nz = 3 * n;
-  Eigen::VectorXd qdiag(nx);
-  qdiag << Eigen::VectorXd::Constant(n, 1.0 / (position_scale * position_scale)),
-      Eigen::VectorXd::Constant(n, 1.0 / (velocity_scale * velocity_scale));
-  const Eigen::MatrixXd R = torque_limit.cwiseInverse().cwiseAbs2().asDiagonal();
+  const Eigen::MatrixXd Q = StateWeight(n, position_scale, velocity_scale);
+  const Eigen::MatrixXd R = TorqueWeight(torque_limit);
   const Eigen::MatrixXd S = step_weight * R;
   // z = [δx; δu_{i−1}], z' = Az z + Bz δu_i; the cost zᵀQz z + δuᵀRz δu + 2 zᵀN δu.
   Eigen::MatrixXd Qz = Eigen::MatrixXd::Zero(nz, nz);
-  Qz.topLeftCorner(nx, nx) = qdiag.asDiagonal();
+  Qz.topLeftCorner(nx, nx) = Q;
   Qz.bottomRightCorner(n, n) = S;
   Eigen::MatrixXd N = Eigen::MatrixXd::Zero(nz, n);
   N.bottomRows(n) = -S;
@@ -156,7 +164,7 @@ MemoryTrackingGains TrackingGainsWithMemory(const std::vector<IntervalJacobians>
   Eigen::MatrixXd Az = Eigen::MatrixXd::Zero(nz, nz), Bz = Eigen::MatrixXd::Zero(nz, n);
   Bz.bottomRows(n).setIdentity();
   Eigen::MatrixXd P = Eigen::MatrixXd::Zero(nz, nz);
-  P.topLeftCorner(nx, nx) = qdiag.asDiagonal();  // the terminal cost: TrackingGains' Q on the state
+  P.topLeftCorner(nx, nx) = Q;  // the terminal cost: TrackingGains' Q on the state
   MemoryTrackingGains K;
   K.state.resize(J.size());
   K.previous.resize(J.size());

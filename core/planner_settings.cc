@@ -185,6 +185,10 @@ std::vector<PlannerSetting> MakeTable() {
                      "the largest torque step between control intervals, a fraction of each limit (0: unbounded); tracked "
                      "torques are slew-limited to it",
                      [](auto& c) -> auto& { return c.options.torque_step_limit; }));
+  t.push_back(Number("seed_smoothing", "s", 0, 1,
+                     "the cold seeds' feed-forward averaged over this long (0: none; under a torque-step bound it keeps "
+                     "the slew-limited tracking from lagging the braced seed)",
+                     [](auto& c) -> auto& { return c.options.seed_smoothing; }));
   t.push_back(Bool("robustness",
                    "replay the plan found in closed loop under perturbations (start offset, payload, friction, plan.json read "
                    "back); a plan that fails is not solved",

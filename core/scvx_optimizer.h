@@ -123,9 +123,8 @@ struct ScvxOptions {
   /// [s] the cold seed's feed-forward averaged over this long (a centred moving average; 0: none). The
   /// bracing QP's per-interval solutions jump between the contacts that can carry the load; under a
   /// torque-step bound the slew-limited tracking cannot follow the jumps and lags (every first edge
-  /// of gen3_shelf_to_table fails then; 4 of 14 validate with 0.1 s, as without the bound). Not
-  /// derived by the planner: it also moves gen3_cabinets' search off its braced plan
-  /// (docs/BENCHMARKS.md, "Under the torque-step bound").
+  /// of gen3_shelf_to_table fails then; 4 of 14 validate with 0.1 s, as without the bound). The
+  /// planner's is InsatOptions::seed_smoothing.
   double seed_smoothing = 0.0;
 
   /// Solver of the convex subproblems. Ipopt (MUMPS) serializes on a process-wide lock; the

@@ -75,16 +75,25 @@ TEST_CASE("bracing refinement lets the shelf carry the payload of a plan resting
   CHECK(twice.effort_after == r.effort_after);
 
   // Under a torque-step bound, tracked with the law that charges the step and a smoothed u_brace: the
-  // refined plan still lets the board carry the payload and steps by less than the bound.
+  // refined plan still lets the board carry the payload, within the bound, and steps by less than with
+  // the memoryless law.
   BracingRefinementOptions smooth;
   smooth.validation.torque_step_limit = 0.2;
   smooth.step_weight = 100.0;
   smooth.brace_smoothing = 0.1;
   const BracingRefinementResult s = RefineBracing(dynamics, plan, hold, smooth);
-  INFO("smooth: effort " << s.effort_before << " -> " << s.effort_after << "; " << s.validation.message);
+  BracingRefinementOptions clamped = smooth;
+  clamped.step_weight = 0.0;
+  clamped.brace_smoothing = 0.0;
+  const BracingRefinementResult c = RefineBracing(dynamics, plan, hold, clamped);
+  INFO("smooth: effort " << s.effort_before << " -> " << s.effort_after << ", step " << s.validation.max_torque_step_ratio
+                         << "; clamped: " << c.effort_after << ", step " << c.validation.max_torque_step_ratio);
   CHECK(s.validation.feasible);
   CHECK(s.effort_after < 0.8 * s.effort_before);
   CHECK(s.validation.max_torque_step_ratio <= 0.2 + 1e-9);
+  // The memoryless law on the same plan (only clamped at the bound) steps by more.
+  CHECK(c.validation.feasible);
+  CHECK(s.validation.max_torque_step_ratio < 0.8 * c.validation.max_torque_step_ratio);
 }
 
 TEST_CASE("bracing refinement leaves a plan in free space as it is, and refuses one that does not validate",

@@ -367,6 +367,10 @@ TEST_CASE("the rounds of the static path portfolio, and the derived settings res
   const InsatOptions bounded = d.Resolved();
   CHECK(bounded.refinement.step_weight == Approx(100.0));
   CHECK(bounded.refinement.brace_smoothing == d.refinement.ramp_duration);
+  CHECK(bounded.segment.seed_smoothing == 0.0);  // not derived from the bound: a setting of its own
+  d.seed_smoothing = 0.1;
+  CHECK(d.Resolved().segment.seed_smoothing == 0.1);
+  CHECK(d.Resolved().whole.seed_smoothing == 0.1);
 }
 
 TEST_CASE("an invalid start or goal is reported as such") {
