@@ -19,8 +19,8 @@
 
 #include "client/robot/joint_torque_servo.h"
 #include "client/robot/plan_execution.h"
-#include "core/mujoco_support.h"
-#include "core/scenario.h"
+#include "core/dynamics/mujoco_support.h"
+#include "core/dynamics/scenario.h"
 #include "insat/execution_t.hpp"
 #include "insat/plan_t.hpp"
 #include "insat/robot_status_t.hpp"

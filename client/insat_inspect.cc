@@ -10,11 +10,11 @@
 #include <fmt/ranges.h>
 
 #include "client/parse_vector.h"
-#include "core/contact_dynamics.h"
-#include "core/insat_planner.h"
-#include "core/lattice.h"
-#include "core/scenario.h"
-#include "core/static_torque.h"
+#include "core/dynamics/contact_dynamics.h"
+#include "core/search/insat_planner.h"
+#include "core/search/lattice.h"
+#include "core/dynamics/scenario.h"
+#include "core/dynamics/static_torque.h"
 
 using namespace insat;
 

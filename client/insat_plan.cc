@@ -1,5 +1,5 @@
 // insat-plan: plan one scenario with INSAT (paper Alg. 1), or with the paper's baseline
-// (--planner baseline: RRT-Connect + direct collocation, core/baseline_planner.h), and write plan.json.
+// (--planner baseline: RRT-Connect + direct collocation, core/baseline/baseline_planner.h), and write plan.json.
 // Exit code 0 only for a validated plan (plain MuJoCo, virtual forces off); otherwise non-zero
 // with the reason on stderr.
 
@@ -19,9 +19,9 @@
 
 #include "client/parse_vector.h"
 #include "client/settings_flags.h"
-#include "core/baseline_planner.h"
-#include "core/insat_planner.h"
-#include "core/plan_json.h"
+#include "core/baseline/baseline_planner.h"
+#include "core/search/insat_planner.h"
+#include "core/settings/plan_json.h"
 #include "workers/thread_pool.h"
 
 using namespace insat;

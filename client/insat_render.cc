@@ -34,9 +34,9 @@
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
-#include "core/contact_dynamics.h"
-#include "core/mujoco_support.h"
-#include "core/scenario.h"
+#include "core/dynamics/contact_dynamics.h"
+#include "core/dynamics/mujoco_support.h"
+#include "core/dynamics/scenario.h"
 
 using namespace insat;
 

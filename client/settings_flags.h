@@ -1,6 +1,6 @@
 #pragma once
 // The command-line flags of the planner's settings, generated from their one table
-// (core/planner_settings.h): one flag per setting, its help text with the unit, default and what is
+// (core/settings/planner_settings.h): one flag per setting, its help text with the unit, default and what is
 // allowed. What the command line gives is collected as a settings object, checked and applied by
 // ApplySettings like a settings file's or an LCM task's.
 
@@ -10,7 +10,7 @@
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
-#include "core/planner_settings.h"
+#include "core/settings/planner_settings.h"
 
 namespace insat {
 

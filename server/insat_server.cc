@@ -10,7 +10,7 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
-#include "core/planner_settings.h"
+#include "core/settings/planner_settings.h"
 #include "server/planning_service.h"
 
 using namespace insat;

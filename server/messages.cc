@@ -7,9 +7,9 @@
 
 #include <fmt/format.h>
 
-#include "core/plan_json.h"
-#include "core/planner_settings.h"
-#include "core/trajectory_json.h"
+#include "core/settings/plan_json.h"
+#include "core/settings/planner_settings.h"
+#include "core/plan/trajectory_json.h"
 #include "server/channels.h"
 
 namespace insat::service {

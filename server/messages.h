@@ -18,8 +18,8 @@
 
 #include <nlohmann/json.hpp>
 
-#include "core/insat_planner.h"
-#include "core/planner_settings.h"
+#include "core/search/insat_planner.h"
+#include "core/settings/planner_settings.h"
 #include "insat/plan_t.hpp"
 #include "insat/task_t.hpp"
 
@@ -94,7 +94,7 @@ class PlanJsonError : public std::invalid_argument {
 
 /// The plan_t of a plan.json document (docs/plan-format.md), the reverse of PlanMessageToJson:
 /// PlanJsonToMessage(PlanMessageToJson(m)) equals m on every field but utime (set to now here).
-/// Also reads insat-plan's plan.json (core/plan_json.h, PlanToJson). Keys a writer may leave out
+/// Also reads insat-plan's plan.json (core/settings/plan_json.h, PlanToJson). Keys a writer may leave out
 /// take these values: task_id, scenario_xml "", queue_time_s 0, options and stats 0, payload_mass
 /// -1 (not said: the plan was made with its scenario file's own payload), contact_surfaces the
 /// surfaces named in `contact` in order of first appearance. Checks the shape (format, a known

@@ -3,28 +3,31 @@ include(Catch)
 add_library(insat_test_main OBJECT test_main.cc)
 target_link_libraries(insat_test_main PUBLIC Catch2::Catch2)
 
-# One executable per component, as core/foo.cc ↔ tests/foo_test.cc.
-function(insat_add_test name)
-  add_executable(${name} ${name}.cc $<TARGET_OBJECTS:insat_test_main>)
+# One executable per component, as core/DIR/foo.cc ↔ tests/DIR/foo_test.cc (insat_add_test(DIR/foo_test));
+# the end-to-end tests of the programs stay in tests/.
+function(insat_add_test path)
+  get_filename_component(name ${path} NAME)
+  add_executable(${name} ${path}.cc $<TARGET_OBJECTS:insat_test_main>)
   target_link_libraries(${name} PRIVATE insat_core insat_workers Catch2::Catch2 fmt::fmt)
   target_compile_definitions(${name} PRIVATE INSAT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   catch_discover_tests(${name} TEST_PREFIX "${name}:")
 endfunction()
 
-insat_add_test(mujoco_support_test)
-insat_add_test(virtual_contact_model_test)
-insat_add_test(scenario_test)
-insat_add_test(contact_dynamics_test)
-insat_add_test(static_torque_test)
-insat_add_test(bracing_refinement_test)
-insat_add_test(linearization_test)
-insat_add_test(scvx_optimizer_test)
-insat_add_test(interior_point_qp_solver_test)
+insat_add_test(dynamics/mujoco_support_test)
+insat_add_test(dynamics/virtual_contact_model_test)
+insat_add_test(dynamics/scenario_test)
+insat_add_test(dynamics/contact_dynamics_test)
+insat_add_test(dynamics/surface_contacts_test)
+insat_add_test(dynamics/static_torque_test)
+insat_add_test(search/bracing_refinement_test)
+insat_add_test(dynamics/linearization_test)
+insat_add_test(optimization/scvx_optimizer_test)
+insat_add_test(qp/interior_point_qp_solver_test)
 add_subdirectory(bench)
-insat_add_test(insat_planner_test)
-insat_add_test(robustness_test)
-insat_add_test(planner_settings_test)
+insat_add_test(search/insat_planner_test)
+insat_add_test(plan/robustness_test)
+insat_add_test(settings/planner_settings_test)
 
 # The planner issue's proof, end to end through the insat-plan command (about 5 minutes on 2 cores;
 # scheduled first with a high COST so that the rest of the suite runs beside it).
@@ -35,7 +38,7 @@ target_compile_definitions(insat_plan_test PRIVATE INSAT_SOURCE_DIR="${PROJECT_S
 add_dependencies(insat_plan_test insat-plan)
 catch_discover_tests(insat_plan_test TEST_PREFIX "insat_plan_test:" PROPERTIES TIMEOUT 1500 COST 10000)
 # hyper9_tube_step solved with 2 threads (about a minute on 2 cores; scheduled early, like insat_plan_test).
-add_executable(static_rrt_test static_rrt_test.cc $<TARGET_OBJECTS:insat_test_main>)
+add_executable(static_rrt_test search/static_rrt_test.cc $<TARGET_OBJECTS:insat_test_main>)
 target_link_libraries(static_rrt_test PRIVATE insat_core insat_workers Catch2::Catch2 fmt::fmt)
 target_compile_definitions(static_rrt_test PRIVATE INSAT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_include_directories(static_rrt_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
@@ -70,7 +73,7 @@ target_compile_definitions(service_test PRIVATE INSAT_JAVA="${Java_JAVA_EXECUTAB
   INSAT_JAVA_CLASSPATH="${LCM_JAR}:${INSAT_LCMTYPES_JAR}:${_decoder_dir}")
 
 # The paper's baseline: RRT-Connect (OMPL) + direct collocation (Ipopt).
-insat_add_test(baseline_planner_test)
+insat_add_test(baseline/baseline_planner_test)
 
 # insat-render through its command line (offscreen EGL rendering; a few seconds).
 insat_add_test(render_test)
@@ -106,3 +109,6 @@ set_tests_properties(insat_inspect_configuration_rejects_bad_input PROPERTIES
 # docs/settings.md holds the table `insat-plan --list-settings` prints (the one settings table).
 add_test(NAME settings_doc_current
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_settings_doc.sh $<TARGET_FILE:insat-plan> ${PROJECT_SOURCE_DIR}/docs/settings.md)
+
+# core/'s folders are layers: every include runs down (docs/ARCHITECTURE.md, "core/ components").
+add_test(NAME core_layers COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_core_layers.sh ${PROJECT_SOURCE_DIR})

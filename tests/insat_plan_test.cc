@@ -17,14 +17,14 @@
 #include <nlohmann/json.hpp>
 
 #include "child_process.h"
-#include "core/contact_dynamics.h"
-#include "core/insat_planner.h"
-#include "core/mujoco_support.h"
-#include "core/robustness.h"
-#include "core/static_torque.h"
-#include "core/planner_settings.h"
-#include "core/trajectory_json.h"
-#include "core/trajectory_validator.h"
+#include "core/dynamics/contact_dynamics.h"
+#include "core/search/insat_planner.h"
+#include "core/dynamics/mujoco_support.h"
+#include "core/plan/robustness.h"
+#include "core/dynamics/static_torque.h"
+#include "core/settings/planner_settings.h"
+#include "core/plan/trajectory_json.h"
+#include "core/optimization/trajectory_validator.h"
 #include "test_paths.h"
 
 using namespace insat;

@@ -10,9 +10,9 @@
 
 #include <nlohmann/json.hpp>
 
-#include "core/insat_planner.h"
-#include "core/plan_json.h"
-#include "core/planner_settings.h"
+#include "core/search/insat_planner.h"
+#include "core/settings/plan_json.h"
+#include "core/settings/planner_settings.h"
 #include "insat/plan_t.hpp"
 #include "server/messages.h"
 #include "test_paths.h"

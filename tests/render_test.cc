@@ -17,9 +17,9 @@
 #include <png.h>
 
 #include "child_process.h"
-#include "core/contact_dynamics.h"
-#include "core/plan_json.h"
-#include "core/trajectory_validator.h"
+#include "core/dynamics/contact_dynamics.h"
+#include "core/settings/plan_json.h"
+#include "core/optimization/trajectory_validator.h"
 #include "test_paths.h"
 
 using namespace insat;

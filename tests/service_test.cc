@@ -19,9 +19,9 @@
 
 #include "child_process.h"
 #include "client/task_client.h"
-#include "core/insat_planner.h"
-#include "core/plan_json.h"
-#include "core/planner_settings.h"
+#include "core/search/insat_planner.h"
+#include "core/settings/plan_json.h"
+#include "core/settings/planner_settings.h"
 #include "insat/cancel_t.hpp"
 #include "insat/execution_t.hpp"
 #include "insat/robot_status_t.hpp"

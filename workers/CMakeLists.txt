@@ -1,4 +1,4 @@
 # insat_workers: the thread pool of multithreaded INSAT (each worker's own model copy, data and
-# optimizers are InsatPlanner::Worker's, core/insat_planner.cc).
+# optimizers are InsatPlanner::Worker's, core/search/insat_planner.cc).
 add_library(insat_workers thread_pool.cc)
 target_link_libraries(insat_workers PUBLIC insat_core Threads::Threads)

@@ -1,7 +1,7 @@
 #pragma once
 // The worker pool of multithreaded INSAT (design card): K std::threads that run the tasks of one
 // TaskRunner::Run call, each task told its worker index so that it uses that worker's private
-// state (own mjModel copy, mjData, optimizer; see core/insat_planner.h). Tasks are taken in index
+// state (own mjModel copy, mjData, optimizer; see core/search/insat_planner.h). Tasks are taken in index
 // order from a shared counter; which worker runs which task varies, the results must not (the
 // planner folds them back in task order).
 
@@ -12,7 +12,7 @@
 #include <thread>
 #include <vector>
 
-#include "core/task_runner.h"
+#include "core/search/task_runner.h"
 
 namespace insat {
 

@@ -29,9 +29,9 @@
 
 #include "client/robot/joint_torque_servo.h"
 #include "client/robot/robot_interface.h"
-#include "core/scenario.h"
-#include "core/stop_condition.h"
-#include "core/trajectory.h"
+#include "core/dynamics/scenario.h"
+#include "core/optimization/stop_condition.h"
+#include "core/optimization/trajectory.h"
 
 namespace insat::robot {
 
@@ -50,7 +50,7 @@ struct ExecutablePlan {
   Eigen::VectorXd RmsTorque() const;
 };
 
-/// The plan of a Trajectory (core/trajectory.h).
+/// The plan of a Trajectory (core/optimization/trajectory.h).
 ExecutablePlan FromTrajectory(const Trajectory& trajectory, std::string task_id = "");
 
 /// "" if the plan fits the scenario's robot, else what is wrong (every problem, '; '-separated, the

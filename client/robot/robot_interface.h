@@ -44,7 +44,7 @@
 
 #include <Eigen/Core>
 
-#include "core/scenario.h"
+#include "core/dynamics/scenario.h"
 
 namespace insat::robot {
 

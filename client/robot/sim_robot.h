@@ -17,7 +17,7 @@
 #include <memory>
 
 #include "client/robot/robot_interface.h"
-#include "core/mujoco_support.h"
+#include "core/dynamics/mujoco_support.h"
 
 namespace insat::robot {
 

@@ -10,9 +10,9 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
-#include "core/contact_dynamics.h"
-#include "core/linearization.h"
-#include "core/static_torque.h"
+#include "core/dynamics/contact_dynamics.h"
+#include "core/dynamics/linearization.h"
+#include "core/dynamics/static_torque.h"
 
 using namespace insat;
 using Clock = std::chrono::steady_clock;

@@ -12,7 +12,7 @@
 #include <fmt/format.h>
 
 #include "client/task_client.h"
-#include "core/insat_planner.h"
+#include "core/search/insat_planner.h"
 #include "workers/thread_pool.h"
 
 using namespace insat;

@@ -5,7 +5,7 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
-#include "core/scvx_optimizer.h"
+#include "core/optimization/scvx_optimizer.h"
 
 using namespace insat;
 

@@ -9,15 +9,15 @@
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
-#include "core/bracing_refinement.h"
-#include "core/linearization.h"
-#include "core/mujoco_support.h"
-#include "core/plan_json.h"
-#include "core/robustness.h"
-#include "core/trajectory_json.h"
-#include "core/scvx_optimizer.h"
-#include "core/static_torque.h"
-#include "core/trajectory_validator.h"
+#include "core/search/bracing_refinement.h"
+#include "core/dynamics/linearization.h"
+#include "core/dynamics/mujoco_support.h"
+#include "core/settings/plan_json.h"
+#include "core/plan/robustness.h"
+#include "core/plan/trajectory_json.h"
+#include "core/optimization/scvx_optimizer.h"
+#include "core/dynamics/static_torque.h"
+#include "core/optimization/trajectory_validator.h"
 
 using namespace insat;
 
@@ -147,7 +147,7 @@ int main(int argc, char** argv) {
   app.add_option("--robustness", robustness_file,
                  "instead of optimizing: plan.json's torques open loop, its feedback law (if it has one) and a TV-LQR law "
                  "along the plan (free-space linearization, --tracking-scale), each replayed in closed loop under the "
-                 "perturbations of core/robustness.h towards the goal held --hold intervals")
+                 "perturbations of core/plan/robustness.h towards the goal held --hold intervals")
       ->check(CLI::ExistingFile);
   std::string law_file;
   app.add_option("--law-replay", law_file,

@@ -1,0 +1,193 @@
+#include "core/dynamics/linearization.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <vector>
+
+#include <Eigen/Cholesky>
+
+namespace insat {
+
+void LinearizeInterval(ContactDynamics& dynamics, const Eigen::VectorXd& x, const Eigen::VectorXd& u,
+                       std::span<const VirtualContactParameters> theta, const DynamicsMemory& memory,
+                       const LinearizationOptions& options, IntervalJacobians& out, IntervalReport* nominal_report) {
+  if (!(options.epsilon > 0)) throw std::invalid_argument("LinearizeInterval: epsilon must be > 0");
+  const int nx = dynamics.state_size(), nu = dynamics.dof(), np = dynamics.num_pairs();
+  out.A.resize(nx, nx);
+  out.B.resize(nx, nu);
+  out.C.setZero(nx, kVirtualParametersPerPair * np);
+  out.rollouts = 0;
+
+  IntervalReport report;
+  DynamicsMemory scratch = memory;
+  dynamics.Step(x, u, theta, scratch, out.x_next, &report);
+  ++out.rollouts;
+
+  Eigen::VectorXd f_plus(nx), f_minus(nx);
+  auto difference = [&](auto&& evaluate, double h) -> Eigen::VectorXd {
+    evaluate(+h, f_plus);
+    if (options.centered) {
+      evaluate(-h, f_minus);
+      return (f_plus - f_minus) / (2.0 * h);
+    }
+    return (f_plus - out.x_next) / h;
+  };
+  const double eps = options.epsilon;
+
+  Eigen::VectorXd xp = x;
+  for (int j = 0; j < nx; ++j) {
+    out.A.col(j) = difference(
+        [&](double h, Eigen::VectorXd& f) {
+          xp[j] = x[j] + h;
+          scratch = memory;
+          dynamics.Step(xp, u, theta, scratch, f);
+          ++out.rollouts;
+        },
+        eps);
+    xp[j] = x[j];
+  }
+  // MuJoCo clamps ctrl to ctrlrange, so a perturbation past the limit sees no effect: at a
+  // saturated torque, difference inwards (one-sided) instead.
+  const mjModel& m = dynamics.model();
+  Eigen::VectorXd up = u;
+  for (int j = 0; j < nu; ++j) {
+    const bool limited = m.actuator_ctrllimited[j];
+    const double lo = m.actuator_ctrlrange[2 * j], hi = m.actuator_ctrlrange[2 * j + 1];
+    const bool room_up = !limited || u[j] + eps <= hi, room_down = !limited || u[j] - eps >= lo;
+    if (!(options.centered ? (room_up && room_down) : room_up)) {
+      const double h = room_up ? eps : -eps;
+      up[j] = u[j] + h;
+      scratch = memory;
+      dynamics.Step(x, up, theta, scratch, f_plus);
+      ++out.rollouts;
+      out.B.col(j) = (f_plus - out.x_next) / h;
+      up[j] = u[j];
+      continue;
+    }
+    out.B.col(j) = difference(
+        [&](double h, Eigen::VectorXd& f) {
+          up[j] = u[j] + h;
+          scratch = memory;
+          dynamics.Step(x, up, theta, scratch, f);
+          ++out.rollouts;
+        },
+        eps);
+    up[j] = u[j];
+  }
+  if (np > 0) {
+    std::vector<VirtualContactParameters> tp(theta.begin(), theta.end());
+    if (tp.empty()) tp.assign(np, VirtualContactParameters{});
+    for (int p = 0; p < np; ++p) {
+      if (!report.pair_in_range[p]) continue;
+      for (int k = 0; k < kVirtualParametersPerPair; ++k) {
+        double VirtualContactParameters::*field = k == 0 ? &VirtualContactParameters::k
+                                                  : k == 1 ? &VirtualContactParameters::b
+                                                           : &VirtualContactParameters::mu;
+        const double nominal = tp[p].*field;
+        const double h = eps * std::max(1.0, std::abs(nominal));
+        out.C.col(kVirtualParametersPerPair * p + k) = difference(
+            [&](double hh, Eigen::VectorXd& f) {
+              tp[p].*field = nominal + hh;
+              scratch = memory;
+              dynamics.Step(x, u, tp, scratch, f);
+              ++out.rollouts;
+            },
+            h);
+        tp[p].*field = nominal;
+      }
+    }
+  }
+  if (nominal_report) *nominal_report = std::move(report);
+}
+
+int LinearizeAlong(ContactDynamics& dynamics, const std::vector<Eigen::VectorXd>& x, const std::vector<Eigen::VectorXd>& u,
+                   const LinearizationOptions& options, std::vector<IntervalJacobians>& out) {
+  if (x.size() < u.size()) throw std::invalid_argument("LinearizeAlong: fewer states than torques");
+  const std::vector<VirtualContactParameters> no_theta(static_cast<size_t>(dynamics.num_pairs()));
+  const DynamicsMemory memory = dynamics.InitialMemory();
+  out.resize(u.size());
+  int rollouts = 0;
+  for (size_t i = 0; i < u.size(); ++i) {
+    LinearizeInterval(dynamics, x[i], u[i], no_theta, memory, options, out[i]);
+    rollouts += out[i].rollouts;
+  }
+  return rollouts;
+}
+
+namespace {
+
+// The tracking LQR's weights: Q = diag(1/position_scale², 1/velocity_scale²) on the state error and
+// R = diag(1/u_lim²) on the torque.
+Eigen::MatrixXd StateWeight(Eigen::Index n, double position_scale, double velocity_scale) {
+  Eigen::VectorXd q(2 * n);
+  q << Eigen::VectorXd::Constant(n, 1.0 / (position_scale * position_scale)),
+      Eigen::VectorXd::Constant(n, 1.0 / (velocity_scale * velocity_scale));
+  return q.asDiagonal();
+}
+Eigen::MatrixXd TorqueWeight(const Eigen::VectorXd& torque_limit) { return torque_limit.cwiseInverse().cwiseAbs2().asDiagonal(); }
+
+}  // namespace
+
+std::vector<Eigen::MatrixXd> TrackingGains(const std::vector<IntervalJacobians>& J, double position_scale,
+                                           double velocity_scale, const Eigen::VectorXd& torque_limit) {
+  const Eigen::MatrixXd Q = StateWeight(torque_limit.size(), position_scale, velocity_scale);
+  const Eigen::MatrixXd R = TorqueWeight(torque_limit);
+  std::vector<Eigen::MatrixXd> K(J.size());
+  Eigen::MatrixXd P = Q;
+  for (int i = static_cast<int>(J.size()) - 1; i >= 0; --i) {
+    const Eigen::MatrixXd& A = J[static_cast<size_t>(i)].A;
+    const Eigen::MatrixXd& B = J[static_cast<size_t>(i)].B;
+    const Eigen::MatrixXd BtP = B.transpose() * P;
+    Eigen::MatrixXd& Ki = K[static_cast<size_t>(i)];
+    Ki = -(R + BtP * B).ldlt().solve(BtP * A);
+    P = Q + A.transpose() * P * (A + B * Ki);
+    P = 0.5 * (P + P.transpose());
+  }
+  return K;
+}
+
+MemoryTrackingGains TrackingGainsWithMemory(const std::vector<IntervalJacobians>& J, double position_scale, double velocity_scale,
+                                            const Eigen::VectorXd& torque_limit, double step_weight) {
+  if (!(step_weight >= 0.0)) throw std::invalid_argument("TrackingGainsWithMemory: step_weight must be >= 0");
+  const Eigen::Index n = torque_limit.size(), nx = 2 * n, nz = 3 * n;
+  const Eigen::MatrixXd Q = StateWeight(n, position_scale, velocity_scale);
+  const Eigen::MatrixXd R = TorqueWeight(torque_limit);
+  const Eigen::MatrixXd S = step_weight * R;
+  // z = [δx; δu_{i−1}], z' = Az z + Bz δu_i; the cost zᵀQz z + δuᵀRz δu + 2 zᵀN δu.
+  Eigen::MatrixXd Qz = Eigen::MatrixXd::Zero(nz, nz);
+  Qz.topLeftCorner(nx, nx) = Q;
+  Qz.bottomRightCorner(n, n) = S;
+  Eigen::MatrixXd N = Eigen::MatrixXd::Zero(nz, n);
+  N.bottomRows(n) = -S;
+  const Eigen::MatrixXd Rz = R + S;
+  Eigen::MatrixXd Az = Eigen::MatrixXd::Zero(nz, nz), Bz = Eigen::MatrixXd::Zero(nz, n);
+  Bz.bottomRows(n).setIdentity();
+  Eigen::MatrixXd P = Eigen::MatrixXd::Zero(nz, nz);
+  P.topLeftCorner(nx, nx) = Q;  // the terminal cost: TrackingGains' Q on the state
+  MemoryTrackingGains K;
+  K.state.resize(J.size());
+  K.previous.resize(J.size());
+  for (int i = static_cast<int>(J.size()) - 1; i >= 0; --i) {
+    Az.topLeftCorner(nx, nx) = J[static_cast<size_t>(i)].A;
+    Bz.topRows(nx) = J[static_cast<size_t>(i)].B;
+    const Eigen::MatrixXd G = Bz.transpose() * P * Az + N.transpose();
+    const Eigen::MatrixXd Ki = -(Rz + Bz.transpose() * P * Bz).ldlt().solve(G);
+    P = Qz + Az.transpose() * P * Az + G.transpose() * Ki;
+    P = 0.5 * (P + P.transpose());
+    K.state[static_cast<size_t>(i)] = Ki.leftCols(nx);
+    K.previous[static_cast<size_t>(i)] = Ki.rightCols(n);
+  }
+  return K;
+}
+
+std::vector<Eigen::MatrixXd> TrackingGainsAlong(ContactDynamics& dynamics, const std::vector<Eigen::VectorXd>& x,
+                                                const std::vector<Eigen::VectorXd>& u, const LinearizationOptions& options,
+                                                double position_scale, double velocity_scale, int* rollouts) {
+  std::vector<IntervalJacobians> jac;
+  const int spent = LinearizeAlong(dynamics, x, u, options, jac);
+  if (rollouts != nullptr) *rollouts += spent;
+  return TrackingGains(jac, position_scale, velocity_scale, dynamics.scenario().limits().torque);
+}
+
+}  // namespace insat

@@ -1,0 +1,78 @@
+#pragma once
+// Linearization of one control interval x' = f(x, u, θ) (ContactDynamics::Step) by finite
+// differences of the full interval rollout (n substeps with the virtual contact forces), the
+// multi-step analogue of mjd_transitionFD. Every perturbed rollout restarts from the nominal
+// DynamicsMemory, so the differences see only the perturbation.
+//
+//   δx' ≈ A δx + B δu + C δθ       (SCvx's convexification, paper Sec. V-B)
+//
+// At a saturated torque (u at its ctrlrange bound, where MuJoCo clamps) the control column is a
+// one-sided difference pointing into the range.
+//
+// Columns of C for pairs that MuJoCo did not report within the detection range during the
+// nominal interval are exactly zero (their virtual force is cut off) and are not computed.
+
+#include <span>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "core/dynamics/contact_dynamics.h"
+
+namespace insat {
+
+struct LinearizationOptions {
+  double epsilon = 1e-6;   ///< perturbation (relative to max(1, |value|) for θ)
+  bool centered = false;   ///< central differences (2× the rollouts, O(ε²) error)
+};
+
+struct IntervalJacobians {
+  Eigen::MatrixXd A;       ///< ∂x'/∂x: 2N × 2N
+  Eigen::MatrixXd B;       ///< ∂x'/∂u: 2N × N
+  Eigen::MatrixXd C;       ///< ∂x'/∂θ: 2N × 3P, columns (k_p, b_p, μ_p) for p = 0..P−1
+  Eigen::VectorXd x_next;  ///< f(x, u, θ) at the nominal point
+  int rollouts = 0;        ///< interval rollouts spent (cost measure)
+};
+
+/// Linearizes one interval at (x, u, θ, memory). `memory` is not modified. `nominal_report`
+/// (optional) receives the nominal interval's report.
+void LinearizeInterval(ContactDynamics& dynamics, const Eigen::VectorXd& x, const Eigen::VectorXd& u,
+                       std::span<const VirtualContactParameters> theta, const DynamicsMemory& memory,
+                       const LinearizationOptions& options, IntervalJacobians& out,
+                       IntervalReport* nominal_report = nullptr);
+
+/// Linearizes every interval i of a trajectory (states x_0..x_T, torques u_0..u_{T−1}) with the
+/// virtual forces off, each from `dynamics`' initial memory (meant for the free-space dynamics,
+/// which carry no contact memory). `out` gets T Jacobians; returns the interval rollouts spent.
+int LinearizeAlong(ContactDynamics& dynamics, const std::vector<Eigen::VectorXd>& x, const std::vector<Eigen::VectorXd>& u,
+                   const LinearizationOptions& options, std::vector<IntervalJacobians>& out);
+
+/// Time-varying LQR tracking gains K_i (u_i = u_ref,i + K_i (x_i − x_ref,i)) on the linearization
+/// J_0..J_{T−1}: the backward Riccati recursion with Q = diag(1/position_scale², 1/velocity_scale²)
+/// on the state error, R = diag(1/u_lim²) on the torque, and Q as the terminal cost.
+std::vector<Eigen::MatrixXd> TrackingGains(const std::vector<IntervalJacobians>& J, double position_scale,
+                                           double velocity_scale, const Eigen::VectorXd& torque_limit);
+
+/// A tracking law with memory of its last torque: u_i = u_ref,i + K_x,i (x_i − x_ref,i) + K_u,i (u_{i−1} −
+/// u_ref,i−1), where u_{i−1} is the torque applied in the interval before (δu_{−1} = 0). The LQR of
+/// TrackingGains on the state [δx; δu_{i−1}] whose cost also charges the torque step,
+///   δxᵀQδx + δuᵀRδu + (δu_i − δu_{i−1})ᵀ S (δu_i − δu_{i−1}),   S = step_weight · R,
+/// so that a correction is spread over several intervals instead of one (a light joint's TV-LQR
+/// response is nearly deadbeat: an acceleration and a deceleration on consecutive intervals).
+/// step_weight 0 gives TrackingGains' K_x and K_u = 0.
+struct MemoryTrackingGains {
+  std::vector<Eigen::MatrixXd> state;     ///< K_x,i: N × 2N
+  std::vector<Eigen::MatrixXd> previous;  ///< K_u,i: N × N
+};
+MemoryTrackingGains TrackingGainsWithMemory(const std::vector<IntervalJacobians>& J, double position_scale, double velocity_scale,
+                                            const Eigen::VectorXd& torque_limit, double step_weight);
+
+/// TrackingGains along a trajectory (states x_0..x_T, torques u_0..u_{T−1}) of `dynamics` linearized
+/// by LinearizeAlong — normally the free-space dynamics (MakeFreeSpaceDynamics): gains from finite
+/// differences across MuJoCo's contacts destabilize braced motions (docs/ARCHITECTURE.md, "Cold
+/// seed"). The feedback law of a plan (Trajectory::feedback). `rollouts`: interval rollouts spent.
+std::vector<Eigen::MatrixXd> TrackingGainsAlong(ContactDynamics& dynamics, const std::vector<Eigen::VectorXd>& x,
+                                                const std::vector<Eigen::VectorXd>& u, const LinearizationOptions& options,
+                                                double position_scale, double velocity_scale, int* rollouts = nullptr);
+
+}  // namespace insat

@@ -1,0 +1,93 @@
+#include "core/dynamics/mujoco_support.h"
+
+#include <array>
+#include <filesystem>
+#include <mutex>
+#include <vector>
+
+#include <fmt/format.h>
+
+namespace insat {
+namespace {
+
+thread_local std::string last_warning;
+
+// mju_error must not return: throwing unwinds through MuJoCo's C frames, which carry unwind
+// tables on x86_64 Debian builds (tests/dynamics/mujoco_support_test.cc checks this on a real error).
+void ThrowOnMujocoError(const char* message) { throw MujocoError(fmt::format("MuJoCo error: {}", message)); }
+
+void RecordMujocoWarning(const char* message) { last_warning = message; }
+
+std::string LoadError(const char* what, const std::string& where, const char* message) {
+  std::string msg = message;
+  while (!msg.empty() && (msg.back() == '\n' || msg.back() == ' ')) msg.pop_back();
+  return fmt::format("{} '{}': {}", what, where, msg.empty() ? "unknown MuJoCo load error" : msg);
+}
+
+}  // namespace
+
+void InstallMujocoErrorHandlers() {
+  static std::once_flag once;
+  std::call_once(once, [] {
+    mju_user_error = &ThrowOnMujocoError;
+    mju_user_warning = &RecordMujocoWarning;
+  });
+}
+
+const std::string& LastMujocoWarning() { return last_warning; }
+void ClearLastMujocoWarning() { last_warning.clear(); }
+
+MjModelPtr CopyModel(const mjModel& model) {
+  InstallMujocoErrorHandlers();
+  MjModelPtr copy(mj_copyModel(nullptr, &model));
+  if (!copy) throw MujocoError("mj_copyModel failed (out of memory?)");
+  return copy;
+}
+
+MjDataPtr MakeData(const mjModel& model) {
+  InstallMujocoErrorHandlers();
+  MjDataPtr data(mj_makeData(&model));
+  if (!data) throw MujocoError("mj_makeData failed (out of memory?)");
+  return data;
+}
+
+MjModelPtr LoadModelFromFile(const std::string& path) {
+  InstallMujocoErrorHandlers();
+  std::array<char, 1024> error{};
+  MjModelPtr model(mj_loadXML(path.c_str(), nullptr, error.data(), static_cast<int>(error.size())));
+  if (!model) throw MujocoError(LoadError("cannot load MJCF file", path, error.data()));
+  return model;
+}
+
+MjModelPtr LoadModelFromString(std::string_view xml, std::string_view virtual_name,
+                               const std::string& include_directory) {
+  InstallMujocoErrorHandlers();
+  // MuJoCo 2.2's VFS looks files up by base name; relative includes are found on disk through
+  // the model directory, which mj_loadXML takes from the (virtual) file's path.
+  namespace fs = std::filesystem;
+  const std::string path = (fs::path(include_directory) / fs::path(virtual_name).filename()).string();
+  auto vfs = std::make_unique<mjVFS>();  // ~2 MB: keep it off the stack
+  mj_defaultVFS(vfs.get());
+  const std::string name = fs::path(virtual_name).filename().string();
+  if (mj_makeEmptyFileVFS(vfs.get(), name.c_str(), static_cast<int>(xml.size()) + 1) != 0) {
+    mj_deleteVFS(vfs.get());
+    throw MujocoError(fmt::format("cannot create in-memory MJCF '{}'", name));
+  }
+  const int index = mj_findFileVFS(vfs.get(), name.c_str());
+  auto* buffer = static_cast<char*>(vfs->filedata[index]);
+  std::copy(xml.begin(), xml.end(), buffer);
+  buffer[xml.size()] = '\0';
+  vfs->filesize[index] = static_cast<int>(xml.size());
+  std::array<char, 1024> error{};
+  mjModel* raw = mj_loadXML(path.c_str(), vfs.get(), error.data(), static_cast<int>(error.size()));
+  mj_deleteVFS(vfs.get());
+  if (!raw) throw MujocoError(LoadError("cannot load MJCF text", std::string(virtual_name), error.data()));
+  return MjModelPtr(raw);
+}
+
+std::string ObjectName(const mjModel& model, mjtObj type, int id) {
+  const char* name = mj_id2name(&model, type, id);
+  return (name && *name) ? std::string(name) : fmt::format("#{}", id);
+}
+
+}  // namespace insat

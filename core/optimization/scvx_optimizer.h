@@ -1,0 +1,185 @@
+#pragma once
+// Contact-implicit trajectory optimization by successive convexification (SCvx), after Önol, Long
+// and Padır, ICRA 2019 (the paper's [12]), over MuJoCo rollouts with the virtual contact model.
+//
+// Decision variables: joint torques u_i (size N) and virtual parameters θ_i,p = (k, b, μ) ≥ 0 for
+// every control interval i and candidate pair p (per interval: the virtual force can act where it
+// helps and vanish elsewhere). Each iteration
+//   1. rolls out the nonlinear dynamics x_{i+1} = f(x_i, u_i, θ_i) (ContactDynamics),
+//   2. linearizes every interval (core/dynamics/linearization.h),
+//   3. solves the convex subproblem in the deltas inside a box trust region with Ipopt:
+//        min  Σ dt‖(u+δu)/u_lim‖² + w Σ dt·(θ+δθ) + λ_goal Σ(|goal error| − band)⁺ + λ_lim Σ slack
+//        s.t. δx_0 = 0, δx_{i+1} = A_i δx_i + B_i δu_i + C_i δθ_i,  |u+δu| ≤ u_lim,  θ+δθ ≥ 0,
+//             velocity / acceleration / joint-range limits and torque steps softened by L1 slacks,
+//             |δu_j| ≤ r·u_lim,j, |δq| ≤ r·s_q, |δq̇| ≤ r·s_q̇, |δθ| ≤ r·scale (trust region),
+//   4. accepts or rejects by ρ = actual / predicted decrease of the merit (the same penalized cost
+//      evaluated on the nonlinear rollout), growing or shrinking r (CITO's ρ0/ρ1/ρ2 = 0/0.25/0.9,
+//      ×3.2, ÷2; its trust region is one over states and controls too, but r0 = 100 N·m is
+//      2.5–11× our limits: here r is a fraction of each limit, r0 = 0.08).
+// The weight w on θ rises geometrically with every accepted step (the homotopy that starts relaxed,
+// with large virtual forces, and drives them to zero).
+//
+// Two departures from open-loop shooting, both because the arms are open-loop unstable (a link held
+// above the horizontal diverges; 1e-4 N·m grows ~1000× in a second) and MuJoCo contact is not smooth:
+//  - candidate rollouts track the QP's predicted states with time-varying LQR gains (by default from
+//    the free-space dynamics linearized along the iterate: free_space_tracking_gains; the cold seed's
+//    first rollout tracks its interpolation with M(q)-scaled PD gains);
+//    the realized torques replace the candidate's;
+//  - after every accepted step, the iterate's states are tracked in plain MuJoCo (θ = 0) with the same
+//    gains, and the realized torques are handed to the TrajectoryValidator, which replays them open
+//    loop with every virtual force off. Only such a validated trajectory is ever called feasible.
+//
+// Threading: an ScvxOptimizer owns its ContactDynamics (hence its mjData) and QP solver; use one per
+// thread. Results are deterministic: the same problem gives bit-identical trajectories.
+
+#include <memory>
+
+#include "core/dynamics/contact_dynamics.h"
+#include "core/qp/convex_qp.h"
+#include "core/dynamics/linearization.h"
+#include "core/optimization/trajectory_optimizer.h"
+
+namespace insat {
+
+struct ScvxOptions {
+  // Horizon: T = intervals, or chosen from the joint distance and the velocity limits.
+  int intervals = 0;                      ///< 0: automatic
+  double speed_fraction = 0.35;           ///< automatic: duration = max_j |Δq_j| / (fraction · q̇_lim,j)
+  /// automatic: and at least long enough that the minimum-jerk seed peaks at this fraction of q̈_lim (0: off)
+  double acceleration_fraction = 0.7;
+  double min_duration = 0.4;              ///< [s] automatic horizon bounds (before the hold)
+  double max_duration = 4.0;             ///< (SegmentTarget::hold_intervals are added to the horizon)
+  int horizon_retries = 2;                ///< automatic horizon only: solve again this many times ...
+  double horizon_growth = 2.0;            ///< ... with the horizon lengthened by this factor each time
+  double torque_horizon_growth = 1.25;    ///< automatic: lengthen the first horizon by this factor until
+                                          ///< the cold seed fits the torque limits (up to max_duration
+  double torque_horizon_max_factor = 3.0; ///< and to this multiple of the velocity-based horizon)
+  double seed_torque_fraction = 0.9;      ///< "fits": feed-forward ≤ this fraction of every limit (the rest
+                                          ///< is for feedback); else the horizon with the smallest peak
+
+  // SCvx (published CITO settings).
+  int max_iterations = 50;
+  /// The trust region r is a fraction of each joint's torque limit: |δu_j| ≤ r·u_lim,j (one unit for
+  /// arms whose limits differ 4× between joints and 20× between arms). r0 = 0.08 is 3 N·m on the
+  /// Gen3's 39 N·m joints: CITO's r0 = 100 N·m is 2.5–11× the limits, and on the measured edges every
+  /// iteration above ~1.5 N·m was rejected (docs/BENCHMARKS.md, "SCvx that accepts its steps").
+  double trust_region_initial = 0.08;
+  double trust_region_min = 1e-5;
+  double rho0 = 0.0, rho1 = 0.25, rho2 = 0.9;
+  double trust_expand = 3.2, trust_shrink = 2.0;
+  double convergence_tolerance = 1e-4;    ///< stop when the predicted decrease < tol · (1 + J)
+
+  // Virtual contact homotopy.
+  VirtualContactParameters initial_virtual{10.0, 1.0, 0.5};  ///< relaxed start (k [N], b [N·s/m], μ)
+  VirtualContactParameters virtual_weight{1.0, 1.0, 10.0};   ///< relative weights of k, b, μ in the penalty
+  double virtual_weight_initial = 1e-3;   ///< w at the first iteration
+  double virtual_weight_growth = 1.6;     ///< w ← w·growth on every accepted step
+  double virtual_weight_max = 1e2;
+  VirtualContactParameters theta_trust_scale{40.0, 4.0, 2.0};  ///< trust region of θ per unit r
+  /// |δq| ≤ r·this [rad per unit r]: the predicted states stay where the linearization holds (without
+  /// it the QP predicted |δq| of 1–3 rad from one step, and the tracked candidate chased them with
+  /// full-limit torques); 0: no state trust region.
+  double state_trust_position = 0.4;
+  double state_trust_velocity = 4.0;      ///< |δq̇| ≤ r·this [rad/s per unit r]
+
+  // Exact penalties (per unit of violation; limits are normalized by the limit itself).
+  double goal_penalty = 300.0;            ///< per rad (and per rad/s at a goal velocity)
+  /// The goal penalty counts the error beyond this fraction of the validator's goal tolerances: a
+  /// trajectory that already meets the target spends its steps on effort, not on the last 0.01 rad.
+  double goal_band = 0.5;
+  double limit_penalty = 300.0;
+  /// Velocity/acceleration rows enter the QP only where the nominal is ≥ this fraction of the limit
+  /// (joint-range rows within the outer (1 − fraction)/2 of the range); the merit counts all.
+  double limit_screen = 0.5;
+
+  // Candidate rollouts track the QP's predicted states with time-varying LQR gains (Q = diag of
+  // 1/scale², R = diag of 1/u_lim²): see scvx_optimizer.cc on open-loop instability.
+  /// These gains are also the plan's feedback law (Trajectory::feedback; the planner's "lqr-along-plan"
+  /// law uses the same scales): 0.05 rad made the candidates' steps follow the QP better and validated 8
+  /// of the 14 first Gen3 edges' seeds, not 5, but the planar_ledge plans it made failed their perturbed
+  /// replays (docs/BENCHMARKS.md, "SCvx that accepts its steps"), so the law stays stiff.
+  double tracking_position_scale = 0.01;  ///< [rad]
+  double tracking_velocity_scale = 0.1;   ///< [rad/s]
+  /// SCvx candidates (and their validation) track with gains from the free-space linearization (contact
+  /// disabled) instead of the contact one, whose finite differences across MuJoCo's contacts give gains
+  /// that destabilize braced rollouts (see scvx_optimizer.cc). Costs a second linearization per step.
+  bool free_space_tracking_gains = true;
+  double seed_tracking_frequency = 10.0;  ///< [rad/s] PD bandwidth of the cold seed's rollout
+  /// Cold seed that did not validate: rounds of re-tracking its reference with time-varying LQR gains
+  /// (tracking_*_scale) on the free-space dynamics linearized along the previous rollout (0: the PD
+  /// rollout alone).
+  int seed_lqr_rounds = 1;
+  /// Cold seed: where the free-space inverse-dynamics torque exceeds this fraction of a limit, the
+  /// feed-forward is the bracing one (core/dynamics/static_torque.h: BraceRequiredTorque) at q_ref.
+  double seed_bracing_fraction = 1.0;
+  /// ... with friction cones narrowed by this factor: a seed at the edge of its cones slides.
+  double seed_friction_scale = 0.5;
+  /// ... and a cost on contact force (BracingOptions::force_weight), so that the surfaces carry only
+  /// what the torques cannot: forces pressed harder than needed lock a sliding or pivoting motion.
+  double seed_force_weight = 5e-9;
+  /// ... and where the reference slides a contact point, kinetic friction against the slip instead of
+  /// a cone (BraceRequiredTorque with q̇_ref): the feed-forward pays for the friction it meets.
+  bool seed_kinetic_friction = true;
+  /// [s] the cold seed's feed-forward averaged over this long (a centred moving average; 0: none). The
+  /// bracing QP's per-interval solutions jump between the contacts that can carry the load; under a
+  /// torque-step bound the slew-limited tracking cannot follow the jumps and lags (every first edge
+  /// of gen3_shelf_to_table fails then; 4 of 14 validate with 0.1 s, as without the bound). The
+  /// planner's is InsatOptions::seed_smoothing.
+  double seed_smoothing = 0.0;
+
+  /// Solver of the convex subproblems. Ipopt (MUMPS) serializes on a process-wide lock; the
+  /// interior-point solver of core/qp/interior_point_qp_solver.h is thread-safe (a QP it fails on is
+  /// solved again by Ipopt, counted in OptimizerStats::qp_fallbacks).
+  enum class QpBackend { kIpopt, kInteriorPoint };
+  QpBackend qp_backend = QpBackend::kIpopt;
+
+  bool stop_at_first_feasible = false;    ///< return the first validated iterate (planner speed)
+  LinearizationOptions linearization;
+  ValidationOptions validation;
+  void Validate() const;
+};
+
+class ScvxOptimizer final : public TrajectoryOptimizer {
+ public:
+  ScvxOptimizer(std::shared_ptr<const Scenario> scenario, std::shared_ptr<const mjModel> model,
+                const ScvxOptions& options = {}, const ContactDynamicsOptions& dynamics_options = {});
+  explicit ScvxOptimizer(std::shared_ptr<const Scenario> scenario, const ScvxOptions& options = {},
+                         const ContactDynamicsOptions& dynamics_options = {});
+  ~ScvxOptimizer() override;
+
+  const Scenario& scenario() const override { return dynamics_.scenario(); }
+  ContactDynamics& dynamics() { return dynamics_; }
+  const ScvxOptions& options() const { return options_; }
+  void set_options(const ScvxOptions& options);
+
+  /// Number of intervals the automatic horizon gives for a segment (excluding the hold).
+  int HorizonIntervals(const Eigen::VectorXd& q_from, const Eigen::VectorXd& q_to) const;
+
+  /// The cold seed (no contact schedule, no template): a minimum-jerk joint-space interpolation to the
+  /// target, its inverse-dynamics torques (feed-forward, clamped to the limits; braced on the surfaces
+  /// within reach where free space would need more than seed_bracing_fraction of a limit), and
+  /// PD gains M(q)·(ω², 2ω) (ω = seed_tracking_frequency, critically damped)
+  /// with which the first rollout tracks it; open-loop, the interpolation would diverge.
+  struct Seed {
+    std::vector<Eigen::VectorXd> u;      ///< T feed-forward torques
+    std::vector<Eigen::VectorXd> x_ref;  ///< T+1 reference states
+    std::vector<Eigen::MatrixXd> gains;  ///< T gains K_i (u_i += K_i (x_i − x_ref,i))
+    double peak_torque_ratio = 0.0;      ///< max |u_ff|/u_lim before clamping (> 1: too fast)
+  };
+  Seed ColdSeed(const State& from, const SegmentTarget& to, int intervals);
+
+ private:
+  OptimizationResult DoOptimize(const State& from, const WarmStart* seed, const SegmentTarget& to,
+                                const StopCondition& stop) override;
+  OptimizationResult SolveWithHorizon(const State& from, const WarmStart* seed, const SegmentTarget& to,
+                                      const StopCondition& stop, int move_intervals, Seed* precomputed = nullptr);
+  class Solve;  // one SolveWithHorizon call: its state and named parts (scvx_optimizer.cc)
+  ContactDynamics dynamics_;
+  std::unique_ptr<ContactDynamics> free_dynamics_;  ///< the same model with contact disabled (seed LQR gains)
+  ScvxOptions options_;
+  std::unique_ptr<ConvexQpSolver> qp_solver_;
+  std::unique_ptr<ConvexQpSolver> fallback_qp_solver_;  // Ipopt, created on the first interior-point failure
+  MjDataPtr scratch_;
+};
+
+}  // namespace insat
