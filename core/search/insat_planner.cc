@@ -160,6 +160,7 @@ void InsatOptions::Validate() const {
   }
   robustness.Validate();
   if (max_expansions < 0) throw std::invalid_argument("InsatOptions: max_expansions must be >= 0");
+  if (greedy_interleave < 0) throw std::invalid_argument(fmt::format("InsatOptions: greedy_interleave must be >= 0 (got {})", greedy_interleave));
   segment.Validate();
   whole.Validate();
 }
@@ -503,12 +504,16 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
   // enters. With no round (the Euclidean heuristic) or no static path at all, one Euclidean search.
   const std::vector<StaticPathRound> rounds = StaticPathRounds(options_);
   using Entry = std::tuple<double, std::int64_t, int>;  // (key, insertion order, node)
+  using GreedyEntry = std::tuple<double, std::int64_t, int, double>;  // (h, insertion order, node, its key then)
   struct RoundSearch {
     StaticPath path;
     bool searched = false, alive = false, started = false;
     std::vector<Node> nodes;  // swapped into nodes_ for the round's turn
     // OPEN; the insertion order breaks ties deterministically.
     std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> open;
+    // The same entries ordered by h alone: every greedy_interleave-th expansion pops the live node of
+    // lowest h from here instead (InsatOptions::greedy_interleave).
+    std::priority_queue<GreedyEntry, std::vector<GreedyEntry>, std::greater<GreedyEntry>> greedy;
     std::int64_t pushes = 0;
     std::map<Lattice::Cell, std::vector<int>> cells;  // a cell's copies (the last is the current one)
     int expansions = 0, improved_at = 0, patience = 0;
@@ -592,10 +597,12 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
       return on_path ? static_path.Heuristic(q, options_.static_path_inflation) : lattice.Heuristic(q);
     };
     auto& open = R.open;
+    auto& greedy = R.greedy;
     auto& cells = R.cells;
     auto push = [&](int id) {
       Node& node = nodes_[static_cast<size_t>(id)];
       node.key = node.g + options_.epsilon * node.h;
+      if (options_.greedy_interleave > 0) greedy.emplace(node.h, R.pushes, id, node.key);
       open.emplace(node.key, R.pushes++, id);
     };
     if (!R.started) {
@@ -654,15 +661,29 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
         }
         R.improved_at = R.expansions;
       }
-      // Pop the best live entry.
+      // Pop the best live entry: of lowest key, or on a greedy turn of lowest h (both queues hold
+      // every entry; one is live while its node is open with that key).
       int s = -1;
-      while (!open.empty()) {
-        const auto [key, order, id] = open.top();
-        open.pop();
-        const Node& node = nodes_[static_cast<size_t>(id)];
-        if (!node.closed && key == node.key) {
-          s = id;
-          break;
+      const int k = options_.greedy_interleave;
+      if (k > 0 && R.expansions % k == k - 1) {
+        while (!greedy.empty()) {
+          const auto [h, order, id, key] = greedy.top();
+          greedy.pop();
+          const Node& node = nodes_[static_cast<size_t>(id)];
+          if (!node.closed && key == node.key) {
+            s = id;
+            break;
+          }
+        }
+      } else {
+        while (!open.empty()) {
+          const auto [key, order, id] = open.top();
+          open.pop();
+          const Node& node = nodes_[static_cast<size_t>(id)];
+          if (!node.closed && key == node.key) {
+            s = id;
+            break;
+          }
         }
       }
       if (s < 0) {

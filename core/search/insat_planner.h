@@ -63,6 +63,13 @@ namespace insat {
 
 struct InsatOptions {
   double epsilon = 5.0;               ///< ε of Key = g + ε·h (g: Σ dt‖u/u_lim‖², h: rad)
+  /// Every this-th expansion takes the open node of lowest h instead of lowest Key (0: never; 2:
+  /// alternate). Weighted A* alone, deep on a static path whose next node cannot be reached from its
+  /// own node, exhausts every node of lower Key first, back to the start (g small there), before it
+  /// tries a node a step off the path (h larger by inflation·δ): 190 expansions on hyper9_tube_step's
+  /// tube mouth. The greedy turns try the frontier's sidesteps meanwhile (alternation of the two
+  /// orders as in Röger and Helmert, ICAPS 2010; docs/BENCHMARKS.md, "Sixteenth session").
+  int greedy_interleave = 2;
   LatticeOptions lattice;             ///< δ, β, projection, bracing check
   double max_segment_distance = 0.0;  ///< [rad] max-norm; ancestors farther from s' are skipped (0: 2.5·δ)
   double reopen_margin = 1e-6;        ///< re-open a CLOSED cell when J_new < (1 − margin)·min J of its copies

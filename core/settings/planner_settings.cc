@@ -66,6 +66,9 @@ std::vector<PlannerSetting> MakeTable() {
   // The search (Alg. 1).
   t.push_back(Number("epsilon", "", 0, 1e6, "heuristic weight ε of Key = g + ε·h",
                      [](auto& c) -> auto& { return c.options.epsilon; }));
+  t.push_back(Int("greedy_interleave", "", 0, 1000,
+                  "every this-th expansion takes the open node of lowest h instead of lowest Key (0: never; 2: alternate)",
+                  [](auto& c) -> auto& { return c.options.greedy_interleave; }));
   t.push_back(Number("resolution", "rad", 1e-3, 3.2, "lattice resolution δ per joint",
                      [](auto& c) -> auto& { return c.options.lattice.resolution; }));
   t.push_back(Number("beta", "m", 0, 0.1, "β of Eq. 7: a lattice node within this of a surface is projected onto it",
