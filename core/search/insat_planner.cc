@@ -661,31 +661,21 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
         }
         R.improved_at = R.expansions;
       }
-      // Pop the best live entry: of lowest key, or on a greedy turn of lowest h (both queues hold
-      // every entry; one is live while its node is open with that key).
-      int s = -1;
+      // Pops the queue's best live entry (its node open, with the key it was pushed with; both queues
+      // hold every entry); -1 when none is left. `key_of`: the key an entry was pushed with.
+      auto pop_live = [&](auto& queue, auto key_of) {
+        while (!queue.empty()) {
+          const int id = std::get<2>(queue.top());
+          const double key = key_of(queue.top());
+          queue.pop();
+          const Node& node = nodes_[static_cast<size_t>(id)];
+          if (!node.closed && key == node.key) return id;
+        }
+        return -1;
+      };
       const int k = options_.greedy_interleave;
-      if (k > 0 && R.expansions % k == k - 1) {
-        while (!greedy.empty()) {
-          const auto [h, order, id, key] = greedy.top();
-          greedy.pop();
-          const Node& node = nodes_[static_cast<size_t>(id)];
-          if (!node.closed && key == node.key) {
-            s = id;
-            break;
-          }
-        }
-      } else {
-        while (!open.empty()) {
-          const auto [key, order, id] = open.top();
-          open.pop();
-          const Node& node = nodes_[static_cast<size_t>(id)];
-          if (!node.closed && key == node.key) {
-            s = id;
-            break;
-          }
-        }
-      }
+      const int s = k > 0 && R.expansions % k == k - 1 ? pop_live(greedy, [](const GreedyEntry& e) { return std::get<3>(e); })
+                                                        : pop_live(open, [](const Entry& e) { return std::get<0>(e); });
       if (s < 0) {
         stats.open_size = 0;
         // This round is done; another round's shortcut successors leave the lattice along its path.
