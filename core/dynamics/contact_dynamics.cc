@@ -7,6 +7,8 @@
 #include <Eigen/Dense>
 #include <fmt/format.h>
 
+#include "core/dynamics/surface_contacts.h"
+
 namespace insat {
 
 void ContactDynamicsOptions::Validate(double detection_range) const {
@@ -133,11 +135,8 @@ double ContactDynamics::AccumulateVirtualForces(std::span<const VirtualContactPa
     if (theta.empty() || theta[p].is_zero()) continue;
     const mjContact& c = d->contact[i];
     const int robot_geom = pairs_[p].robot_geom;
-    // MuJoCo's contact normal points from geom1 to geom2; we want it out of the surface, into the robot.
-    const double sign = (c.geom2 == robot_geom) ? 1.0 : -1.0;
-    const Eigen::Vector3d normal = sign * Eigen::Vector3d(c.frame[0], c.frame[1], c.frame[2]);
-    mj_jac(m, d, jacp_.data(), nullptr, c.pos, m->geom_bodyid[robot_geom]);
-    Eigen::Map<const Eigen::Matrix<mjtNum, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> jac(jacp_.data(), 3, m->nv);
+    const Eigen::Vector3d normal = NormalIntoRobot(c, robot_geom);
+    const ContactPointJacobian jac = ContactJacobian(*m, *d, c, robot_geom, jacp_);
     const Eigen::Vector3d velocity = jac * qvel;         // of the robot point at the contact
     const double psi_dot = normal.dot(velocity);          // dψ/dt
     const Eigen::Vector3d slip = velocity - psi_dot * normal;

@@ -9,6 +9,7 @@
 
 #include "core/qp/interior_point_qp_solver.h"
 #include "core/dynamics/mujoco_support.h"
+#include "core/dynamics/surface_contacts.h"
 
 namespace insat {
 
@@ -97,12 +98,10 @@ BracingTorqueCheck BraceRequiredTorque(const Scenario& scenario, mjData& data, c
     if (robot1 == robot2 || c.dist > options.touch_distance) continue;
     const int robot = robot1 ? c.geom1 : c.geom2, other = robot1 ? c.geom2 : c.geom1;
     if (!scenario.is_contact_surface(other)) continue;
-    const double sign = robot == c.geom2 ? 1.0 : -1.0;  // normal out of the surface, into the robot
-    const Eigen::Vector3d normal = sign * Eigen::Vector3d(c.frame[0], c.frame[1], c.frame[2]);
+    const Eigen::Vector3d normal = NormalIntoRobot(c, robot);
     const Eigen::Vector3d t1(c.frame[3], c.frame[4], c.frame[5]), t2(c.frame[6], c.frame[7], c.frame[8]);
     const double mu = options.friction_scale * c.friction[0];
-    mj_jac(&m, &data, jacp.data(), nullptr, c.pos, m.geom_bodyid[robot]);
-    const Eigen::Map<const Eigen::Matrix<mjtNum, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> J(jacp.data(), 3, m.nv);
+    const ContactPointJacobian J = ContactJacobian(m, data, c, robot, jacp);
     if (qd != nullptr) {
       const Eigen::Vector3d v = J.leftCols(n) * *qd;  // the robot's contact point velocity
       const Eigen::Vector3d slip = v - v.dot(normal) * normal;

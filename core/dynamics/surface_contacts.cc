@@ -4,16 +4,22 @@
 
 namespace insat {
 
+Eigen::Vector3d NormalIntoRobot(const mjContact& contact, int robot_geom) {
+  const double sign = robot_geom == contact.geom2 ? 1.0 : -1.0;
+  return sign * Eigen::Vector3d(contact.frame[0], contact.frame[1], contact.frame[2]);
+}
+
+ContactPointJacobian ContactJacobian(const mjModel& m, const mjData& d, const mjContact& contact, int robot_geom,
+                                     std::vector<mjtNum>& jacp) {
+  jacp.resize(3 * static_cast<size_t>(m.nv));
+  mj_jac(&m, &d, jacp.data(), nullptr, contact.pos, m.geom_bodyid[robot_geom]);
+  return ContactPointJacobian(jacp.data(), 3, m.nv);
+}
+
 Eigen::VectorXd SurfaceDistanceGradient(const Scenario& scenario, const mjContact& contact, mjData& d,
                                         std::vector<mjtNum>& jacp) {
-  const mjModel& m = scenario.model();
   const int robot = scenario.is_robot_geom(contact.geom1) ? contact.geom1 : contact.geom2;
-  const double sign = robot == contact.geom2 ? 1.0 : -1.0;  // normal out of the surface, into the robot
-  const Eigen::Vector3d normal = sign * Eigen::Vector3d(contact.frame[0], contact.frame[1], contact.frame[2]);
-  jacp.resize(3 * static_cast<size_t>(m.nv));
-  mj_jac(&m, &d, jacp.data(), nullptr, contact.pos, m.geom_bodyid[robot]);
-  const Eigen::Map<const Eigen::Matrix<mjtNum, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> J(jacp.data(), 3, m.nv);
-  return J.transpose() * normal;
+  return ContactJacobian(scenario.model(), d, contact, robot, jacp).transpose() * NormalIntoRobot(contact, robot);
 }
 
 Eigen::MatrixXd SurfaceContactGradients(const Scenario& scenario, const Eigen::VectorXd& q, mjData& d,

@@ -13,6 +13,16 @@
 
 namespace insat {
 
+/// The normal of a robot–surface contact out of the surface, into the robot geom `robot_geom` (MuJoCo's
+/// contact frame points from geom1 to geom2).
+Eigen::Vector3d NormalIntoRobot(const mjContact& contact, int robot_geom);
+
+/// The translational Jacobian (3 × nv) of the contact point on `robot_geom`'s body, a view of `jacp`
+/// (scratch, resized to 3 × nv; valid while it lives). d must be posed (kinematics computed).
+using ContactPointJacobian = Eigen::Map<const Eigen::Matrix<mjtNum, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>;
+ContactPointJacobian ContactJacobian(const mjModel& m, const mjData& d, const mjContact& contact, int robot_geom,
+                                     std::vector<mjtNum>& jacp);
+
 /// d(dist)/dq of a robot–surface contact of a posed d (its kinematics and contacts computed):
 /// n_outᵀ J(contact point), n_out the contact normal out of the surface into the robot. `jacp` is
 /// scratch (resized to 3 × nv).

@@ -49,7 +49,8 @@ struct PlanStats {
   double plan_optimization_effort_before = 0.0;  ///< ... Σ dt‖u/u_lim‖² of the plan it started from
   double plan_optimization_effort_after = 0.0;   ///< ... of its best validated iterate (kept only if robust)
   double plan_optimization_seconds = 0.0;
-  int fragile_plans = 0;              ///< plans that reached x^G but failed the perturbed replays (robustness)
+  int fragile_plans = 0;              ///< plans that reached x^G but failed the perturbed replays (robustness), each judged once
+  int fragile_passed = 0;             ///< ancestor walks to x^G that passed over such a plan (a memo answer) to the next ancestor
   double robustness_seconds = 0.0;    ///< in the perturbed replays and the feedback laws' linearizations
   double optimization_seconds = 0.0;  ///< in GenerateTrajectory, summed over workers
   /// Of optimization_seconds, in the optimizers' parts (OptimizerStats, summed over O and O_w of every

@@ -485,7 +485,8 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
   // bit for bit) → the attempt's outcome. Serials are never reused, so it outlives the rounds (the
   // start's attempts hold in every round).
   using AttemptKey = std::tuple<std::int64_t, bool, double, std::vector<double>>;  // (+ the waypoint tolerance)
-  // Goal trajectories that failed their perturbed replays (a memo answer shares the trajectory).
+  // Goal trajectories that failed their perturbed replays: a memo answer that is one of them is no
+  // edge to x^G (the ancestor walk goes on past it).
   std::set<std::shared_ptr<const Trajectory>> fragile;  // kept alive: the pointers stay unique
   std::map<AttemptKey, Attempt> memo;
   std::int64_t trajectory_serials = 0;
@@ -794,6 +795,15 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
           attempt.successor = j;
           attempt.rank = rank;
           attempt.reused = true;
+          if (attempt.found && edge.goal && fragile.count(attempt.trajectory) > 0) {
+            // A plan to the goal that failed its perturbed replays is no edge to the goal: the walk
+            // goes on to the next ancestor. (Taken as found, it would end every later walk to x^G
+            // through this ancestor with the same fragile plan, and no nearer ancestor would be tried.)
+            attempt.found = false;
+            attempt.trajectory.reset();
+            attempt.failure = "its plan to the goal failed its perturbed replays before";
+            ++stats.fragile_passed;
+          }
           if (attempt.found) {
             lower_to(first_success[static_cast<size_t>(j)], rank);
             if (edge.goal && !goal_may_not_end) lower_to(first_goal, j);
@@ -902,19 +912,18 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
           R.best_h = stats.best_heuristic = 0.0;
           stats.open_size = open_size();
           std::string message = "validated plan from start to goal (virtual forces off)";
-          if (fragile.count(edge.trajectory) == 0) {  // (a memo answer already found fragile is not checked again)
-            if (options_.bracing_refinement) {
-              if (std::string skipped = RefinePlan(result, edge.target, stop); !skipped.empty()) {
-                message += "; bracing refinement skipped: " + skipped;
-              }
+          // (A memo answer found fragile before never comes here: its walk went on past it.)
+          if (options_.bracing_refinement) {
+            if (std::string skipped = RefinePlan(result, edge.target, stop); !skipped.empty()) {
+              message += "; bracing refinement skipped: " + skipped;
             }
-            OptimizePlan(result, edge.target, stop);
-            std::string note;
-            if (MakeRobust(result, edge.target, note)) {
-              return finish(PlanStatus::kSolved, message + note + "; " + result.robustness.message);
-            }
-            fragile.insert(edge.trajectory);
           }
+          OptimizePlan(result, edge.target, stop);
+          std::string note;
+          if (MakeRobust(result, edge.target, note)) {
+            return finish(PlanStatus::kSolved, message + note + "; " + result.robustness.message);
+          }
+          fragile.insert(edge.trajectory);
           // Not a plan: it holds only without the perturbations a real arm has.
           ++stats.fragile_plans;
           if (!result.trajectory.x.empty()) {

@@ -86,6 +86,7 @@ nlohmann::json PlanToJson(const PlanResult& result, const Scenario& scenario, co
                 {"plan_optimization_effort_after", s.plan_optimization_effort_after},
                 {"plan_optimization_seconds", s.plan_optimization_seconds},
                 {"fragile_plans", s.fragile_plans},
+                {"fragile_passed", s.fragile_passed},
                 {"robustness_seconds", s.robustness_seconds},
                 {"optimization_seconds", s.optimization_seconds},
                 {"whole_optimization_seconds", s.whole_optimization_seconds},

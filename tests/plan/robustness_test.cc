@@ -299,6 +299,10 @@ TEST_CASE("a search that goes on past fragile plans is the same for 1 and 2 thre
   }
   REQUIRE(stats[0].fragile_plans > 0);
   CHECK(stats[1].fragile_plans == stats[0].fragile_plans);
+  // A fragile plan is no edge to the goal: a walk that meets it again (the attempt memo's answer from
+  // the same ancestor) goes on to the next ancestor, rather than end there with that plan judged again.
+  CHECK(stats[0].fragile_passed >= 1);
+  CHECK(stats[1].fragile_passed == stats[0].fragile_passed);
   CHECK(stats[1].expansions == stats[0].expansions);
   CHECK(stats[1].generated == stats[0].generated);
   CHECK(stats[1].optimizations == stats[0].optimizations);

@@ -142,25 +142,26 @@ TEST_CASE("the sampling static path search finds hyper9's way into the tube, det
   CHECK_THROWS_AS(FindStaticPathRrt(lattice, *d, bad), std::invalid_argument);
 }
 
-TEST_CASE("hyper9_tube_step: INSAT with the sampling static path and its shortcut successors enters the tube and lies over the step") {
+TEST_CASE("hyper9_tube_step: the defaults enter the tube and lie over the step, robust under the perturbed replays") {
   auto scenario = Hyper9();
   MjDataPtr d = MakeData(scenario->model());
   // Stretched out in the tube the arm cannot hold itself: the floor and the step must carry it.
   REQUIRE_FALSE(CheckStaticTorque(*scenario, *d, scenario->goal().q).feasible);
 
-  InsatOptions options = Hyper9Options();
-  // The search's proof, without the perturbed replays of the plan it finds: with the defaults every
-  // hyper9 plan to the goal so far breaks a limit by 0.3–0.4 % in one of them (a touch-down on the
-  // step at its acceleration limit; docs/BENCHMARKS.md, "Ninth session"), and is then not solved.
-  options.robustness.enabled = false;
+  // The defaults, as insat-plan and the service run them: the static path portfolio (its sampled
+  // rounds with their shortcut successors), greedy turns, the perturbed replays of the plan found.
+  // (Until the seventeenth session only a recipe — one sampled path, no projection bound, no
+  // perturbed replays — reached this goal: docs/BENCHMARKS.md.)
+  const InsatOptions options = InsatOptions::Defaults();
   InsatPlanner planner(scenario, options, std::make_shared<ThreadPool>(2));
   const PlanResult result = planner.Plan(StopCondition::AfterSeconds(900));
   INFO(result.message);
   REQUIRE(result.status == PlanStatus::kSolved);
   const Trajectory& plan = result.trajectory;
   CHECK(result.validation.feasible);
+  CHECK(result.robustness.robust);
   CHECK(result.validation.max_torque_ratio <= options.torque_headroom * (1.0 + 1e-9));
-  CHECK(static_cast<int>(plan.feedback.size()) == plan.intervals());  // the law, even unchecked
+  CHECK(static_cast<int>(plan.feedback.size()) == plan.intervals());  // the plan's law
   CHECK(plan.virtual_forces_off());
   CHECK(result.stats.static_path_nodes >= 3);
   CHECK(result.stats.path_successors_reached >= 1);
