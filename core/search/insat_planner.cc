@@ -8,6 +8,7 @@
 #include <exception>
 #include <limits>
 #include <map>
+#include <optional>
 #include <queue>
 #include <set>
 #include <stdexcept>
@@ -370,68 +371,101 @@ void InsatPlanner::OptimizePlan(PlanResult& result, const SegmentTarget& goal, c
   result.validation = std::move(optimized.validation);
 }
 
-bool InsatPlanner::MakeRobust(PlanResult& result, const SegmentTarget& goal, std::string& note) {
-  const auto t0 = Clock::now();
+bool InsatPlanner::MakeRobust(PlanResult& result, const SegmentTarget& goal, const StopCondition& stop, std::string& note) {
   ContactDynamics& dynamics = workers_.front()->whole->dynamics();  // the workers are idle between expansions
   const ScvxOptions& tracking = options_.segment;
   const bool trace = std::getenv("INSAT_PLAN_TRACE") != nullptr;  // diagnostics
   const std::unique_ptr<ContactDynamics> free_space = MakeFreeSpaceDynamics(dynamics);
-  // Candidates: the optimized plan, the refined one, then the search's own (the optimization or the
-  // refinement may have made it fragile).
-  struct Candidate {
-    Trajectory* plan;
-    ValidationReport* validation;
-    const char* name;
+  // One form of the plan with TV-LQR along it, then with its own law: the report of the first law
+  // under which it is robust (the plan then carries that law), else of its first law (the plan keeps
+  // its own).
+  struct Verdict {
+    RobustnessReport report;
+    FeedbackLaw law;
+    std::string source;
   };
-  const bool optimized = !result.unoptimized_trajectory.x.empty();
-  const bool refined = !result.search_trajectory.x.empty();
-  std::vector<Candidate> plans{{&result.trajectory, &result.validation, optimized ? "optimized" : refined ? "refined" : "search's"}};
-  if (optimized) plans.push_back({&result.unoptimized_trajectory, &result.unoptimized_validation, refined ? "refined" : "search's"});
-  if (refined) plans.push_back({&result.search_trajectory, &result.search_validation, "search's"});
-  RobustnessReport first;  // the first candidate's first replays: what a fragile plan reports, with that law
-  FeedbackLaw first_law;
-  std::string first_source;
-  bool robust = false;
-  for (size_t p = 0; p < plans.size() && !robust; ++p) {
-    Trajectory& plan = *plans[p].plan;
+  double seconds = 0.0;  // in the replays and the laws' linearizations (not in SCvx)
+  auto judge = [&](Trajectory& plan, const char* name) {
+    const auto t_judge = Clock::now();
     const FeedbackLaw own = plan.feedback;
     const FeedbackLaw along = ShareGains(TrackingGainsAlong(*free_space, plan.x, plan.u, tracking.linearization,
                                                             tracking.tracking_position_scale, tracking.tracking_velocity_scale));
+    Verdict first;
     for (const auto& [law, source] : {std::pair{&along, "lqr-along-plan"}, std::pair{&own, "optimizer"}}) {
       if (law->empty()) continue;
       plan.feedback = *law;
       RobustnessReport report = CheckRobustness(scenario_, plan, goal, options_.segment.validation, options_.robustness);
       if (trace) {
-        fmt::print(stderr, "[insat] robustness of the {} plan (effort {:.4f}) with the {} law: {}\n", plans[p].name,
-                   plan.cost.effort, source, report.message);
-      }
-      if (p == 0 && first.replays.empty()) {
-        first = report;
-        first_law = *law;
-        first_source = source;
+        fmt::print(stderr, "[insat] robustness of the {} plan (effort {:.4f}) with the {} law: {}\n", name, plan.cost.effort, source,
+                   report.message);
       }
       if (report.robust) {
-        robust = true;
-        result.robustness = std::move(report);
-        result.feedback_source = source;
-        if (p > 0) {  // an earlier form of the plan is the one kept
-          result.trajectory = std::move(plan);
-          result.validation = std::move(*plans[p].validation);
-          note = fmt::format("; the {} plan failed its perturbed replays, the {} plan is kept", plans[0].name, plans[p].name);
-        }
-        break;
+        seconds += Since(t_judge);
+        return Verdict{std::move(report), *law, source};
       }
+      if (first.report.replays.empty()) first = Verdict{std::move(report), *law, source};
     }
-    if (!robust) plan.feedback = own;
+    plan.feedback = own;
+    seconds += Since(t_judge);
+    return first;
+  };
+  auto keep = [&](Verdict verdict) {
+    result.robustness = std::move(verdict.report);
+    result.trajectory.feedback = std::move(verdict.law);
+    result.feedback_source = std::move(verdict.source);
+    result.validation.replay.feedback = result.trajectory.feedback;
+    result.stats.robustness_seconds += seconds;
+  };
+
+  // (1) The refined plan, then the search's: the first robust form of the search's plan.
+  const bool refined = !result.search_trajectory.x.empty();
+  Verdict fragile;  // the first form's first replays: what a fragile plan reports, with that law
+  std::optional<Verdict> robust;
+  bool search_kept = false;
+  {
+    Verdict v = judge(result.trajectory, refined ? "refined" : "search's");
+    if (v.report.robust) {
+      robust = std::move(v);
+    } else {
+      fragile = std::move(v);
+    }
+  }
+  if (!robust && refined) {
+    Verdict v = judge(result.search_trajectory, "search's");
+    if (v.report.robust) {
+      robust = std::move(v);
+      search_kept = true;
+    }
   }
   if (!robust) {  // fragile: the plan keeps the law its reported replays ran
-    result.robustness = std::move(first);
-    result.trajectory.feedback = std::move(first_law);
-    result.feedback_source = std::move(first_source);
+    keep(std::move(fragile));
+    return false;
   }
-  result.validation.replay.feedback = result.trajectory.feedback;
-  result.stats.robustness_seconds += Since(t0);
-  return robust;
+  // (2) SCvx on the plan (plan_iterations), from the plan it starts from in any case (the refined one),
+  // only now that a robust form exists: in every plan measured, SCvx's plan was robust only where one
+  // of these was (docs/BENCHMARKS.md, "Seventeenth session"), and each fragile goal reach would pay
+  // for its iterations. Its plan is kept where it is lower in effort and robust too.
+  OptimizePlan(result, goal, stop);  // (the search's plan, where it is the robust one, waits aside)
+  if (!result.unoptimized_trajectory.x.empty()) {
+    Verdict v = judge(result.trajectory, "optimized");
+    if (v.report.robust) {
+      keep(std::move(v));
+      return true;
+    }
+    result.trajectory = std::move(result.unoptimized_trajectory);  // back to the form it started from
+    result.validation = std::move(result.unoptimized_validation);
+    result.unoptimized_trajectory = Trajectory{};
+    result.unoptimized_validation = ValidationReport{};
+    note = fmt::format("; the optimized plan failed its perturbed replays, the {} plan is kept", search_kept ? "search's" : refined ? "refined" : "search's");
+  } else if (search_kept) {
+    note = "; the refined plan failed its perturbed replays, the search's plan is kept";
+  }
+  if (search_kept) {
+    result.trajectory = std::move(result.search_trajectory);
+    result.validation = std::move(result.search_validation);
+  }
+  keep(std::move(*robust));
+  return true;
 }
 
 PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback& progress) {
@@ -918,9 +952,8 @@ PlanResult InsatPlanner::Plan(const StopCondition& stop, const ProgressCallback&
               message += "; bracing refinement skipped: " + skipped;
             }
           }
-          OptimizePlan(result, edge.target, stop);
           std::string note;
-          if (MakeRobust(result, edge.target, note)) {
+          if (MakeRobust(result, edge.target, stop, note)) {
             return finish(PlanStatus::kSolved, message + note + "; " + result.robustness.message);
           }
           fragile.insert(edge.trajectory);

@@ -251,11 +251,12 @@ class InsatPlanner final : public Planner {
   /// plan_iterations of SCvx (O_w) on a solved result's whole plan; the plan it started from is kept in
   /// unoptimized_trajectory where the optimized one has lower effort.
   void OptimizePlan(PlanResult& result, const SegmentTarget& goal, const StopCondition& stop);
-  /// The feedback law and the perturbed closed-loop replays of a solved result (after OptimizePlan):
-  /// tries the optimized plan, the refined one, then the search's, each with TV-LQR along it and then
-  /// with the optimizer's own gains, and keeps the first that is robust. False: none is
-  /// (result.robustness says why).
-  bool MakeRobust(PlanResult& result, const SegmentTarget& goal, std::string& note);
+  /// The feedback law and the perturbed closed-loop replays of a solved result: tries the refined
+  /// plan, then the search's, each with TV-LQR along it and then with the optimizer's own gains, and
+  /// keeps the first that is robust; only then runs OptimizePlan on the refined plan, whose plan
+  /// replaces it where it is robust too. False: no form is robust (result.robustness says why; SCvx
+  /// did not run).
+  bool MakeRobust(PlanResult& result, const SegmentTarget& goal, const StopCondition& stop, std::string& note);
   /// The static path of one round (its search's statistics added to `stats`).
   StaticPath SearchStaticPath(const StaticPathRound& round, mjData& scratch, const StopCondition& stop, PlanStats& stats,
                               bool trace) const;
