@@ -496,7 +496,12 @@ void ScvxOptimizer::Solve::Reweigh(Iterate& it) const {
 // reference at every interval), so it reproduces the tracked rollout bit for bit; the validator
 // replays it, and the perturbed replays of the final plan (core/plan/robustness.h) use the law.
 bool ScvxOptimizer::Solve::KeepIfBetter(ValidationReport v) {
-  if (v.feasible && (!have_feasible_ || v.replay.cost.effort < best_validation_.replay.cost.effort)) {
+  const bool lower = v.feasible && (!have_feasible_ || v.replay.cost.effort < best_validation_.replay.cost.effort);
+  if (lower && o_.iterate_test_) {
+    o_.iterate_test_(v);
+    if (kTrace) fmt::print(stderr, "    iterate test (effort {:.4f}): {}\n", v.replay.cost.effort, v.feasible ? "passed" : v.message);
+  }
+  if (lower && v.feasible) {
     best_validation_ = std::move(v);
     have_feasible_ = true;
     return true;
@@ -937,7 +942,14 @@ OptimizationResult ScvxOptimizer::Solve::Run(int move_intervals, Seed* precomput
   } else if (validate_only && Consider(cur_.u, nullptr)) {
     return Finish(OptimizerStatus::kConverged, "");
   }
-  Evaluate(cur_);
+  if (seed_policy && !validate_only) {
+    // A warm start that is a policy (a plan with its law) is its closed-loop rollout: open loop, an
+    // unstable arm's plan ends radians off its goal (gen3_cabinets' plan: 6 rad, merit 3e6), and no
+    // step of the linearization around it lowers the merit (docs/BENCHMARKS.md, "Eighteenth session").
+    Evaluate(cur_, &seed_->x, &seed_law_gains_);
+  } else {
+    Evaluate(cur_);
+  }
   if (!seed_) {
     // The interpolation tracked with PD gains, or open loop: whichever has the lower merit (open
     // loop wins on stable, smooth problems; tracking where the open-loop seed diverges).
@@ -976,6 +988,13 @@ OptimizationResult ScvxOptimizer::Solve::Run(int move_intervals, Seed* precomput
     const double predicted = cur_.merit - sol.objective;
     if (predicted <= opt_.convergence_tolerance * (1.0 + std::abs(cur_.merit)) || radius_ < opt_.trust_region_min) {
       // Stationary for this homotopy weight: tighten the homotopy, or stop.
+      if (kTrace) {
+        fmt::print(stderr,
+                   "[scvx] stationary: merit {:.6g} (effort {:.4g}, virtual {:.4g}, goal error {:.3g}, violation {:.3g}), "
+                   "QP objective {:.6g} (predicted {:.3g}), radius {:.3g}, weight {:.3g}\n",
+                   cur_.merit, cur_.cost.effort, cur_.cost.virtual_penalty, cur_.cost.goal_error, cur_.cost.constraint_violation,
+                   sol.objective, predicted, radius_, weight_);
+      }
       if (have_feasible_) return Finish(OptimizerStatus::kConverged, "");
       if (weight_ >= opt_.virtual_weight_max) {
         return Finish(OptimizerStatus::kInfeasible,

@@ -32,6 +32,7 @@
 // Threading: an ScvxOptimizer owns its ContactDynamics (hence its mjData) and QP solver; use one per
 // thread. Results are deterministic: the same problem gives bit-identical trajectories.
 
+#include <functional>
 #include <memory>
 
 #include "core/dynamics/contact_dynamics.h"
@@ -151,6 +152,11 @@ class ScvxOptimizer final : public TrajectoryOptimizer {
   ContactDynamics& dynamics() { return dynamics_; }
   const ScvxOptions& options() const { return options_; }
   void set_options(const ScvxOptions& options);
+  /// A further test of a validated iterate before it may be kept (the planner's perturbed replays of
+  /// its plan, OptimizeWholePlan): it may replace the report (feasible false: not kept, with the
+  /// reason). Run only on an iterate that would be kept, the lowest in effort so far. Empty: none.
+  using IterateTest = std::function<void(ValidationReport&)>;
+  void set_iterate_test(IterateTest test) { iterate_test_ = std::move(test); }
 
   /// Number of intervals the automatic horizon gives for a segment (excluding the hold).
   int HorizonIntervals(const Eigen::VectorXd& q_from, const Eigen::VectorXd& q_to) const;
@@ -177,6 +183,7 @@ class ScvxOptimizer final : public TrajectoryOptimizer {
   ContactDynamics dynamics_;
   std::unique_ptr<ContactDynamics> free_dynamics_;  ///< the same model with contact disabled (seed LQR gains)
   ScvxOptions options_;
+  IterateTest iterate_test_;
   std::unique_ptr<ConvexQpSolver> qp_solver_;
   std::unique_ptr<ConvexQpSolver> fallback_qp_solver_;  // Ipopt, created on the first interior-point failure
   MjDataPtr scratch_;

@@ -43,12 +43,12 @@ struct PlanStats {
   int refinement_phases = 0;          ///< bracing_refinement: contact phases of the search's plan
   int refinement_braced = 0;          ///< ... phase candidates kept (RefineBracing's braced_phases)
   double refinement_effort_before = 0.0;  ///< ... Σ dt‖u/u_lim‖² of the search's plan
-  double refinement_seconds = 0.0;
+  double refinement_seconds = 0.0;    ///< ... summed over every goal reach (fragile ones too)
   int plan_optimization_iterations = 0;   ///< plan_iterations: SCvx iterations run on the whole plan
   int plan_optimization_accepted = 0;     ///< ... steps accepted
   double plan_optimization_effort_before = 0.0;  ///< ... Σ dt‖u/u_lim‖² of the plan it started from
   double plan_optimization_effort_after = 0.0;   ///< ... of its best validated iterate (kept only if robust)
-  double plan_optimization_seconds = 0.0;
+  double plan_optimization_seconds = 0.0;  ///< ... summed over every goal reach that ran it
   int fragile_plans = 0;              ///< plans that reached x^G but failed the perturbed replays (robustness), each judged once
   int fragile_passed = 0;             ///< ancestor walks to x^G that passed over such a plan (a memo answer) to the next ancestor
   double robustness_seconds = 0.0;    ///< in the perturbed replays and the feedback laws' linearizations

@@ -334,7 +334,7 @@ std::string InsatPlanner::RefinePlan(PlanResult& result, const SegmentTarget& go
   stats.refinement_phases = refined.phases;
   stats.refinement_braced = refined.braced_phases;
   stats.refinement_effort_before = refined.effort_before;
-  stats.refinement_seconds = refined.seconds;
+  stats.refinement_seconds += refined.seconds;  // summed over the goal reaches
   result.search_trajectory = std::move(result.trajectory);
   result.search_validation = std::move(result.validation);
   result.trajectory = std::move(refined.trajectory);
@@ -342,27 +342,42 @@ std::string InsatPlanner::RefinePlan(PlanResult& result, const SegmentTarget& go
   return {};
 }
 
+OptimizationResult OptimizeWholePlan(std::shared_ptr<const Scenario> scenario, const Trajectory& plan, const SegmentTarget& goal,
+                                     const InsatOptions& options, const StopCondition& stop) {
+  ScvxOptions polish = options.whole;  // the settings' (the edges' tolerances travel in their targets)
+  polish.max_iterations = options.plan_iterations;
+  polish.stop_at_first_feasible = false;  // the lowest-effort validated iterate, not the first
+  polish.validation.motion_headroom = std::min(polish.validation.motion_headroom, options.plan_motion_headroom);
+  ScvxOptimizer optimizer(scenario, polish);
+  // An iterate is kept only as a plan: robust under the perturbed replays too. Lowering the effort
+  // leans the plan on its surfaces and its limits, where the replays break it; kept on effort alone,
+  // the lowest iterate failed them and SCvx's plan was thrown away whole (docs/BENCHMARKS.md,
+  // "Eighteenth session").
+  if (options.robustness.enabled) {
+    optimizer.set_iterate_test([&](ValidationReport& v) {
+      const RobustnessReport r = CheckRobustness(scenario, v.replay, goal, options.segment.validation, options.robustness);
+      if (!r.robust) {
+        v.feasible = false;
+        v.message = r.message;
+      }
+    });
+  }
+  WarmStart warm;
+  warm.u = plan.u;
+  warm.theta = plan.theta;
+  warm.x = plan.x;
+  warm.feedback = plan.feedback;
+  return optimizer.OptimizeWarm(scenario->start(), warm, goal, stop);
+}
+
 void InsatPlanner::OptimizePlan(PlanResult& result, const SegmentTarget& goal, const StopCondition& stop) {
   if (options_.plan_iterations == 0) return;
-  ScvxOptimizer& optimizer = *workers_.front()->whole;  // the workers are idle between expansions
-  const ScvxOptions search_options = optimizer.options();
-  ScvxOptions polish = options_.whole;  // the settings' (the edges' tolerances travel in their targets)
-  polish.max_iterations = options_.plan_iterations;
-  polish.stop_at_first_feasible = false;  // the lowest-effort validated iterate, not the first
-  polish.validation.motion_headroom = std::min(polish.validation.motion_headroom, options_.plan_motion_headroom);
-  optimizer.set_options(polish);
-  WarmStart warm;
-  warm.u = result.trajectory.u;
-  warm.theta = result.trajectory.theta;
-  warm.x = result.trajectory.x;
-  warm.feedback = result.trajectory.feedback;
-  OptimizationResult optimized = optimizer.OptimizeWarm(scenario_->start(), warm, goal, stop);
-  optimizer.set_options(search_options);
+  OptimizationResult optimized = OptimizeWholePlan(scenario_, result.trajectory, goal, options_, stop);
   PlanStats& stats = result.stats;
   stats.plan_optimization_iterations = optimized.stats.iterations;
   stats.plan_optimization_accepted = optimized.stats.accepted;
   stats.plan_optimization_effort_before = result.trajectory.cost.effort;
-  stats.plan_optimization_seconds = optimized.stats.wall_seconds;
+  stats.plan_optimization_seconds += optimized.stats.wall_seconds;  // summed over the goal reaches
   stats.plan_optimization_effort_after = optimized.feasible() ? optimized.trajectory.cost.effort : stats.plan_optimization_effort_before;
   if (!optimized.feasible() || !(optimized.trajectory.cost.effort < result.trajectory.cost.effort)) return;
   result.unoptimized_trajectory = std::move(result.trajectory);
@@ -456,7 +471,8 @@ bool InsatPlanner::MakeRobust(PlanResult& result, const SegmentTarget& goal, con
     result.validation = std::move(result.unoptimized_validation);
     result.unoptimized_trajectory = Trajectory{};
     result.unoptimized_validation = ValidationReport{};
-    note = fmt::format("; the optimized plan failed its perturbed replays, the {} plan is kept", search_kept ? "search's" : refined ? "refined" : "search's");
+    const char* kept = (search_kept || !refined) ? "search's" : "refined";
+    note = fmt::format("; the optimized plan failed its perturbed replays, the {} plan is kept", kept);
   } else if (search_kept) {
     note = "; the refined plan failed its perturbed replays, the search's plan is kept";
   }

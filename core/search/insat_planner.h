@@ -271,6 +271,13 @@ class InsatPlanner final : public Planner {
   std::vector<Node> nodes_;  // the search graph (coordinator only; workers read it during an expansion)
 };
 
+/// SCvx on a whole plan from the start to x^G (InsatPlanner's last step, InsatOptions::plan_iterations):
+/// O_w warm-started from the plan (its torques, virtual parameters, states and law), the iterate of
+/// lowest effort that passes the perturbed replays (InsatOptions::robustness, where enabled) kept.
+/// `options` resolved (InsatOptions::Resolved).
+OptimizationResult OptimizeWholePlan(std::shared_ptr<const Scenario> scenario, const Trajectory& plan, const SegmentTarget& goal,
+                                     const InsatOptions& options, const StopCondition& stop);
+
 /// Effort J_total of a trajectory (Eq. 8's effort term): Σ dt ‖u/u_lim‖².
 double EffortCost(const Trajectory& trajectory, const JointLimits& limits);
 

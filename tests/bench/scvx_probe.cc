@@ -14,6 +14,7 @@
 #include "core/dynamics/mujoco_support.h"
 #include "core/settings/plan_json.h"
 #include "core/plan/robustness.h"
+#include "core/search/insat_planner.h"
 #include "core/plan/trajectory_json.h"
 #include "core/optimization/scvx_optimizer.h"
 #include "core/dynamics/static_torque.h"
@@ -143,6 +144,11 @@ int main(int argc, char** argv) {
   app.add_option("--refine-passes", refine_passes, "with --refine-bracing: BracingRefinementOptions::passes (default: the option's)");
   std::string out_file;
   app.add_option("--out", out_file, "with --refine-bracing or --refine-plan: write the refined or optimized plan (the input plan.json with its trajectory replaced)");
+  std::string optimize_file;
+  app.add_option("--optimize-plan", optimize_file,
+                 "SCvx on a whole plan.json exactly as the planner's last step runs it (OptimizeWholePlan with the default "
+                 "settings: its states, law and virtual parameters as the warm start, the lowest friction of the perturbed "
+                 "replays); with --out, write the optimized plan");
   std::string robustness_file;
   app.add_option("--robustness", robustness_file,
                  "instead of optimizing: plan.json's torques open loop, its feedback law (if it has one) and a TV-LQR law "
@@ -305,6 +311,25 @@ int main(int argc, char** argv) {
       print(fmt::format("TV-LQR along the plan, torque in units of {} M_jj a_lim,j", law_torque_scale), plan);
     }
     return 0;
+  }
+  if (!optimize_file.empty()) {
+    std::ifstream in(optimize_file);
+    const nlohmann::json plan = nlohmann::json::parse(in);
+    Trajectory before = ReadTrajectoryJson(plan, scenario->dof());
+    before.cost.effort = EffortCost(before, scenario->limits());
+    const SegmentTarget to{scenario->goal().q, scenario->goal().qd, hold};
+    const OptimizationResult r = OptimizeWholePlan(scenario, before, to, InsatOptions::Defaults().Resolved(), StopCondition::AfterSeconds(3600));
+    fmt::print("optimize {} ({} intervals, effort {:.4f}): {} SCvx its ({} accepted, {:.1f} s): {} effort {:.4f} ({:+.1f} %), max |u|/u_lim {:.3f} | {}\n",
+               optimize_file, before.intervals(), before.cost.effort, r.stats.iterations, r.stats.accepted, r.stats.wall_seconds,
+               r.feasible() ? "validated" : "NOT validated", r.trajectory.cost.effort,
+               100.0 * (r.trajectory.cost.effort / before.cost.effort - 1.0), r.validation.max_torque_ratio, r.message);
+    if (!out_file.empty() && r.feasible()) {
+      nlohmann::json out = plan;
+      WriteTrajectoryJson(r.trajectory, out);
+      std::ofstream(out_file) << out.dump() << "\n";
+      fmt::print("wrote {}\n", out_file);
+    }
+    return r.feasible() ? 0 : 1;
   }
   ScvxOptions options;
   options.intervals = intervals;

@@ -121,6 +121,45 @@ TEST_CASE("warm start pays: O_w from a good prefix needs fewer SCvx iterations t
   CHECK(warm.stats.iterations < cold.stats.iterations);
 }
 
+TEST_CASE("SCvx on a plan (a policy) keeps only the iterates its iterate test passes", "[scvx]") {
+  auto scenario = Load("pendulum");
+  ScvxOptimizer solver(scenario, WithIntervals(150));
+  const OptimizationResult plan = solver.Optimize(scenario->start(), GoalOf(*scenario));
+  INFO("plan: " << plan.message);
+  REQUIRE(plan.feasible());
+  REQUIRE(plan.trajectory.has_feedback());
+  WarmStart policy;  // the plan with its law, as the planner's last step starts from it
+  policy.u = plan.trajectory.u;
+  policy.theta = plan.trajectory.theta;
+  policy.x = plan.trajectory.x;
+  policy.feedback = plan.trajectory.feedback;
+  ScvxOptions polish = WithIntervals(150);
+  polish.max_iterations = 4;
+  polish.stop_at_first_feasible = false;
+
+  // No test: the policy itself validates, so SCvx returns a plan no higher in effort.
+  ScvxOptimizer free(scenario, polish);
+  const OptimizationResult kept = free.OptimizeWarm(scenario->start(), policy, GoalOf(*scenario));
+  INFO("kept: " << kept.message);
+  REQUIRE(kept.feasible());
+  CHECK(kept.trajectory.cost.effort <= plan.trajectory.cost.effort * (1 + 1e-12));
+
+  // A test that refuses every iterate: nothing is kept, and the answer names the test's reason.
+  ScvxOptimizer vetoed(scenario, polish);
+  int tested = 0;
+  vetoed.set_iterate_test([&](ValidationReport& v) {
+    ++tested;
+    CHECK(v.feasible);  // only validated iterates are put to it
+    v.feasible = false;
+    v.message = "refused by the test";
+  });
+  const OptimizationResult none = vetoed.OptimizeWarm(scenario->start(), policy, GoalOf(*scenario));
+  INFO("vetoed: " << none.message);
+  CHECK(tested >= 1);
+  CHECK_FALSE(none.feasible());
+  CHECK_THAT(none.message, Catch::Contains("refused by the test"));
+}
+
 TEST_CASE("a goal out of reach returns a non-feasible status within its time limit", "[scvx]") {
   auto scenario = Load("pendulum");
   SECTION("upright in 0.3 s with 1.5 N·m is impossible") {
