@@ -210,12 +210,15 @@ int main(int argc, char** argv) {
     }
     if (s.plan_optimization_iterations > 0 && !use_baseline) {
       const double before = s.plan_optimization_effort_before, after = s.plan_optimization_effort_after;
-      const bool kept = after < before && result.trajectory.cost.effort == after;
+      std::string verdict = "; no validated iterate below the effort it started from: not kept";
+      if (after < before) {
+        verdict = result.trajectory.cost.effort == after ? "; kept" : "; not kept (see the feedback law line)";
+      } else if (s.plan_optimization_refused > 0) {
+        verdict = fmt::format("; not kept: {} validated iterates below it failed the perturbed replays", s.plan_optimization_refused);
+      }
       fmt::print(stderr, "  SCvx on the plan: {} iterations, {} steps accepted, effort {:.4f} -> {:.4f} ({:+.1f} %) in {:.1f} s{}\n",
                  s.plan_optimization_iterations, s.plan_optimization_accepted, before, after,
-                 before > 0 ? 100.0 * (after / before - 1.0) : 0.0, s.plan_optimization_seconds,
-                 after < before ? (kept ? "; kept" : "; not kept (see the feedback law line)")
-                                : "; no validated iterate below the effort it started from: not kept");
+                 before > 0 ? 100.0 * (after / before - 1.0) : 0.0, s.plan_optimization_seconds, verdict);
     }
   }
   if (!out.empty()) {

@@ -499,6 +499,7 @@ bool ScvxOptimizer::Solve::KeepIfBetter(ValidationReport v) {
   const bool lower = v.feasible && (!have_feasible_ || v.replay.cost.effort < best_validation_.replay.cost.effort);
   if (lower && o_.iterate_test_) {
     o_.iterate_test_(v);
+    if (!v.feasible) ++stats_.iterates_refused;
     if (kTrace) fmt::print(stderr, "    iterate test (effort {:.4f}): {}\n", v.replay.cost.effort, v.feasible ? "passed" : v.message);
   }
   if (lower && v.feasible) {

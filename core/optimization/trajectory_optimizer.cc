@@ -12,6 +12,7 @@ OptimizerStats& OptimizerStats::operator+=(const OptimizerStats& other) {
   interval_rollouts += other.interval_rollouts;
   qp_iterations += other.qp_iterations;
   qp_fallbacks += other.qp_fallbacks;
+  iterates_refused += other.iterates_refused;
   rollout_seconds += other.rollout_seconds;
   linearize_seconds += other.linearize_seconds;
   qp_seconds += other.qp_seconds;

@@ -46,6 +46,7 @@ struct PlanStats {
   double refinement_seconds = 0.0;    ///< ... summed over every goal reach (fragile ones too)
   int plan_optimization_iterations = 0;   ///< plan_iterations: SCvx iterations run on the whole plan
   int plan_optimization_accepted = 0;     ///< ... steps accepted
+  int plan_optimization_refused = 0;      ///< ... validated iterates below the kept one that failed the perturbed replays
   double plan_optimization_effort_before = 0.0;  ///< ... Σ dt‖u/u_lim‖² of the plan it started from
   double plan_optimization_effort_after = 0.0;   ///< ... of its best validated iterate (kept only if robust)
   double plan_optimization_seconds = 0.0;  ///< ... summed over every goal reach that ran it

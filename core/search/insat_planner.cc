@@ -342,6 +342,23 @@ std::string InsatPlanner::RefinePlan(PlanResult& result, const SegmentTarget& go
   return {};
 }
 
+PlanVerdict JudgePlan(const std::shared_ptr<const Scenario>& scenario, ContactDynamics& free_space, const Trajectory& plan,
+                      const SegmentTarget& goal, const InsatOptions& options) {
+  const ScvxOptions& tracking = options.segment;
+  const FeedbackLaw along = ShareGains(TrackingGainsAlong(free_space, plan.x, plan.u, tracking.linearization,
+                                                          tracking.tracking_position_scale, tracking.tracking_velocity_scale));
+  Trajectory judged = plan;
+  PlanVerdict first;
+  for (const auto& [law, source] : {std::pair{&along, "lqr-along-plan"}, std::pair{&plan.feedback, "optimizer"}}) {
+    if (law->empty()) continue;
+    judged.feedback = *law;
+    RobustnessReport report = CheckRobustness(scenario, judged, goal, options.segment.validation, options.robustness);
+    if (report.robust) return PlanVerdict{std::move(report), *law, source};
+    if (first.report.replays.empty()) first = PlanVerdict{std::move(report), *law, source};
+  }
+  return first;
+}
+
 OptimizationResult OptimizeWholePlan(std::shared_ptr<const Scenario> scenario, const Trajectory& plan, const SegmentTarget& goal,
                                      const InsatOptions& options, const StopCondition& stop) {
   ScvxOptions polish = options.whole;  // the settings' (the edges' tolerances travel in their targets)
@@ -353,12 +370,15 @@ OptimizationResult OptimizeWholePlan(std::shared_ptr<const Scenario> scenario, c
   // leans the plan on its surfaces and its limits, where the replays break it; kept on effort alone,
   // the lowest iterate failed them and SCvx's plan was thrown away whole (docs/BENCHMARKS.md,
   // "Eighteenth session").
+  const std::unique_ptr<ContactDynamics> free_space = MakeFreeSpaceDynamics(optimizer.dynamics());
   if (options.robustness.enabled) {
     optimizer.set_iterate_test([&](ValidationReport& v) {
-      const RobustnessReport r = CheckRobustness(scenario, v.replay, goal, options.segment.validation, options.robustness);
-      if (!r.robust) {
+      PlanVerdict verdict = JudgePlan(scenario, *free_space, v.replay, goal, options);
+      if (verdict.report.robust) {
+        v.replay.feedback = std::move(verdict.law);  // the plan carries the law it is robust with
+      } else {
         v.feasible = false;
-        v.message = r.message;
+        v.message = verdict.report.message;
       }
     });
   }
@@ -376,6 +396,7 @@ void InsatPlanner::OptimizePlan(PlanResult& result, const SegmentTarget& goal, c
   PlanStats& stats = result.stats;
   stats.plan_optimization_iterations = optimized.stats.iterations;
   stats.plan_optimization_accepted = optimized.stats.accepted;
+  stats.plan_optimization_refused = optimized.stats.iterates_refused;
   stats.plan_optimization_effort_before = result.trajectory.cost.effort;
   stats.plan_optimization_seconds += optimized.stats.wall_seconds;  // summed over the goal reaches
   stats.plan_optimization_effort_after = optimized.feasible() ? optimized.trajectory.cost.effort : stats.plan_optimization_effort_before;
@@ -388,43 +409,20 @@ void InsatPlanner::OptimizePlan(PlanResult& result, const SegmentTarget& goal, c
 
 bool InsatPlanner::MakeRobust(PlanResult& result, const SegmentTarget& goal, const StopCondition& stop, std::string& note) {
   ContactDynamics& dynamics = workers_.front()->whole->dynamics();  // the workers are idle between expansions
-  const ScvxOptions& tracking = options_.segment;
   const bool trace = std::getenv("INSAT_PLAN_TRACE") != nullptr;  // diagnostics
   const std::unique_ptr<ContactDynamics> free_space = MakeFreeSpaceDynamics(dynamics);
-  // One form of the plan with TV-LQR along it, then with its own law: the report of the first law
-  // under which it is robust (the plan then carries that law), else of its first law (the plan keeps
-  // its own).
-  struct Verdict {
-    RobustnessReport report;
-    FeedbackLaw law;
-    std::string source;
-  };
   double seconds = 0.0;  // in the replays and the laws' linearizations (not in SCvx)
   auto judge = [&](Trajectory& plan, const char* name) {
     const auto t_judge = Clock::now();
-    const FeedbackLaw own = plan.feedback;
-    const FeedbackLaw along = ShareGains(TrackingGainsAlong(*free_space, plan.x, plan.u, tracking.linearization,
-                                                            tracking.tracking_position_scale, tracking.tracking_velocity_scale));
-    Verdict first;
-    for (const auto& [law, source] : {std::pair{&along, "lqr-along-plan"}, std::pair{&own, "optimizer"}}) {
-      if (law->empty()) continue;
-      plan.feedback = *law;
-      RobustnessReport report = CheckRobustness(scenario_, plan, goal, options_.segment.validation, options_.robustness);
-      if (trace) {
-        fmt::print(stderr, "[insat] robustness of the {} plan (effort {:.4f}) with the {} law: {}\n", name, plan.cost.effort, source,
-                   report.message);
-      }
-      if (report.robust) {
-        seconds += Since(t_judge);
-        return Verdict{std::move(report), *law, source};
-      }
-      if (first.report.replays.empty()) first = Verdict{std::move(report), *law, source};
+    PlanVerdict verdict = JudgePlan(scenario_, *free_space, plan, goal, options_);
+    if (trace) {
+      fmt::print(stderr, "[insat] robustness of the {} plan (effort {:.4f}) with the {} law: {}\n", name, plan.cost.effort,
+                 verdict.source, verdict.report.message);
     }
-    plan.feedback = own;
     seconds += Since(t_judge);
-    return first;
+    return verdict;
   };
-  auto keep = [&](Verdict verdict) {
+  auto keep = [&](PlanVerdict verdict) {
     result.robustness = std::move(verdict.report);
     result.trajectory.feedback = std::move(verdict.law);
     result.feedback_source = std::move(verdict.source);
@@ -434,11 +432,11 @@ bool InsatPlanner::MakeRobust(PlanResult& result, const SegmentTarget& goal, con
 
   // (1) The refined plan, then the search's: the first robust form of the search's plan.
   const bool refined = !result.search_trajectory.x.empty();
-  Verdict fragile;  // the first form's first replays: what a fragile plan reports, with that law
-  std::optional<Verdict> robust;
+  PlanVerdict fragile;  // the first form's first replays: what a fragile plan reports, with that law
+  std::optional<PlanVerdict> robust;
   bool search_kept = false;
   {
-    Verdict v = judge(result.trajectory, refined ? "refined" : "search's");
+    PlanVerdict v = judge(result.trajectory, refined ? "refined" : "search's");
     if (v.report.robust) {
       robust = std::move(v);
     } else {
@@ -446,7 +444,7 @@ bool InsatPlanner::MakeRobust(PlanResult& result, const SegmentTarget& goal, con
     }
   }
   if (!robust && refined) {
-    Verdict v = judge(result.search_trajectory, "search's");
+    PlanVerdict v = judge(result.search_trajectory, "search's");
     if (v.report.robust) {
       robust = std::move(v);
       search_kept = true;
@@ -460,9 +458,10 @@ bool InsatPlanner::MakeRobust(PlanResult& result, const SegmentTarget& goal, con
   // only now that a robust form exists: in every plan measured, SCvx's plan was robust only where one
   // of these was (docs/BENCHMARKS.md, "Seventeenth session"), and each fragile goal reach would pay
   // for its iterations. Its plan is kept where it is lower in effort and robust too.
+  if (!search_kept) result.trajectory.feedback = robust->law;  // SCvx starts from the robust policy
   OptimizePlan(result, goal, stop);  // (the search's plan, where it is the robust one, waits aside)
   if (!result.unoptimized_trajectory.x.empty()) {
-    Verdict v = judge(result.trajectory, "optimized");
+    PlanVerdict v = judge(result.trajectory, "optimized");
     if (v.report.robust) {
       keep(std::move(v));
       return true;

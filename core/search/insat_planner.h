@@ -271,9 +271,22 @@ class InsatPlanner final : public Planner {
   std::vector<Node> nodes_;  // the search graph (coordinator only; workers read it during an expansion)
 };
 
+/// A plan's perturbed replays (InsatOptions::robustness) under the laws the planner gives a plan, in
+/// order: TV-LQR along it (`free_space` dynamics linearized along the plan, the segment optimizer's
+/// tracking scales), then the plan's own law. The verdict of the first law under which it is robust,
+/// else of the first law tried.
+struct PlanVerdict {
+  RobustnessReport report;
+  FeedbackLaw law;
+  std::string source;  ///< "lqr-along-plan" or "optimizer"
+};
+PlanVerdict JudgePlan(const std::shared_ptr<const Scenario>& scenario, ContactDynamics& free_space, const Trajectory& plan,
+                      const SegmentTarget& goal, const InsatOptions& options);
+
 /// SCvx on a whole plan from the start to x^G (InsatPlanner's last step, InsatOptions::plan_iterations):
 /// O_w warm-started from the plan (its torques, virtual parameters, states and law), the iterate of
-/// lowest effort that passes the perturbed replays (InsatOptions::robustness, where enabled) kept.
+/// lowest effort that is robust (JudgePlan, where InsatOptions::robustness is enabled) kept, with the law
+/// it is robust with.
 /// `options` resolved (InsatOptions::Resolved).
 OptimizationResult OptimizeWholePlan(std::shared_ptr<const Scenario> scenario, const Trajectory& plan, const SegmentTarget& goal,
                                      const InsatOptions& options, const StopCondition& stop);

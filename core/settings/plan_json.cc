@@ -82,6 +82,7 @@ nlohmann::json PlanToJson(const PlanResult& result, const Scenario& scenario, co
                 {"refinement_seconds", s.refinement_seconds},
                 {"plan_optimization_iterations", s.plan_optimization_iterations},
                 {"plan_optimization_accepted", s.plan_optimization_accepted},
+                {"plan_optimization_refused", s.plan_optimization_refused},
                 {"plan_optimization_effort_before", s.plan_optimization_effort_before},
                 {"plan_optimization_effort_after", s.plan_optimization_effort_after},
                 {"plan_optimization_seconds", s.plan_optimization_seconds},

@@ -2,6 +2,7 @@
 // command line, for the sensitivity studies in docs/BENCHMARKS.md (scripts/bench-horizons).
 
 #include <cmath>
+#include <cstdlib>
 #include <fstream>
 #include <sstream>
 
@@ -318,7 +319,12 @@ int main(int argc, char** argv) {
     Trajectory before = ReadTrajectoryJson(plan, scenario->dof());
     before.cost.effort = EffortCost(before, scenario->limits());
     const SegmentTarget to{scenario->goal().q, scenario->goal().qd, hold};
-    const OptimizationResult r = OptimizeWholePlan(scenario, before, to, InsatOptions::Defaults().Resolved(), StopCondition::AfterSeconds(3600));
+    InsatOptions settings = InsatOptions::Defaults().Resolved();
+    if (tracking_scale > 0) {  // SCvx's candidates only: the plan's laws (JudgePlan) keep the segment optimizer's scales
+      settings.whole.tracking_position_scale = tracking_scale;
+      settings.whole.tracking_velocity_scale = 10.0 * tracking_scale;
+    }
+    const OptimizationResult r = OptimizeWholePlan(scenario, before, to, settings, StopCondition::AfterSeconds(3600));
     fmt::print("optimize {} ({} intervals, effort {:.4f}): {} SCvx its ({} accepted, {:.1f} s): {} effort {:.4f} ({:+.1f} %), max |u|/u_lim {:.3f} | {}\n",
                optimize_file, before.intervals(), before.cost.effort, r.stats.iterations, r.stats.accepted, r.stats.wall_seconds,
                r.feasible() ? "validated" : "NOT validated", r.trajectory.cost.effort,
