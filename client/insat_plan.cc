@@ -211,8 +211,10 @@ int main(int argc, char** argv) {
     if (s.plan_optimization_iterations > 0 && !use_baseline) {
       const double before = s.plan_optimization_effort_before, after = s.plan_optimization_effort_after;
       std::string verdict = "; no validated iterate below the effort it started from: not kept";
-      if (after < before) {
-        verdict = result.trajectory.cost.effort == after ? "; kept" : "; not kept (see the feedback law line)";
+      if (!result.unoptimized_trajectory.x.empty()) {
+        verdict = "; kept";
+      } else if (after < before) {
+        verdict = "; not kept: not below the robust plan's effort, or not robust (see the feedback law line)";
       } else if (s.plan_optimization_refused > 0) {
         verdict = fmt::format("; not kept: {} validated iterates below it failed the perturbed replays", s.plan_optimization_refused);
       }

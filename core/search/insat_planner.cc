@@ -390,7 +390,7 @@ OptimizationResult OptimizeWholePlan(std::shared_ptr<const Scenario> scenario, c
   return optimizer.OptimizeWarm(scenario->start(), warm, goal, stop);
 }
 
-void InsatPlanner::OptimizePlan(PlanResult& result, const SegmentTarget& goal, const StopCondition& stop) {
+void InsatPlanner::OptimizePlan(PlanResult& result, const SegmentTarget& goal, const StopCondition& stop, double effort_to_beat) {
   if (options_.plan_iterations == 0) return;
   OptimizationResult optimized = OptimizeWholePlan(scenario_, result.trajectory, goal, options_, stop);
   PlanStats& stats = result.stats;
@@ -400,7 +400,7 @@ void InsatPlanner::OptimizePlan(PlanResult& result, const SegmentTarget& goal, c
   stats.plan_optimization_effort_before = result.trajectory.cost.effort;
   stats.plan_optimization_seconds += optimized.stats.wall_seconds;  // summed over the goal reaches
   stats.plan_optimization_effort_after = optimized.feasible() ? optimized.trajectory.cost.effort : stats.plan_optimization_effort_before;
-  if (!optimized.feasible() || !(optimized.trajectory.cost.effort < result.trajectory.cost.effort)) return;
+  if (!optimized.feasible() || !(optimized.trajectory.cost.effort < effort_to_beat)) return;
   result.unoptimized_trajectory = std::move(result.trajectory);
   result.unoptimized_validation = std::move(result.validation);
   result.trajectory = std::move(optimized.trajectory);
@@ -459,7 +459,10 @@ bool InsatPlanner::MakeRobust(PlanResult& result, const SegmentTarget& goal, con
   // of these was (docs/BENCHMARKS.md, "Seventeenth session"), and each fragile goal reach would pay
   // for its iterations. Its plan is kept where it is lower in effort and robust too.
   if (!search_kept) result.trajectory.feedback = robust->law;  // SCvx starts from the robust policy
-  OptimizePlan(result, goal, stop);  // (the search's plan, where it is the robust one, waits aside)
+  // (The search's plan, where it is the robust one, waits aside: SCvx's plan, robust by its iterate
+  // test, replaces it where it is lower in effort than that one.)
+  const double robust_effort = search_kept ? result.search_trajectory.cost.effort : result.trajectory.cost.effort;
+  OptimizePlan(result, goal, stop, robust_effort);
   if (!result.unoptimized_trajectory.x.empty()) {
     PlanVerdict v = judge(result.trajectory, "optimized");
     if (v.report.robust) {

@@ -248,9 +248,10 @@ class InsatPlanner final : public Planner {
   /// RefineBracing on a solved result (its search plan kept in search_trajectory); returns why it was
   /// skipped, or nothing.
   std::string RefinePlan(PlanResult& result, const SegmentTarget& goal, const StopCondition& stop);
-  /// plan_iterations of SCvx (O_w) on a solved result's whole plan; the plan it started from is kept in
-  /// unoptimized_trajectory where the optimized one has lower effort.
-  void OptimizePlan(PlanResult& result, const SegmentTarget& goal, const StopCondition& stop);
+  /// plan_iterations of SCvx (O_w, OptimizeWholePlan) on a solved result's whole plan; its plan replaces
+  /// the result's where its effort is below `effort_to_beat` (that of the robust form MakeRobust would
+  /// keep), the plan it started from then kept in unoptimized_trajectory.
+  void OptimizePlan(PlanResult& result, const SegmentTarget& goal, const StopCondition& stop, double effort_to_beat);
   /// The feedback law and the perturbed closed-loop replays of a solved result: tries the refined
   /// plan, then the search's, each with TV-LQR along it and then with the optimizer's own gains, and
   /// keeps the first that is robust; only then runs OptimizePlan on the refined plan, whose plan
