@@ -203,7 +203,7 @@ int main(int argc, char** argv) {
                  result.feedback_source, result.robustness.message, result.validation.max_torque_ratio, options.torque_headroom);
     }
     if (options.bracing_refinement && !use_baseline) {
-      const double after = s.plan_optimization_iterations > 0 ? s.plan_optimization_effort_before : result.trajectory.cost.effort;
+      const double after = s.refinement_effort_after;
       fmt::print(stderr, "  bracing refinement: {} braced candidates kept over {} contact phases, effort {:.4f} -> {:.4f} ({:+.1f} %) in {:.1f} s\n",
                  s.refinement_braced, s.refinement_phases, s.refinement_effort_before, after,
                  s.refinement_effort_before > 0 ? 100.0 * (after / s.refinement_effort_before - 1.0) : 0.0, s.refinement_seconds);

@@ -43,6 +43,7 @@ struct PlanStats {
   int refinement_phases = 0;          ///< bracing_refinement: contact phases of the search's plan
   int refinement_braced = 0;          ///< ... phase candidates kept (RefineBracing's braced_phases)
   double refinement_effort_before = 0.0;  ///< ... Σ dt‖u/u_lim‖² of the search's plan
+  double refinement_effort_after = 0.0;   ///< ... of the refined plan (kept only if robust)
   double refinement_seconds = 0.0;    ///< ... summed over every goal reach (fragile ones too)
   int plan_optimization_iterations = 0;   ///< plan_iterations: SCvx iterations run on the whole plan
   int plan_optimization_accepted = 0;     ///< ... steps accepted

@@ -334,6 +334,7 @@ std::string InsatPlanner::RefinePlan(PlanResult& result, const SegmentTarget& go
   stats.refinement_phases = refined.phases;
   stats.refinement_braced = refined.braced_phases;
   stats.refinement_effort_before = refined.effort_before;
+  stats.refinement_effort_after = refined.trajectory.cost.effort;
   stats.refinement_seconds += refined.seconds;  // summed over the goal reaches
   result.search_trajectory = std::move(result.trajectory);
   result.search_validation = std::move(result.validation);
@@ -390,7 +391,7 @@ OptimizationResult OptimizeWholePlan(std::shared_ptr<const Scenario> scenario, c
   return optimizer.OptimizeWarm(scenario->start(), warm, goal, stop);
 }
 
-void InsatPlanner::OptimizePlan(PlanResult& result, const SegmentTarget& goal, const StopCondition& stop, double effort_to_beat) {
+void InsatPlanner::OptimizePlan(PlanResult& result, const SegmentTarget& goal, const StopCondition& stop) {
   if (options_.plan_iterations == 0) return;
   OptimizationResult optimized = OptimizeWholePlan(scenario_, result.trajectory, goal, options_, stop);
   PlanStats& stats = result.stats;
@@ -400,7 +401,7 @@ void InsatPlanner::OptimizePlan(PlanResult& result, const SegmentTarget& goal, c
   stats.plan_optimization_effort_before = result.trajectory.cost.effort;
   stats.plan_optimization_seconds += optimized.stats.wall_seconds;  // summed over the goal reaches
   stats.plan_optimization_effort_after = optimized.feasible() ? optimized.trajectory.cost.effort : stats.plan_optimization_effort_before;
-  if (!optimized.feasible() || !(optimized.trajectory.cost.effort < effort_to_beat)) return;
+  if (!optimized.feasible() || !(optimized.trajectory.cost.effort < result.trajectory.cost.effort)) return;
   result.unoptimized_trajectory = std::move(result.trajectory);
   result.unoptimized_validation = std::move(result.validation);
   result.trajectory = std::move(optimized.trajectory);
@@ -454,33 +455,29 @@ bool InsatPlanner::MakeRobust(PlanResult& result, const SegmentTarget& goal, con
     keep(std::move(fragile));
     return false;
   }
-  // (2) SCvx on the plan (plan_iterations), from the plan it starts from in any case (the refined one),
-  // only now that a robust form exists: in every plan measured, SCvx's plan was robust only where one
-  // of these was (docs/BENCHMARKS.md, "Seventeenth session"), and each fragile goal reach would pay
-  // for its iterations. Its plan is kept where it is lower in effort and robust too.
-  if (!search_kept) result.trajectory.feedback = robust->law;  // SCvx starts from the robust policy
-  // (The search's plan, where it is the robust one, waits aside: SCvx's plan, robust by its iterate
-  // test, replaces it where it is lower in effort than that one.)
-  const double robust_effort = search_kept ? result.search_trajectory.cost.effort : result.trajectory.cost.effort;
-  OptimizePlan(result, goal, stop, robust_effort);
+  // (2) SCvx on the robust form (plan_iterations), only now that one exists: each fragile goal reach
+  // would pay for its iterations (docs/BENCHMARKS.md, "Seventeenth session"). Its plan, robust by its
+  // iterate test, replaces the robust form where it is lower in effort. (From the fragile refined plan,
+  // where the search's is the robust one, SCvx found no robust iterate on hyper9_tube_step and
+  // planar_ledge; from the search's, −6.7 % on hyper9_tube_step: "Eighteenth session".)
+  if (search_kept) {
+    note = "; the refined plan failed its perturbed replays, the search's plan is kept";
+    result.trajectory = std::move(result.search_trajectory);
+    result.validation = std::move(result.search_validation);
+  }
+  result.trajectory.feedback = robust->law;
+  OptimizePlan(result, goal, stop);
   if (!result.unoptimized_trajectory.x.empty()) {
     PlanVerdict v = judge(result.trajectory, "optimized");
     if (v.report.robust) {
       keep(std::move(v));
       return true;
     }
-    result.trajectory = std::move(result.unoptimized_trajectory);  // back to the form it started from
+    result.trajectory = std::move(result.unoptimized_trajectory);  // back to the robust form
     result.validation = std::move(result.unoptimized_validation);
     result.unoptimized_trajectory = Trajectory{};
     result.unoptimized_validation = ValidationReport{};
-    const char* kept = (search_kept || !refined) ? "search's" : "refined";
-    note = fmt::format("; the optimized plan failed its perturbed replays, the {} plan is kept", kept);
-  } else if (search_kept) {
-    note = "; the refined plan failed its perturbed replays, the search's plan is kept";
-  }
-  if (search_kept) {
-    result.trajectory = std::move(result.search_trajectory);
-    result.validation = std::move(result.search_validation);
+    note += "; the optimized plan failed its perturbed replays";
   }
   keep(std::move(*robust));
   return true;

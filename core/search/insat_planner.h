@@ -249,14 +249,13 @@ class InsatPlanner final : public Planner {
   /// skipped, or nothing.
   std::string RefinePlan(PlanResult& result, const SegmentTarget& goal, const StopCondition& stop);
   /// plan_iterations of SCvx (O_w, OptimizeWholePlan) on a solved result's whole plan; its plan replaces
-  /// the result's where its effort is below `effort_to_beat` (that of the robust form MakeRobust would
-  /// keep), the plan it started from then kept in unoptimized_trajectory.
-  void OptimizePlan(PlanResult& result, const SegmentTarget& goal, const StopCondition& stop, double effort_to_beat);
+  /// the result's where its effort is lower, the plan it started from then kept in unoptimized_trajectory.
+  void OptimizePlan(PlanResult& result, const SegmentTarget& goal, const StopCondition& stop);
   /// The feedback law and the perturbed closed-loop replays of a solved result: tries the refined
   /// plan, then the search's, each with TV-LQR along it and then with the optimizer's own gains, and
-  /// keeps the first that is robust; only then runs OptimizePlan on the refined plan, whose plan
-  /// replaces it where it is robust too. False: no form is robust (result.robustness says why; SCvx
-  /// did not run).
+  /// keeps the first that is robust; only then runs OptimizePlan on that robust form, whose plan
+  /// replaces it where it is lower in effort and robust too. False: no form is robust
+  /// (result.robustness says why; SCvx did not run).
   bool MakeRobust(PlanResult& result, const SegmentTarget& goal, const StopCondition& stop, std::string& note);
   /// The static path of one round (its search's statistics added to `stats`).
   StaticPath SearchStaticPath(const StaticPathRound& round, mjData& scratch, const StopCondition& stop, PlanStats& stats,

@@ -79,6 +79,7 @@ nlohmann::json PlanToJson(const PlanResult& result, const Scenario& scenario, co
                 {"refinement_phases", s.refinement_phases},
                 {"refinement_braced", s.refinement_braced},
                 {"refinement_effort_before", s.refinement_effort_before},
+                {"refinement_effort_after", s.refinement_effort_after},
                 {"refinement_seconds", s.refinement_seconds},
                 {"plan_optimization_iterations", s.plan_optimization_iterations},
                 {"plan_optimization_accepted", s.plan_optimization_accepted},
