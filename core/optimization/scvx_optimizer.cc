@@ -130,7 +130,7 @@ int ScvxOptimizer::HorizonIntervals(const Eigen::VectorXd& q_from, const Eigen::
   return std::max(1, static_cast<int>(std::ceil(duration / dynamics_.control_interval() - 1e-9)));
 }
 
-ScvxOptimizer::Seed ScvxOptimizer::ColdSeed(const State& from, const SegmentTarget& to, int intervals) {
+ScvxOptimizer::Seed ScvxOptimizer::ColdSeed(const State& from, const SegmentTarget& to, int intervals, double abandon_at) {
   // Quintic (minimum-jerk) interpolation from (q0, v0, a=0) to (q1, v1, a=0), then the hold.
   const int n = scenario().dof();
   const mjModel& m = dynamics_.model();
@@ -179,6 +179,11 @@ ScvxOptimizer::Seed ScvxOptimizer::ColdSeed(const State& from, const SegmentTarg
       if (braced.contacts > 0 && braced.message.empty()) seed.u[i] = braced.torque;
     }
     seed.peak_torque_ratio = std::max(seed.peak_torque_ratio, seed.u[i].cwiseAbs().cwiseQuotient(ulim).maxCoeff());
+    if (seed.peak_torque_ratio >= abandon_at) {
+      seed.abandoned = true;
+      seed.u.resize(i + 1);  // the knots computed
+      return seed;
+    }
     seed.u[i] = seed.u[i].cwiseMax(-ulim).cwiseMin(ulim);
     // u_fb = M(q) (ω² (q_ref − q) + 2ω (q̇_ref − q̇)): the full mass matrix, since a diagonal one
     // overestimates the inertia of coupled directions and makes the sampled PD oscillate.
@@ -208,7 +213,9 @@ OptimizationResult ScvxOptimizer::DoOptimize(const State& from, const WarmStart*
                                std::max(automatic, static_cast<int>(std::ceil(options_.max_duration / dynamics_.control_interval()))));
   const auto t_seeds = Clock::now();
   for (int intervals = automatic; intervals <= longest; intervals = static_cast<int>(std::ceil(factor * automatic - 1e-9))) {
-    Seed candidate = ColdSeed(from, to, intervals + to.hold_intervals);
+    // A candidate whose peak reaches the best one's cannot be chosen (nor fit: best_peak is above
+    // seed_torque_fraction, or the loop would have ended): its seed stops there.
+    Seed candidate = ColdSeed(from, to, intervals + to.hold_intervals, best_peak);
     const double peak = candidate.peak_torque_ratio;
     if (peak < best_peak) {
       best_peak = peak;
@@ -499,7 +506,7 @@ bool ScvxOptimizer::Solve::KeepIfBetter(ValidationReport v) {
   const bool lower = v.feasible && (!have_feasible_ || v.replay.cost.effort < best_validation_.replay.cost.effort);
   if (lower && o_.iterate_test_) {
     o_.iterate_test_(v);
-    if (!v.feasible) ++stats_.iterates_refused;
+    if (!v.feasible && stats_.iterations > 0) ++stats_.iterates_refused;  // SCvx's iterates, not the warm start
     if (kTrace) fmt::print(stderr, "    iterate test (effort {:.4f}): {}\n", v.replay.cost.effort, v.feasible ? "passed" : v.message);
   }
   if (lower && v.feasible) {

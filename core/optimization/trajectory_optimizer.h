@@ -33,7 +33,7 @@ struct OptimizerStats {
   int interval_rollouts = 0;   ///< single-interval rollouts spent in finite differences
   int qp_iterations = 0;       ///< QP solver iterations, summed
   int qp_fallbacks = 0;        ///< QPs the interior-point backend failed on, solved again by Ipopt
-  int iterates_refused = 0;    ///< validated iterates, lowest in effort so far, that the iterate test refused
+  int iterates_refused = 0;    ///< SCvx's validated iterates, lowest in effort so far, that the iterate test refused (not the warm start)
   double rollout_seconds = 0, linearize_seconds = 0, qp_seconds = 0, wall_seconds = 0;
   double seed_seconds = 0;          ///< building cold seeds (ScvxOptimizer::ColdSeed, the horizon choice's included)
   double qp_lock_wait_seconds = 0;  ///< of qp_seconds, waiting for Ipopt's process-wide lock

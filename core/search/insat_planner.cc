@@ -360,8 +360,8 @@ PlanVerdict JudgePlan(const std::shared_ptr<const Scenario>& scenario, ContactDy
   return first;
 }
 
-OptimizationResult OptimizeWholePlan(std::shared_ptr<const Scenario> scenario, const Trajectory& plan, const SegmentTarget& goal,
-                                     const InsatOptions& options, const StopCondition& stop) {
+WholePlanOptimization OptimizeWholePlan(std::shared_ptr<const Scenario> scenario, const Trajectory& plan, const SegmentTarget& goal,
+                                        const InsatOptions& options, const StopCondition& stop) {
   ScvxOptions polish = options.whole;  // the settings' (the edges' tolerances travel in their targets)
   polish.max_iterations = options.plan_iterations;
   polish.stop_at_first_feasible = false;  // the lowest-effort validated iterate, not the first
@@ -372,11 +372,15 @@ OptimizationResult OptimizeWholePlan(std::shared_ptr<const Scenario> scenario, c
   // the lowest iterate failed them and SCvx's plan was thrown away whole (docs/BENCHMARKS.md,
   // "Eighteenth session").
   const std::unique_ptr<ContactDynamics> free_space = MakeFreeSpaceDynamics(optimizer.dynamics());
+  WholePlanOptimization out;
   if (options.robustness.enabled) {
     optimizer.set_iterate_test([&](ValidationReport& v) {
       PlanVerdict verdict = JudgePlan(scenario, *free_space, v.replay, goal, options);
       if (verdict.report.robust) {
-        v.replay.feedback = std::move(verdict.law);  // the plan carries the law it is robust with
+        v.replay.feedback = verdict.law;  // the plan carries the law it is robust with
+        // Each iterate that passes becomes SCvx's best (the test runs only on a lower one), so the
+        // last verdict is the returned plan's.
+        out.verdict = std::move(verdict);
       } else {
         v.feasible = false;
         v.message = verdict.report.message;
@@ -388,12 +392,15 @@ OptimizationResult OptimizeWholePlan(std::shared_ptr<const Scenario> scenario, c
   warm.theta = plan.theta;
   warm.x = plan.x;
   warm.feedback = plan.feedback;
-  return optimizer.OptimizeWarm(scenario->start(), warm, goal, stop);
+  out.result = optimizer.OptimizeWarm(scenario->start(), warm, goal, stop);
+  if (!out.result.feasible()) out.verdict.reset();
+  return out;
 }
 
-void InsatPlanner::OptimizePlan(PlanResult& result, const SegmentTarget& goal, const StopCondition& stop) {
-  if (options_.plan_iterations == 0) return;
-  OptimizationResult optimized = OptimizeWholePlan(scenario_, result.trajectory, goal, options_, stop);
+std::optional<PlanVerdict> InsatPlanner::OptimizePlan(PlanResult& result, const SegmentTarget& goal, const StopCondition& stop) {
+  if (options_.plan_iterations == 0) return std::nullopt;
+  WholePlanOptimization whole = OptimizeWholePlan(scenario_, result.trajectory, goal, options_, stop);
+  OptimizationResult& optimized = whole.result;
   PlanStats& stats = result.stats;
   stats.plan_optimization_iterations = optimized.stats.iterations;
   stats.plan_optimization_accepted = optimized.stats.accepted;
@@ -401,11 +408,12 @@ void InsatPlanner::OptimizePlan(PlanResult& result, const SegmentTarget& goal, c
   stats.plan_optimization_effort_before = result.trajectory.cost.effort;
   stats.plan_optimization_seconds += optimized.stats.wall_seconds;  // summed over the goal reaches
   stats.plan_optimization_effort_after = optimized.feasible() ? optimized.trajectory.cost.effort : stats.plan_optimization_effort_before;
-  if (!optimized.feasible() || !(optimized.trajectory.cost.effort < result.trajectory.cost.effort)) return;
+  if (!optimized.feasible() || !(optimized.trajectory.cost.effort < result.trajectory.cost.effort)) return std::nullopt;
   result.unoptimized_trajectory = std::move(result.trajectory);
   result.unoptimized_validation = std::move(result.validation);
   result.trajectory = std::move(optimized.trajectory);
   result.validation = std::move(optimized.validation);
+  return std::move(whole.verdict);
 }
 
 bool InsatPlanner::MakeRobust(PlanResult& result, const SegmentTarget& goal, const StopCondition& stop, std::string& note) {
@@ -466,9 +474,11 @@ bool InsatPlanner::MakeRobust(PlanResult& result, const SegmentTarget& goal, con
     result.validation = std::move(result.search_validation);
   }
   result.trajectory.feedback = robust->law;
-  OptimizePlan(result, goal, stop);
+  std::optional<PlanVerdict> optimized = OptimizePlan(result, goal, stop);
   if (!result.unoptimized_trajectory.x.empty()) {
-    PlanVerdict v = judge(result.trajectory, "optimized");
+    // Judged already by SCvx's iterate test, with the law it carries (the same JudgePlan); judged
+    // here only where that test did not run (robustness off).
+    PlanVerdict v = optimized ? std::move(*optimized) : judge(result.trajectory, "optimized");
     if (v.report.robust) {
       keep(std::move(v));
       return true;

@@ -41,6 +41,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -219,6 +220,8 @@ struct StaticPathRound {
 /// coarse_lattice_factor is 1).
 std::vector<StaticPathRound> StaticPathRounds(const InsatOptions& options);
 
+struct PlanVerdict;
+
 class InsatPlanner final : public Planner {
  public:
   using ProgressCallback = Planner::ProgressCallback;
@@ -250,7 +253,8 @@ class InsatPlanner final : public Planner {
   std::string RefinePlan(PlanResult& result, const SegmentTarget& goal, const StopCondition& stop);
   /// plan_iterations of SCvx (O_w, OptimizeWholePlan) on a solved result's whole plan; its plan replaces
   /// the result's where its effort is lower, the plan it started from then kept in unoptimized_trajectory.
-  void OptimizePlan(PlanResult& result, const SegmentTarget& goal, const StopCondition& stop);
+  /// Returns the verdict of the perturbed replays on the plan that replaced it (its iterate test's), if any.
+  std::optional<PlanVerdict> OptimizePlan(PlanResult& result, const SegmentTarget& goal, const StopCondition& stop);
   /// The feedback law and the perturbed closed-loop replays of a solved result: tries the refined
   /// plan, then the search's, each with TV-LQR along it and then with the optimizer's own gains, and
   /// keeps the first that is robust; only then runs OptimizePlan on that robust form, whose plan
@@ -283,13 +287,21 @@ struct PlanVerdict {
 PlanVerdict JudgePlan(const std::shared_ptr<const Scenario>& scenario, ContactDynamics& free_space, const Trajectory& plan,
                       const SegmentTarget& goal, const InsatOptions& options);
 
+/// What OptimizeWholePlan gives: SCvx's result, and the verdict of the perturbed replays on its plan
+/// (the iterate test's: the plan carries its law). No verdict where InsatOptions::robustness is off
+/// or no iterate passed the test.
+struct WholePlanOptimization {
+  OptimizationResult result;
+  std::optional<PlanVerdict> verdict;
+};
+
 /// SCvx on a whole plan from the start to x^G (InsatPlanner's last step, InsatOptions::plan_iterations):
 /// O_w warm-started from the plan (its torques, virtual parameters, states and law), the iterate of
 /// lowest effort that is robust (JudgePlan, where InsatOptions::robustness is enabled) kept, with the law
 /// it is robust with.
 /// `options` resolved (InsatOptions::Resolved).
-OptimizationResult OptimizeWholePlan(std::shared_ptr<const Scenario> scenario, const Trajectory& plan, const SegmentTarget& goal,
-                                     const InsatOptions& options, const StopCondition& stop);
+WholePlanOptimization OptimizeWholePlan(std::shared_ptr<const Scenario> scenario, const Trajectory& plan, const SegmentTarget& goal,
+                                        const InsatOptions& options, const StopCondition& stop);
 
 /// Effort J_total of a trajectory (Eq. 8's effort term): Σ dt ‖u/u_lim‖².
 double EffortCost(const Trajectory& trajectory, const JointLimits& limits);

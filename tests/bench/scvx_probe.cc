@@ -53,6 +53,16 @@ ValidationReport ComputedTorqueDescent(const std::shared_ptr<const Scenario>& sc
   return ValidateTrajectory(dynamics, scenario->start(), u, {scenario->goal().q, scenario->goal().qd, hold});
 }
 
+// The input plan.json with its trajectory replaced by `trajectory`, written to `path` (nothing where
+// `path` is empty).
+void WriteReplacedPlan(const nlohmann::json& plan, const Trajectory& trajectory, const std::string& path) {
+  if (path.empty()) return;
+  nlohmann::json out = plan;
+  WriteTrajectoryJson(trajectory, out);
+  std::ofstream(path) << out.dump() << "\n";
+  fmt::print("wrote {}\n", path);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -324,17 +334,12 @@ int main(int argc, char** argv) {
       settings.whole.tracking_position_scale = tracking_scale;
       settings.whole.tracking_velocity_scale = 10.0 * tracking_scale;
     }
-    const OptimizationResult r = OptimizeWholePlan(scenario, before, to, settings, StopCondition::AfterSeconds(3600));
+    const OptimizationResult r = OptimizeWholePlan(scenario, before, to, settings, StopCondition::AfterSeconds(3600)).result;
     fmt::print("optimize {} ({} intervals, effort {:.4f}): {} SCvx its ({} accepted, {:.1f} s): {} effort {:.4f} ({:+.1f} %), max |u|/u_lim {:.3f} | {}\n",
                optimize_file, before.intervals(), before.cost.effort, r.stats.iterations, r.stats.accepted, r.stats.wall_seconds,
                r.feasible() ? "validated" : "NOT validated", r.trajectory.cost.effort,
                100.0 * (r.trajectory.cost.effort / before.cost.effort - 1.0), r.validation.max_torque_ratio, r.message);
-    if (!out_file.empty() && r.feasible()) {
-      nlohmann::json out = plan;
-      WriteTrajectoryJson(r.trajectory, out);
-      std::ofstream(out_file) << out.dump() << "\n";
-      fmt::print("wrote {}\n", out_file);
-    }
+    if (r.feasible()) WriteReplacedPlan(plan, r.trajectory, out_file);
     return r.feasible() ? 0 : 1;
   }
   ScvxOptions options;
@@ -512,12 +517,7 @@ int main(int argc, char** argv) {
     fmt::print("after {} SCvx its ({} accepted, {:.1f} s): {} effort {:.4f}, contact {:.2f}, max |u|/u_lim {:.3f} | {}\n",
                r.stats.iterations, r.stats.accepted, r.stats.wall_seconds, r.feasible() ? "validated" : "NOT validated",
                after.cost.effort, after.contact_fraction(), r.validation.max_torque_ratio, r.validation.message);
-    if (!out_file.empty() && r.feasible()) {  // the optimized plan: the input plan.json with its trajectory replaced
-      nlohmann::json out = plan;
-      WriteTrajectoryJson(after, out);
-      std::ofstream(out_file) << out.dump() << "\n";
-      fmt::print("wrote {}\n", out_file);
-    }
+    if (r.feasible()) WriteReplacedPlan(plan, after, out_file);
     return r.feasible() ? 0 : 1;
   }
   SegmentTarget target{scenario->goal().q, scenario->goal().qd, hold};
