@@ -3,6 +3,7 @@ add_executable(insat-inspect insat_inspect.cc)
 target_link_libraries(insat-inspect PRIVATE insat_core insat_workers fmt::fmt CLI11::CLI11)
 add_executable(insat-plan insat_plan.cc)
 target_link_libraries(insat-plan PRIVATE insat_core insat_workers fmt::fmt CLI11::CLI11)
+target_compile_definitions(insat-plan PRIVATE INSAT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 # The service clients (issue 5): the task client library, insat-client.
 add_library(insat_task_client task_client.cc)

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <csignal>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <memory>
 #include <sstream>
@@ -51,7 +52,10 @@ int main(int argc, char** argv) {
   std::string file, out, start_text, settings_file;
   int threads = 1;
   bool quiet = false;
-  app.add_option("scenario", file, "scenario MJCF file (configs/scenarios/*.xml)")->check(CLI::ExistingFile);
+  app.add_option("scenario", file,
+                 "scenario MJCF file, or a name found in --scenario-dir (planar_ledge: DIR/planar_ledge.xml)");
+  std::string scenario_dir = std::filesystem::path(INSAT_SOURCE_DIR) / "configs" / "scenarios";
+  app.add_option("--scenario-dir", scenario_dir, "where a scenario name that is not a file is looked up")->capture_default_str();
   app.add_option("--threads", threads, "worker threads K (the plan does not depend on K)")->check(CLI::Range(1, 256))->capture_default_str();
   app.add_option("--settings", settings_file,
                  "planner settings from FILE: a JSON object of KEY: VALUE, or a plan.json (its \"options\": plan with exactly "
@@ -95,7 +99,9 @@ int main(int argc, char** argv) {
 
   std::shared_ptr<const Scenario> scenario;
   try {
-    Scenario loaded = Scenario::Load(file);
+    const ScenarioLookup lookup = FindScenarioFile(file, {scenario_dir});
+    if (!lookup.file) throw std::invalid_argument(fmt::format("scenario '{}' not found (tried {})", file, lookup.Tried()));
+    Scenario loaded = Scenario::Load(*lookup.file);
     if (!start_text.empty()) {
       const std::vector<double> q = ParseVector(start_text, "--start");
       if (static_cast<int>(q.size()) != loaded.dof()) {

@@ -27,21 +27,11 @@ Eigen::VectorXd ToVector(const std::vector<double>& v) {
 }
 
 // A relative path is tried as given (the server's working directory), then in the scenario
-// directory, then there with ".xml" appended.
+// directory, then there with ".xml" appended (FindScenarioFile).
 std::filesystem::path ResolveScenario(const std::string& path, const std::filesystem::path& scenario_dir) {
-  namespace fs = std::filesystem;
-  std::vector<fs::path> candidates{fs::path(path)};
-  if (fs::path(path).is_relative() && !scenario_dir.empty()) {
-    candidates.push_back(scenario_dir / path);
-    candidates.push_back(scenario_dir / (path + ".xml"));
-  }
-  std::error_code ec;
-  for (const auto& c : candidates) {
-    if (fs::is_regular_file(c, ec)) return fs::weakly_canonical(c, ec);
-  }
-  std::string tried;
-  for (const auto& c : candidates) tried += (tried.empty() ? "" : ", ") + c.string();
-  throw TaskRejected(insat::plan_t::INVALID_REQUEST, fmt::format("scenario '{}' not found (tried {})", path, tried));
+  const ScenarioLookup lookup = FindScenarioFile(path, {scenario_dir});
+  if (lookup.file) return *lookup.file;
+  throw TaskRejected(insat::plan_t::INVALID_REQUEST, fmt::format("scenario '{}' not found (tried {})", path, lookup.Tried()));
 }
 
 nlohmann::json Row(const std::vector<double>& v) { return nlohmann::json(v); }

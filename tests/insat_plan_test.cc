@@ -242,3 +242,23 @@ TEST_CASE("insat-plan --settings plan.json plans with exactly the plan's setting
   CHECK_THAT(refused.log(), Catch::Contains("unknown setting 'waypoint_tolerence'"));
   std::filesystem::remove_all(dir);
 }
+
+TEST_CASE("insat-plan finds a scenario by name, as insat-client submit does, and names where it looked") {
+  const auto dir = std::filesystem::path(INSAT_BINARY_DIR) / "test-scratch" / fmt::format("insat-plan-name-{}", getpid());
+  std::filesystem::create_directories(dir);
+  const std::string exe = std::string(INSAT_BINARY_DIR) + "/client/insat-plan";
+  // A bare name is the scenario directory's NAME.xml (configs/scenarios by default): it loads and plans
+  // (stopped by a 1 s time limit here: exit 3).
+  test::ChildProcess named(exe, {"planar_ledge", "--time-limit", "1", "--quiet"}, (dir / "named.log").string());
+  REQUIRE(named.WaitExit(120.0));
+  INFO(named.log());
+  CHECK(named.exit_code() == 3);
+  CHECK_THAT(named.log(), Catch::Contains("planar_ledge (5 DoF)"));
+  // --scenario-dir moves the lookup; a name found nowhere is refused with every place tried.
+  test::ChildProcess missing(exe, {"planar_ledge", "--scenario-dir", dir.string()}, (dir / "missing.log").string());
+  REQUIRE(missing.WaitExit(30.0));
+  CHECK(missing.exit_code() == 1);
+  CHECK_THAT(missing.log(), Catch::Contains("scenario 'planar_ledge' not found (tried planar_ledge, "));
+  CHECK_THAT(missing.log(), Catch::Contains((dir / "planar_ledge.xml").string()));
+  std::filesystem::remove_all(dir);
+}

@@ -13,6 +13,8 @@
 #include <IpTNLP.hpp>
 #include <fmt/format.h>
 
+#include "core/qp/ipopt_lock.h"
+
 namespace insat {
 
 void CollocationOptions::Validate() const {
@@ -28,11 +30,6 @@ void CollocationOptions::Validate() const {
 }
 
 namespace {
-
-std::mutex& CollocationIpoptMutex() {
-  static std::mutex mutex;
-  return mutex;
-}
 
 constexpr double kIpoptInfinity = 2e19;
 // A bound of the transcription holds if |value| ≤ bound·(1 + slack): the bounds sit below the real
@@ -415,7 +412,7 @@ CollocationResult DirectCollocation::Solve(const CollocationProblem& pb, const C
   Ipopt::ApplicationReturnStatus status = Ipopt::Solve_Succeeded;
   int iterations = 0;
   if (pb.optimize) {
-    std::lock_guard<std::mutex> lock(CollocationIpoptMutex());
+    std::lock_guard<std::mutex> lock(IpoptLock());
     Ipopt::SmartPtr<Ipopt::IpoptApplication> app = IpoptApplicationFactory();
     auto& o = *app->Options();
     const char* print = std::getenv("INSAT_IPOPT_PRINT");

@@ -16,9 +16,9 @@
 // Gradients: ∂u_k/∂(q, v, a) by forward differences of mj_inverse (3N + 1 evaluations per knot),
 // chained through the finite-difference stencils. Hessian: Gauss–Newton of the effort (or L-BFGS).
 //
-// Threading: a DirectCollocation owns its model copy and mjData; use one per thread. Ipopt calls
-// are serialized by a mutex of this file (MUMPS is not thread-safe); that mutex is not the one of
-// core/qp/ipopt_qp_solver.cc, so do not run it beside IpoptQpSolver solves on other threads.
+// Threading: a DirectCollocation owns its model copy and mjData; use one per thread. Its Ipopt
+// solves hold the process's one Ipopt lock (core/qp/ipopt_lock.h: MUMPS is not thread-safe), the
+// same as IpoptQpSolver's.
 
 #include <memory>
 #include <string>

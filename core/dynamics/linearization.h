@@ -43,13 +43,7 @@ void LinearizeInterval(ContactDynamics& dynamics, const Eigen::VectorXd& x, cons
 
 /// Linearizes every interval i of a trajectory (states x_0..x_T, torques u_0..u_{T−1}) with the
 /// virtual forces off, each from `dynamics`' initial memory (meant for the free-space dynamics,
-/// which carry no contact memory and are smooth). From one MuJoCo step's Jacobians (A_s, B_s) at the
-/// interval's middle (S/2 substeps from x_i with u_i) by LinearizeInterval on a one-substep copy,
-/// composed over the interval's S substeps of constant torque: A = A_s^S, B = Σ_{k<S} A_s^k B_s —
-/// the interval's Jacobian to second order in its state's change, at (S/2 + 2N + N + 1)/S of the
-/// rollouts of differencing the whole interval (a seventh for the Gen3, S = 10). `out` gets T
-/// Jacobians (A and B; C has no columns, x_next is not computed, rollouts counts substeps); returns
-/// the interval rollouts spent (substep rollouts / S, rounded up).
+/// which carry no contact memory). `out` gets T Jacobians; returns the interval rollouts spent.
 int LinearizeAlong(ContactDynamics& dynamics, const std::vector<Eigen::VectorXd>& x, const std::vector<Eigen::VectorXd>& u,
                    const LinearizationOptions& options, std::vector<IntervalJacobians>& out);
 

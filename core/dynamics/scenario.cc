@@ -296,4 +296,31 @@ Scenario Scenario::WithStartGoal(const std::optional<State>& start, const std::o
   return s;
 }
 
+ScenarioLookup FindScenarioFile(const std::string& name, const std::vector<std::filesystem::path>& directories) {
+  namespace fs = std::filesystem;
+  ScenarioLookup lookup;
+  lookup.tried.push_back(fs::path(name));
+  if (fs::path(name).is_relative()) {
+    for (const fs::path& dir : directories) {
+      if (dir.empty()) continue;
+      lookup.tried.push_back(dir / name);
+      lookup.tried.push_back(dir / (name + ".xml"));
+    }
+  }
+  std::error_code ec;
+  for (const fs::path& candidate : lookup.tried) {
+    if (fs::is_regular_file(candidate, ec)) {
+      lookup.file = fs::weakly_canonical(candidate, ec);
+      break;
+    }
+  }
+  return lookup;
+}
+
+std::string ScenarioLookup::Tried() const {
+  std::string text;
+  for (const auto& c : tried) text += (text.empty() ? "" : ", ") + c.string();
+  return text;
+}
+
 }  // namespace insat

@@ -144,4 +144,15 @@ class Scenario {
   std::optional<int> payload_body_;
 };
 
+/// Where a scenario named on a command line or in a task is: `name` as given (relative to the working
+/// directory), then, for a relative name, in each of `directories` as given and with ".xml" appended
+/// ("planar_ledge" → DIR/planar_ledge.xml). `tried` lists every candidate, in order, for the message
+/// of a name that is nowhere.
+struct ScenarioLookup {
+  std::optional<std::filesystem::path> file;  ///< the first candidate that is a regular file
+  std::vector<std::filesystem::path> tried;
+  std::string Tried() const;                  ///< the candidates, comma-separated
+};
+ScenarioLookup FindScenarioFile(const std::string& name, const std::vector<std::filesystem::path>& directories);
+
 }  // namespace insat

@@ -10,6 +10,8 @@
 #include <IpTNLP.hpp>
 #include <fmt/format.h>
 
+#include "core/qp/ipopt_lock.h"
+
 namespace insat {
 
 QpSolution ConvexQpSolver::Solve(const ConvexQp& qp, const Eigen::VectorXd* initial) {
@@ -25,12 +27,12 @@ QpSolution ConvexQpSolver::Solve(const ConvexQp& qp, const Eigen::VectorXd* init
   return DoSolve(qp, initial);
 }
 
-namespace {
-
-std::mutex& IpoptMutex() {
+std::mutex& IpoptLock() {
   static std::mutex mutex;
   return mutex;
 }
+
+namespace {
 
 // The QP as an Ipopt TNLP. Indices are 0-based (C style).
 class QpTnlp final : public Ipopt::TNLP {
@@ -124,7 +126,7 @@ struct IpoptQpSolver::Impl {
 };
 
 IpoptQpSolver::IpoptQpSolver(const IpoptQpOptions& options) : impl_(std::make_unique<Impl>()) {
-  std::lock_guard<std::mutex> lock(IpoptMutex());
+  std::lock_guard<std::mutex> lock(IpoptLock());
   impl_->app = IpoptApplicationFactory();
   auto& o = *impl_->app->Options();
   o.SetIntegerValue("print_level", std::getenv("INSAT_IPOPT_PRINT") ? std::atoi(std::getenv("INSAT_IPOPT_PRINT")) : options.print_level);
@@ -141,14 +143,14 @@ IpoptQpSolver::IpoptQpSolver(const IpoptQpOptions& options) : impl_(std::make_un
 }
 
 IpoptQpSolver::~IpoptQpSolver() {
-  std::lock_guard<std::mutex> lock(IpoptMutex());
+  std::lock_guard<std::mutex> lock(IpoptLock());
   impl_.reset();
 }
 
 QpSolution IpoptQpSolver::DoSolve(const ConvexQp& qp, const Eigen::VectorXd* initial) {
   Ipopt::SmartPtr<QpTnlp> tnlp = new QpTnlp(qp, initial);
   const auto t0 = std::chrono::steady_clock::now();
-  std::unique_lock<std::mutex> lock(IpoptMutex());
+  std::unique_lock<std::mutex> lock(IpoptLock());
   lock_wait_seconds_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const Ipopt::ApplicationReturnStatus status = impl_->app->OptimizeTNLP(tnlp);
   int iterations = 0;

@@ -3,8 +3,9 @@
 // Jacobians and a constant (diagonal) Hessian, so it evaluates them once per solve.
 //
 // Threading: MUMPS, Ipopt's linear solver in Debian, is not thread-safe (shared Fortran module
-// state; coin-or/Ipopt#733). All IpoptQpSolver instances of a process therefore serialize their
-// Ipopt calls on one mutex; the time spent waiting is reported so its cost is visible.
+// state; coin-or/Ipopt#733). Every IpoptQpSolver of a process therefore serializes its Ipopt calls
+// on the process's one Ipopt lock (core/qp/ipopt_lock.h, shared with the baseline's collocation);
+// the time spent waiting is reported so its cost is visible.
 
 #include <memory>
 

@@ -3,9 +3,12 @@
 // limit, honest refusals where the task needs contact, the torque-limits-lifted mode reporting the
 // excess over the real limits, and every returned plan re-validated here.
 
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <mutex>
+#include <thread>
 
 #include <catch2/catch.hpp>
 
@@ -14,6 +17,8 @@
 #include "core/dynamics/contact_dynamics.h"
 #include "core/dynamics/mujoco_support.h"
 #include "core/optimization/trajectory_validator.h"
+#include "core/qp/ipopt_lock.h"
+#include "core/qp/ipopt_qp_solver.h"
 #include "test_paths.h"
 
 using namespace insat;
@@ -167,4 +172,56 @@ TEST_CASE("collocation: inverse dynamics at rest is the gravity torque, and opti
   BaselineOptions bo;
   bo.torque_limit_scale = -1.0;
   CHECK_THROWS_AS(BaselinePlanner(scenario, bo), std::invalid_argument);
+}
+
+TEST_CASE("collocation and the Ipopt QP solver hold the process's one Ipopt lock (MUMPS is not thread-safe)") {
+  // While this thread holds IpoptLock(), neither a collocation solve nor an Ipopt QP solver on other
+  // threads may run Ipopt; both finish once it is released. (Each had its own mutex before, so a
+  // baseline solve and an SCvx QP fallback could run MUMPS at once.)
+  auto scenario = Load("gen3_cabinets_freespace");
+  CollocationProblem problem;
+  problem.start = scenario->start();
+  problem.goal = scenario->start().q;
+  problem.goal[0] += 0.05;
+  problem.dt = 0.05;
+  for (int k = 0; k <= 6; ++k) {
+    problem.initial.push_back(k < 5 ? Eigen::VectorXd(scenario->start().q + (problem.goal - scenario->start().q) * (k / 5.0))
+                                    : problem.goal);
+  }
+  CollocationOptions options;
+  options.max_iterations = 5;
+  ConvexQp qp;  // min (z − 1)², 0 ≤ z ≤ 3
+  qp.hessian_diagonal = Eigen::VectorXd::Constant(1, 2.0);
+  qp.gradient = Eigen::VectorXd::Constant(1, -2.0);
+  qp.lower = Eigen::VectorXd::Zero(1);
+  qp.upper = Eigen::VectorXd::Constant(1, 3.0);
+  qp.constraint_lower.resize(0);
+  qp.constraint_upper.resize(0);
+
+  std::atomic<bool> collocation_done{false}, qp_done{false};
+  CollocationResult collocated;
+  QpSolution solved;
+  std::unique_lock<std::mutex> held(IpoptLock());
+  std::thread collocation_thread([&] {
+    DirectCollocation collocation(scenario);
+    collocated = collocation.Solve(problem, options);
+    collocation_done = true;
+  });
+  std::thread qp_thread([&] {
+    IpoptQpSolver solver;
+    solved = solver.Solve(qp);
+    qp_done = true;
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  CHECK_FALSE(collocation_done);
+  CHECK_FALSE(qp_done);
+  held.unlock();
+  collocation_thread.join();
+  qp_thread.join();
+  CHECK(collocation_done);
+  CHECK(qp_done);
+  CHECK(collocated.iterations > 0);
+  CHECK(collocated.u.size() == 6);
+  CHECK(solved.status == QpStatus::kSolved);
+  CHECK(solved.z[0] == Approx(1.0).margin(1e-6));
 }

@@ -108,33 +108,20 @@ TEST_CASE("free-space dynamics and linearization along a trajectory", "[lineariz
   const RolloutResult without = Rollout(*free, f.x, u);
   CHECK((with_table.x.back() - without.x.back()).cwiseAbs().maxCoeff() > 1e-3);
 
-  // LinearizeAlong composes one substep's Jacobian, taken at the interval's middle, over the interval:
-  // it matches the whole interval differenced (LinearizeInterval from the initial memory, virtual
-  // forces off) to second order in the state's change over the interval (the arm falls freely here,
-  // up to 3 rad/s: 0.56 % on A; at the interval's start it is 4.8 %), at a fraction of its rollouts.
+  // LinearizeAlong is LinearizeInterval at every interval from the initial memory, virtual forces off.
   std::vector<IntervalJacobians> along;
   const int rollouts = LinearizeAlong(*free, without.x, u, {}, along);
   REQUIRE(along.size() == u.size());
-  int whole_rollouts = 0;
-  double worst_a = 0.0, worst_b = 0.0;
+  int expected = 0;
   const std::vector<VirtualContactParameters> off(static_cast<size_t>(free->num_pairs()));
   for (size_t i = 0; i < u.size(); ++i) {
-    IntervalJacobians whole;
-    LinearizeInterval(*free, without.x[i], u[i], off, free->InitialMemory(), {}, whole);
-    worst_a = std::max(worst_a, (along[i].A - whole.A).norm() / whole.A.norm());
-    worst_b = std::max(worst_b, (along[i].B - whole.B).norm() / whole.B.norm());
-    whole_rollouts += whole.rollouts;
+    IntervalJacobians one;
+    LinearizeInterval(*free, without.x[i], u[i], off, free->InitialMemory(), {}, one);
+    CHECK(along[i].A == one.A);
+    CHECK(along[i].B == one.B);
+    expected += one.rollouts;
   }
-  INFO("relative differences to the whole interval differenced: A " << worst_a << ", B " << worst_b);
-  CHECK(worst_a < 0.01);
-  CHECK(worst_b < 0.01);
-  CHECK(worst_a > 0.0);  // a different computation, not the same one
-  const int substeps = free->options().substeps;
-  int substep_rollouts = 0;
-  for (const IntervalJacobians& J : along) substep_rollouts += J.rollouts;
-  CHECK(substep_rollouts == static_cast<int>(u.size()) * (substeps / 2 + 4 + 2 + 1));  // to the middle, then N = 2 joints
-  CHECK(rollouts == (substep_rollouts + substeps - 1) / substeps);
-  CHECK(rollouts * 3 < whole_rollouts);
+  CHECK(rollouts == expected);
   const std::vector<Eigen::MatrixXd> K = TrackingGains(along, 0.01, 0.1, f.scenario->limits().torque);
   REQUIRE(K.size() == u.size());
   CHECK(K.front().rows() == 2);
