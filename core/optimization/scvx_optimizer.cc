@@ -180,7 +180,6 @@ ScvxOptimizer::Seed ScvxOptimizer::ColdSeed(const State& from, const SegmentTarg
     }
     seed.peak_torque_ratio = std::max(seed.peak_torque_ratio, seed.u[i].cwiseAbs().cwiseQuotient(ulim).maxCoeff());
     if (seed.peak_torque_ratio >= abandon_at) {
-      seed.abandoned = true;
       seed.u.resize(i + 1);  // the knots computed
       return seed;
     }

@@ -172,10 +172,9 @@ class ScvxOptimizer final : public TrajectoryOptimizer {
     std::vector<Eigen::VectorXd> x_ref;  ///< T+1 reference states
     std::vector<Eigen::MatrixXd> gains;  ///< T gains K_i (u_i += K_i (x_i − x_ref,i))
     double peak_torque_ratio = 0.0;      ///< max |u_ff|/u_lim before clamping (> 1: too fast)
-    bool abandoned = false;              ///< stopped at the first knot whose peak reached abandon_at
   };
   /// `abandon_at`: stop at the first knot whose peak_torque_ratio reaches it (the seed is then
-  /// incomplete and `abandoned`): a horizon candidate that cannot beat the best one so far.
+  /// incomplete, its u cut after that knot): a horizon candidate that cannot beat the best one so far.
   Seed ColdSeed(const State& from, const SegmentTarget& to, int intervals,
                 double abandon_at = std::numeric_limits<double>::infinity());
 

@@ -154,12 +154,12 @@ int main(int argc, char** argv) {
   app.add_option("--torque-step-limit", torque_step_limit, "ValidationOptions::torque_step_limit (default: the option's)");
   app.add_option("--refine-passes", refine_passes, "with --refine-bracing: BracingRefinementOptions::passes (default: the option's)");
   std::string out_file;
-  app.add_option("--out", out_file, "with --refine-bracing or --refine-plan: write the refined or optimized plan (the input plan.json with its trajectory replaced)");
+  app.add_option("--out", out_file, "with --refine-bracing, --refine-plan or --optimize-plan: write the refined or optimized plan (the input plan.json with its trajectory replaced)");
   std::string optimize_file;
   app.add_option("--optimize-plan", optimize_file,
                  "SCvx on a whole plan.json exactly as the planner's last step runs it (OptimizeWholePlan with the default "
-                 "settings: its states, law and virtual parameters as the warm start, the lowest friction of the perturbed "
-                 "replays); with --out, write the optimized plan");
+                 "settings: its states, law and virtual parameters as the warm start, each lower iterate kept only if robust "
+                 "under the perturbed replays); with --out, write the optimized plan");
   std::string robustness_file;
   app.add_option("--robustness", robustness_file,
                  "instead of optimizing: plan.json's torques open loop, its feedback law (if it has one) and a TV-LQR law "
