@@ -1,9 +1,11 @@
 # insat_service: what server and clients share (channel names, message conversions, the task
-# client with its resubmission protocol); insat-server: the long-running planning service.
+# client with its resubmission protocol, the service and its journal); insat-server: the long-running planning service.
+find_package(SQLite3 REQUIRED)
 add_library(insat_service channels.cc messages.cc)
-target_link_libraries(insat_service PUBLIC insat_core insat_workers insat_lcmtypes fmt::fmt nlohmann_json::nlohmann_json)
+target_link_libraries(insat_service PUBLIC insat_core insat_workers insat_lcmtypes fmt::fmt nlohmann_json::nlohmann_json
+                      PRIVATE SQLite::SQLite3)
 target_include_directories(insat_service PUBLIC ${PROJECT_SOURCE_DIR})
-target_sources(insat_service PRIVATE planning_service.cc)
+target_sources(insat_service PRIVATE planning_service.cc task_journal.cc)
 
 add_executable(insat-server insat_server.cc)
 target_link_libraries(insat-server PRIVATE insat_service CLI11::CLI11)

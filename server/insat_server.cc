@@ -1,7 +1,8 @@
 // insat-server: the long-running planning service. LCM tasks in, a bounded FIFO queue, the
 // multithreaded INSAT planner, progress (≥ 2 Hz), final plans and a 1 Hz heartbeat out.
 // Channels and fields: docs/messages.md. SIGINT/SIGTERM stop it within 2 s: the running task is
-// cancelled and every queued task is answered with a cancelled plan.
+// cancelled and every queued task is answered with a cancelled plan. Killed (SIGKILL, power loss),
+// it answers on restart from its journal every task it had taken (--journal, server/task_journal.h).
 
 #include <atomic>
 #include <csignal>
@@ -46,6 +47,13 @@ int main(int argc, char** argv) {
   app.add_option("--settings", settings_file,
                  "the server's default planner settings from FILE (a JSON object of KEY: VALUE, docs/settings.md, or a "
                  "plan.json: its \"options\"); a task's own settings apply over them; --time-limit overrides the file's");
+  std::string journal = DefaultJournalPath().string();
+  bool no_journal = false;
+  app.add_option("--journal", journal,
+                 "the durable journal of taken tasks and final plans (SQLite; docs/messages.md \"Journal\"): after a "
+                 "crash or SIGKILL the server answers every task it had taken")
+      ->capture_default_str();
+  app.add_flag("--no-journal", no_journal, "keep the queue in memory only (a killed server loses its queued tasks)");
   app.add_flag("--quiet", quiet, "no log lines");
   CLI11_PARSE(app, argc, argv);
   if (!settings_file.empty()) {
@@ -60,6 +68,13 @@ int main(int argc, char** argv) {
     }
   }
   options.defaults.max_threads = threads;
+  if (!no_journal) {
+    if (journal.empty()) {
+      fmt::print(stderr, "insat-server: no journal file (neither XDG_STATE_HOME nor HOME is set): give --journal FILE or --no-journal\n");
+      return 1;
+    }
+    options.journal = journal;
+  }
   options.verbose = !quiet;
 
   std::signal(SIGINT, OnSignal);

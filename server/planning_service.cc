@@ -32,6 +32,10 @@ PlanningService::PlanningService(ServiceOptions options)
     : options_(std::move(options)), lcm_(WithReceiveBuffer(options_.lcm_url)), drop_rng_(options_.drop_seed) {
   options_.Validate();
   if (!lcm_.good()) throw std::runtime_error("cannot open LCM at '" + options_.lcm_url + "'");
+  if (!options_.journal.empty()) {
+    journal_ = std::make_unique<TaskJournal>(options_.journal);  // throws on a file it must refuse
+    Recover();
+  }
   const Channels& c = options_.channels;
   lcm_.subscribe(c.task, &PlanningService::OnTask, this);
   lcm_.subscribe(c.cancel, &PlanningService::OnCancel, this);
@@ -109,11 +113,72 @@ std::shared_ptr<insat::plan_t> PlanningService::FinishLocked(const std::string& 
   r.plan = kept;
   finished_order_.push_back(task_id);
   ++plans_published_;
+  if (journal_) {
+    try {
+      journal_->Finished(task_id, *kept);
+    } catch (const std::exception& e) {  // the plan still goes out; after a restart the task is planned again
+      Log("{}", e.what());
+    }
+  }
+  ForgetOldPlansLocked();
+  return kept;
+}
+
+void PlanningService::ForgetOldPlansLocked() {
   while (static_cast<int>(finished_order_.size()) > options_.keep_plans) {
+    if (journal_) {
+      try {
+        journal_->Forget(finished_order_.front());
+      } catch (const std::exception& e) {
+        Log("{}", e.what());
+      }
+    }
     records_.erase(finished_order_.front());
     finished_order_.pop_front();
   }
-  return kept;
+}
+
+void PlanningService::Recover() {
+  const std::vector<TaskJournal::Entry> entries = journal_->Load();
+  int finished = 0, requeued = 0, unplannable = 0;
+  std::lock_guard lock(mutex_);
+  for (const TaskJournal::Entry& e : entries) {
+    if (e.plan) {
+      Record& r = records_[e.task_id];
+      r.state = TaskState::kFinished;
+      r.taken = e.taken;
+      r.plan = std::make_shared<insat::plan_t>(*e.plan);
+      finished_order_.push_back(e.task_id);
+      ++finished;
+      continue;
+    }
+    // Taken but not finished: the server stopped without answering it (SIGKILL, power loss).
+    std::string why;
+    std::int8_t status = insat::plan_t::INTERNAL_ERROR;
+    try {
+      auto prepared = std::make_shared<PreparedTask>(PrepareTask(e.task, options_.defaults, scenarios_));
+      Record& r = records_[e.task_id];
+      r.taken = true;
+      r.state = TaskState::kQueued;
+      r.task = std::move(prepared);
+      r.accepted = Clock::now();
+      queue_.push_back(e.task_id);
+      ++requeued;
+      continue;
+    } catch (const TaskRejected& ex) {
+      why = ex.what();
+      status = ex.status();
+    } catch (const std::exception& ex) {
+      why = fmt::format("internal error preparing the task: {}", ex.what());
+    }
+    records_[e.task_id].taken = false;
+    FinishLocked(e.task_id, ErrorPlanMessage(e.task_id, status, "after a server restart: " + why));
+    ++unplannable;
+  }
+  ForgetOldPlansLocked();
+  Log("journal {}: {} finished task(s) kept, {} taken but unfinished task(s) queued to be planned again{}",
+      journal_->path().string(), finished, requeued,
+      unplannable > 0 ? fmt::format(", {} no longer plannable (answered with why)", unplannable) : std::string());
 }
 
 void PlanningService::OnTask(const lcm::ReceiveBuffer* buffer, const std::string& channel) {
@@ -174,6 +239,23 @@ void PlanningService::OnTask(const lcm::ReceiveBuffer* buffer, const std::string
     error_plan = std::make_shared<insat::plan_t>(ErrorPlanMessage(task.task_id, insat::plan_t::INTERNAL_ERROR, reason));
   }
 
+  // On disk before the ack: a task acknowledged as taken survives a crash of the server.
+  if (!error_plan && journal_) {
+    try {
+      journal_->Accepted(task, /*taken=*/true);
+    } catch (const std::exception& e) {
+      lock.lock();
+      --tasks_received_;
+      ++refused_;
+      const std::string why = fmt::format("{}: not taken, resubmit later", e.what());
+      insat::ack_t ack = MakeAck(task.task_id, insat::ack_t::TASK, false, why);
+      ack.state = insat::ack_t::REFUSED;
+      lock.unlock();
+      Log("task '{}' refused: {}", task.task_id, why);
+      Publish(options_.channels.ack, ack, true);
+      return;
+    }
+  }
   lock.lock();
   if (error_plan) {
     if (task.task_id.empty()) {  // cannot be kept under a key; answer once
@@ -182,6 +264,13 @@ void PlanningService::OnTask(const lcm::ReceiveBuffer* buffer, const std::string
       Log("task without id answered: {}", reason);
       Publish(options_.channels.plan, *error_plan, true);
       return;
+    }
+    if (journal_) {
+      try {
+        journal_->Accepted(task, /*taken=*/false);
+      } catch (const std::exception& e) {  // answered all the same; not kept across a restart
+        Log("{}", e.what());
+      }
     }
     auto plan = FinishLocked(task.task_id, *error_plan);
     insat::ack_t ack = MakeAck(task.task_id, insat::ack_t::TASK, false, reason);

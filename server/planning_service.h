@@ -18,6 +18,10 @@
 //  - a message that does not decode (another type, garbage) is answered with a plan of status
 //    INVALID_REQUEST and an empty task_id; the service keeps serving.
 //  - Stop(): the running task is cancelled and every queued task is answered with a CANCELLED plan.
+//  - with a journal (ServiceOptions::journal, server/task_journal.h) every taken task is on disk before
+//    its ack goes out, and every final plan before it is published; a service started on a journal
+//    answers from it: its finished tasks keep their plans (resubmissions are duplicates), its queued
+//    and running ones (the server was killed) are planned again, in the order they were taken.
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
@@ -38,6 +42,7 @@
 #include "insat/server_status_t.hpp"
 #include "server/channels.h"
 #include "server/messages.h"
+#include "server/task_journal.h"
 #include "workers/thread_pool.h"
 
 namespace insat::service {
@@ -57,6 +62,9 @@ struct ServiceOptions {
   /// cancel and plan-request messages, and of published acks and plans, pseudo-randomly.
   double drop_incoming = 0.0, drop_outgoing = 0.0;
   std::uint32_t drop_seed = 1;
+  /// The durable journal of taken tasks and final plans (server/task_journal.h); empty: none (the
+  /// queue lives in memory only). insat-server's default: DefaultJournalPath().
+  std::filesystem::path journal;
   void Validate() const;
 };
 
@@ -97,9 +105,13 @@ class PlanningService {
   bool Decode(const lcm::ReceiveBuffer* buffer, const std::string& channel, const char* type, Message& message);
   void PlanningLoop();
   void Stop();
+  /// Before serving: the journal's tasks back in records_ and queue_ (see the protocol above).
+  void Recover();
 
   // With mutex_ held: finish a task with its final plan (kept, counted) and return it to publish.
   std::shared_ptr<insat::plan_t> FinishLocked(const std::string& task_id, insat::plan_t plan);
+  // With mutex_ held: only the last keep_plans final plans are kept (and journaled).
+  void ForgetOldPlansLocked();
   int QueuePositionLocked(const std::string& task_id) const;
   std::int8_t AckStateLocked(const std::string& task_id) const;
   insat::ack_t MakeAck(const std::string& task_id, std::int8_t request, bool accepted, const std::string& reason);
@@ -113,6 +125,7 @@ class PlanningService {
   void Log(fmt::format_string<Args...> format, Args&&... args);
 
   ServiceOptions options_;
+  std::unique_ptr<TaskJournal> journal_;  // null: none
   lcm::LCM lcm_;
   const std::chrono::steady_clock::time_point started_ = std::chrono::steady_clock::now();
 

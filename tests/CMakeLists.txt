@@ -48,7 +48,8 @@ target_link_libraries(robot_bridge_test PRIVATE insat_robot)
 
 # Integration tests of the planning service: real processes over loopback LCM.
 insat_add_test(service_test)
-target_link_libraries(service_test PRIVATE insat_task_client)
+find_package(SQLite3 REQUIRED)
+target_link_libraries(service_test PRIVATE insat_task_client SQLite::SQLite3)
 target_compile_definitions(service_test PRIVATE INSAT_BINARY_DIR="${PROJECT_BINARY_DIR}")
 add_dependencies(service_test insat-server insat-client insat-bridge)
 target_link_libraries(robot_bridge_test PRIVATE insat_lcmtypes nlohmann_json::nlohmann_json)

@@ -3,6 +3,8 @@
 // prefix so that tests can run in parallel. Every process a test starts is stopped by ChildProcess.
 #include <catch2/catch.hpp>
 
+#include <signal.h>
+#include <sqlite3.h>
 #include <unistd.h>
 
 #include <cmath>
@@ -28,6 +30,7 @@
 #include "insat/progress_t.hpp"
 #include "insat/server_status_t.hpp"
 #include "server/messages.h"
+#include "server/task_journal.h"
 #include "test_paths.h"
 
 using namespace insat;
@@ -76,14 +79,27 @@ task_t LongTask(const std::string& id) {
   return t;
 }
 
+// A journal file of its own (removed if an earlier run left it).
+std::filesystem::path FreshJournal() {
+  static int count = 0;
+  const std::filesystem::path path = ScratchDir() / fmt::format("journal-{}.sqlite", ++count);
+  for (const char* suffix : {"", "-wal", "-shm"}) std::filesystem::remove(path.string() + suffix);
+  return path;
+}
+
 struct Server {
   Network net;
+  std::filesystem::path journal;
   std::unique_ptr<test::ChildProcess> process;
-  explicit Server(const std::vector<std::string>& extra = {}) {
-    std::vector<std::string> args{"--lcm-url", net.url, "--channel-prefix", net.prefix, "--threads", "2"};
+  // With a fresh journal of its own, or `journal_file` (a restart on an earlier server's journal).
+  explicit Server(const std::vector<std::string>& extra = {}, std::filesystem::path journal_file = {})
+      : journal(journal_file.empty() ? FreshJournal() : std::move(journal_file)) {
+    static int count = 0;
+    std::vector<std::string> args{"--lcm-url", net.url, "--channel-prefix", net.prefix, "--threads", "2",
+                                  "--journal", journal.string()};
     args.insert(args.end(), extra.begin(), extra.end());
     process = std::make_unique<test::ChildProcess>(Binary("server/insat-server"), args,
-                                                   (ScratchDir() / "server.log").string());
+                                                   (ScratchDir() / fmt::format("server-{}.log", ++count)).string());
   }
   ClientOptions client_options() const {
     ClientOptions o;
@@ -580,4 +596,120 @@ TEST_CASE("a session recorded with lcm-logger decodes with the generated types")
   CHECK(rc == 0);
   CHECK_THAT(java_out.str(), Catch::Contains(ch.plan + " insat.plan_t decoded " + std::to_string(decoded[ch.plan])));
   CHECK_THAT(java_out.str(), Catch::Contains(ch.task + " insat.task_t decoded " + std::to_string(decoded[ch.task])));
+}
+
+TEST_CASE("the journal keeps taken tasks and final plans, in order, and forgets what it is told to") {
+  const std::filesystem::path path = FreshJournal();
+  {
+    TaskJournal journal(path);
+    CHECK(journal.Load().empty());
+    journal.Accepted(TrivialTask("a"), true);
+    journal.Accepted(TrivialTask("b"), false);
+    journal.Accepted(TrivialTask("c"), true);
+    journal.Finished("b", ErrorPlanMessage("b", plan_t::INVALID_REQUEST, "why b"));
+    journal.Finished("a", ErrorPlanMessage("a", plan_t::CANCELLED, "why a"));
+    journal.Accepted(TrivialTask("d"), true);
+    journal.Forget("c");
+  }
+  TaskJournal reopened(path);  // what a restarted server reads
+  const std::vector<TaskJournal::Entry> entries = reopened.Load();
+  REQUIRE(entries.size() == 3);
+  CHECK(entries[0].task_id == "a");
+  CHECK(entries[0].taken);
+  REQUIRE(entries[0].plan);
+  CHECK(entries[0].plan->status == int(plan_t::CANCELLED));
+  CHECK(entries[0].plan->message == "why a");
+  CHECK(entries[0].task.start_q == TrivialTask("a").start_q);
+  CHECK(entries[1].task_id == "b");
+  CHECK_FALSE(entries[1].taken);
+  REQUIRE(entries[1].plan);
+  CHECK(entries[1].plan->status == int(plan_t::INVALID_REQUEST));
+  CHECK(entries[2].task_id == "d");
+  CHECK_FALSE(entries[2].plan);
+}
+
+TEST_CASE("a file that is not an insat-server journal is refused with what is wrong") {
+  auto refused = [](const std::filesystem::path& path, const std::string& expected) {
+    INFO(path.string());
+    try {
+      TaskJournal journal(path);
+      FAIL("opened");
+    } catch (const std::runtime_error& e) {
+      CHECK_THAT(e.what(), Catch::Contains(expected));
+      CHECK_THAT(e.what(), Catch::Contains(path.string()));
+    }
+  };
+  const std::filesystem::path garbage = FreshJournal();
+  std::ofstream(garbage) << std::string(4096, 'x');
+  refused(garbage, "not a readable SQLite database");
+
+  auto with_sqlite = [](const std::filesystem::path& path, const char* sql) {
+    sqlite3* db = nullptr;
+    REQUIRE(sqlite3_open(path.c_str(), &db) == SQLITE_OK);
+    CHECK(sqlite3_exec(db, sql, nullptr, nullptr, nullptr) == SQLITE_OK);
+    sqlite3_close(db);
+  };
+  const std::filesystem::path other = FreshJournal();
+  with_sqlite(other, "CREATE TABLE notes (text TEXT)");
+  refused(other, "another program");
+
+  const std::filesystem::path newer = FreshJournal();
+  { TaskJournal journal(newer); }
+  with_sqlite(newer, "PRAGMA user_version = 99");
+  refused(newer, "format version 99");
+
+  // insat-server exits with the reason instead of serving without its journal.
+  const int rc = test::RunProgram(Binary("server/insat-server"), {"--journal", garbage.string(), "--quiet"},
+                                  (ScratchDir() / "refused.log").string(), 20.0);
+  CHECK(rc == 1);
+  std::ifstream log(ScratchDir() / "refused.log");
+  const std::string text((std::istreambuf_iterator<char>(log)), std::istreambuf_iterator<char>());
+  CHECK_THAT(text, Catch::Contains("not a readable SQLite database"));
+}
+
+TEST_CASE("a server killed while planning answers every task it had taken after its restart, none planned twice") {
+  auto server = std::make_unique<Server>();
+  const std::filesystem::path journal = server->journal;
+  TaskClient client(server->client_options());
+  WaitForServer(client, *server);
+  std::vector<std::string> ids;
+  for (int i = 0; i < 10; ++i) {
+    ids.push_back(fmt::format("killed-{:02d}", i));
+    task_t task = TrivialTask(ids.back());
+    if (i == 2) {  // the third runs for seconds: the server is killed while it plans
+      task = LongTask(ids.back());
+      task.settings = R"({"time_limit": 5})";
+    }
+    client.Submit(task);
+  }
+  for (const auto& id : ids) REQUIRE(client.WaitForAck(id, 10.0));
+  REQUIRE(client.WaitForPlan(ids[0], 60.0));
+  REQUIRE(client.WaitForPlan(ids[1], 60.0));
+  REQUIRE(WaitForProgress(client, ids[2], 20.0));
+  const plan_t first_plan = *client.tracked(ids[0]).plan;
+  server->process->Signal(SIGKILL);
+  REQUIRE(server->process->WaitExit(5.0));
+  for (size_t i = 2; i < ids.size(); ++i) CHECK_FALSE(client.tracked(ids[i]).plan);
+
+  server = std::make_unique<Server>(std::vector<std::string>{}, journal);  // the same journal, network and channels
+  REQUIRE(client.WaitForAll(120.0));
+  client.Pump(0.5);
+  INFO(server->process->log());
+  CHECK_THAT(server->process->log(), Catch::Contains("2 finished task(s) kept, 8 taken but unfinished task(s) queued"));
+  for (size_t i = 0; i < ids.size(); ++i) {
+    INFO(ids[i]);
+    const TrackedTask& t = client.tracked(ids[i]);
+    REQUIRE(t.plan);
+    CHECK(t.plan->status == int(i == 2 ? plan_t::TIMEOUT : plan_t::SOLVED));
+  }
+  // The finished ones keep their plan (the same message, not planned again) ...
+  const std::optional<plan_t> kept = client.FetchPlan(ids[0], 10.0);
+  REQUIRE(kept);
+  CHECK(kept->utime == first_plan.utime);
+  CHECK(kept->planning_time == first_plan.planning_time);
+  // ... and each of the other 8 was planned exactly once, by the restarted server.
+  const auto status = client.WaitForStatus(3.0);
+  REQUIRE(status);
+  CHECK(status->tasks_planned == 8);
+  CHECK(status->plans_published == 8);
 }
