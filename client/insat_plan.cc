@@ -210,9 +210,12 @@ int main(int argc, char** argv) {
     }
     if (options.bracing_refinement && !use_baseline) {
       const double after = s.refinement_effort_after;
-      fmt::print(stderr, "  bracing refinement: {} braced candidates kept over {} contact phases, effort {:.4f} -> {:.4f} ({:+.1f} %) in {:.1f} s\n",
+      fmt::print(stderr, "  bracing refinement: {} braced candidates kept over {} contact phases, effort {:.4f} -> {:.4f} ({:+.1f} %) in {:.1f} s{}\n",
                  s.refinement_braced, s.refinement_phases, s.refinement_effort_before, after,
-                 s.refinement_effort_before > 0 ? 100.0 * (after / s.refinement_effort_before - 1.0) : 0.0, s.refinement_seconds);
+                 s.refinement_effort_before > 0 ? 100.0 * (after / s.refinement_effort_before - 1.0) : 0.0, s.refinement_seconds,
+                 s.refinement_candidates_refused > 0
+                     ? fmt::format(" ({} candidates refused by their perturbed replays)", s.refinement_candidates_refused)
+                     : std::string());
     }
     if (s.plan_optimization_iterations > 0 && !use_baseline) {
       const double before = s.plan_optimization_effort_before, after = s.plan_optimization_effort_after;

@@ -84,6 +84,7 @@ class ContactDynamics {
   const Scenario& scenario() const { return *scenario_; }
   const std::shared_ptr<const Scenario>& shared_scenario() const { return scenario_; }
   const mjModel& model() const { return *model_; }
+  const std::shared_ptr<const mjModel>& shared_model() const { return model_; }
   mjData& data() { return *data_; }
 
   /// Memory for the first interval of a trajectory: zero warm start, zero Ω^N.

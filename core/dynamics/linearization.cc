@@ -101,9 +101,58 @@ void LinearizeInterval(ContactDynamics& dynamics, const Eigen::VectorXd& x, cons
   if (nominal_report) *nominal_report = std::move(report);
 }
 
+namespace {
+
+// LinearizeAlong with options.composed_substep (linearization.h).
+int LinearizeAlongComposed(ContactDynamics& dynamics, const std::vector<Eigen::VectorXd>& x, const std::vector<Eigen::VectorXd>& u,
+                           const LinearizationOptions& options, std::vector<IntervalJacobians>& out) {
+  const int S = dynamics.options().substeps;
+  ContactDynamicsOptions one_step = dynamics.options();
+  one_step.substeps = 1;
+  ContactDynamics substep(dynamics.shared_scenario(), dynamics.shared_model(), one_step);
+  const std::vector<VirtualContactParameters> no_theta(static_cast<size_t>(dynamics.num_pairs()));
+  const DynamicsMemory memory = substep.InitialMemory();
+  LinearizationOptions per_substep = options;
+  per_substep.composed_substep = false;
+  out.resize(u.size());
+  int substep_rollouts = 0;
+  IntervalJacobians J;  // one substep's
+  Eigen::VectorXd x_mid, x_next;
+  for (size_t i = 0; i < u.size(); ++i) {
+    // At the interval's middle: the product of the substeps' Jacobians along the interval is then
+    // matched to second order in the state's change over it (from the interval's start, to first
+    // order: 4.8 % vs 0.56 % on a falling two-link arm, tests/dynamics/linearization_test.cc).
+    DynamicsMemory mid_memory = memory;
+    x_mid = x[i];
+    for (int k = 0; k < S / 2; ++k) {
+      substep.Step(x_mid, u[i], no_theta, mid_memory, x_next);
+      x_mid.swap(x_next);
+      ++substep_rollouts;
+    }
+    LinearizeInterval(substep, x_mid, u[i], no_theta, mid_memory, per_substep, J);
+    substep_rollouts += J.rollouts;
+    // S substeps with the same torque: δx_{k+1} = A_s δx_k + B_s δu, so A = A_s^S and
+    // B = Σ_{k<S} A_s^k B_s (Horner).
+    IntervalJacobians& Ji = out[i];
+    Ji.A = J.A;
+    Ji.B = J.B;
+    for (int k = 1; k < S; ++k) {
+      Ji.A = J.A * Ji.A;
+      Ji.B = J.A * Ji.B + J.B;
+    }
+    Ji.C.resize(J.C.rows(), 0);
+    Ji.x_next.resize(0);
+    Ji.rollouts = J.rollouts + S / 2;  // substep rollouts
+  }
+  return (substep_rollouts + S - 1) / S;
+}
+
+}  // namespace
+
 int LinearizeAlong(ContactDynamics& dynamics, const std::vector<Eigen::VectorXd>& x, const std::vector<Eigen::VectorXd>& u,
                    const LinearizationOptions& options, std::vector<IntervalJacobians>& out) {
   if (x.size() < u.size()) throw std::invalid_argument("LinearizeAlong: fewer states than torques");
+  if (options.composed_substep) return LinearizeAlongComposed(dynamics, x, u, options, out);
   const std::vector<VirtualContactParameters> no_theta(static_cast<size_t>(dynamics.num_pairs()));
   const DynamicsMemory memory = dynamics.InitialMemory();
   out.resize(u.size());

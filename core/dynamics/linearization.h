@@ -24,6 +24,12 @@ namespace insat {
 struct LinearizationOptions {
   double epsilon = 1e-6;   ///< perturbation (relative to max(1, |value|) for θ)
   bool centered = false;   ///< central differences (2× the rollouts, O(ε²) error)
+  /// LinearizeAlong only: one MuJoCo substep differenced at the interval's middle and composed over
+  /// the interval's S substeps, instead of the whole interval differenced (a seventh of the rollouts
+  /// for the Gen3; within 1 % on a freely falling arm). For the cold seed's TV-LQR round only: a
+  /// plan's law from it is fragile where the whole-interval one is robust (docs/BENCHMARKS.md,
+  /// "Nineteenth session").
+  bool composed_substep = false;
 };
 
 struct IntervalJacobians {
@@ -44,6 +50,12 @@ void LinearizeInterval(ContactDynamics& dynamics, const Eigen::VectorXd& x, cons
 /// Linearizes every interval i of a trajectory (states x_0..x_T, torques u_0..u_{T−1}) with the
 /// virtual forces off, each from `dynamics`' initial memory (meant for the free-space dynamics,
 /// which carry no contact memory). `out` gets T Jacobians; returns the interval rollouts spent.
+/// With options.composed_substep: from one MuJoCo step's Jacobians (A_s, B_s) at the interval's
+/// middle (S/2 substeps from x_i with u_i), by LinearizeInterval on a one-substep copy, composed over
+/// the interval's S substeps of constant torque, A = A_s^S and B = Σ_{k<S} A_s^k B_s: the interval's
+/// Jacobian to second order in its state's change, at (S/2 + 3N + 1)/S of the whole interval's
+/// rollouts. Then C has no columns, x_next is not computed, `rollouts` counts substeps, and the
+/// return value is the substep rollouts / S, rounded up.
 int LinearizeAlong(ContactDynamics& dynamics, const std::vector<Eigen::VectorXd>& x, const std::vector<Eigen::VectorXd>& u,
                    const LinearizationOptions& options, std::vector<IntervalJacobians>& out);
 

@@ -280,7 +280,7 @@ class ScvxOptimizer::Solve {
   OptimizationResult Finish(OptimizerStatus status, std::string message);
   // The cold seed's rounds of re-tracking with free-space LQR gains; true: stop (validated).
   bool SeedLqrRounds();
-  void FreeSpaceTrackingGains(const Iterate& it, std::vector<Eigen::MatrixXd>& K);
+  void FreeSpaceTrackingGains(const Iterate& it, std::vector<Eigen::MatrixXd>& K, bool composed = false);
   // 2. linearize every interval around the nominal rollout; false: stopped on the way.
   bool Linearize();
   // 3. the convex subproblem in the deltas.
@@ -592,10 +592,12 @@ OptimizationResult ScvxOptimizer::Solve::Finish(OptimizerStatus status, std::str
 }
 
 // Tracking gains from the free-space dynamics (contact disabled) linearized along an iterate.
-void ScvxOptimizer::Solve::FreeSpaceTrackingGains(const Iterate& it, std::vector<Eigen::MatrixXd>& K) {
+void ScvxOptimizer::Solve::FreeSpaceTrackingGains(const Iterate& it, std::vector<Eigen::MatrixXd>& K, bool composed) {
   const auto t0 = Clock::now();
   if (!o_.free_dynamics_) o_.free_dynamics_ = MakeFreeSpaceDynamics(o_.dynamics_);
-  K = TrackingGainsAlong(*o_.free_dynamics_, it.rollout.x, it.u, opt_.linearization, opt_.tracking_position_scale,
+  LinearizationOptions linearization = opt_.linearization;
+  linearization.composed_substep = composed;
+  K = TrackingGainsAlong(*o_.free_dynamics_, it.rollout.x, it.u, linearization, opt_.tracking_position_scale,
                          opt_.tracking_velocity_scale, &stats_.interval_rollouts);
   stats_.linearized_intervals += T_;
   stats_.linearize_seconds += Since(t0);
@@ -611,7 +613,7 @@ void ScvxOptimizer::Solve::FreeSpaceTrackingGains(const Iterate& it, std::vector
 bool ScvxOptimizer::Solve::SeedLqrRounds() {
   for (int round = 0; !seed_ && !have_feasible_ && round < opt_.seed_lqr_rounds; ++round) {
     if (stop_.ShouldStop()) break;
-    FreeSpaceTrackingGains(cur_, seed_gains_);
+    FreeSpaceTrackingGains(cur_, seed_gains_, opt_.seed_gains_composed);
     Iterate lqr;
     lqr.u = cold_seed_.u;
     lqr.theta = cur_.theta;

@@ -111,6 +111,11 @@ struct ScvxOptions {
   /// (tracking_*_scale) on the free-space dynamics linearized along the previous rollout (0: the PD
   /// rollout alone).
   int seed_lqr_rounds = 1;
+  /// ... with the free-space linearization's cheap form (LinearizationOptions::composed_substep: one
+  /// substep's Jacobian composed over the interval, a seventh of the rollouts): these gains only track
+  /// the seed's reference. The SCvx iterates' gains and every plan's "lqr-along-plan" law keep the
+  /// whole interval differenced.
+  bool seed_gains_composed = true;
   /// Cold seed: where the free-space inverse-dynamics torque exceeds this fraction of a limit, the
   /// feed-forward is the bracing one (core/dynamics/static_torque.h: BraceRequiredTorque) at q_ref.
   double seed_bracing_fraction = 1.0;

@@ -45,6 +45,9 @@ struct PlanStats {
   double refinement_effort_before = 0.0;  ///< ... Σ dt‖u/u_lim‖² of the search's plan
   double refinement_effort_after = 0.0;   ///< ... of the refined plan (kept only if robust)
   double refinement_seconds = 0.0;    ///< ... summed over every goal reach (fragile ones too)
+  /// ... validated candidates refused by their perturbed replays in the refinement through robust
+  /// candidates only (run where the refined plan fails its replays; InsatPlanner::MakeRobust)
+  int refinement_candidates_refused = 0;
   int plan_optimization_iterations = 0;   ///< plan_iterations: SCvx iterations run on the whole plan
   int plan_optimization_accepted = 0;     ///< ... steps accepted
   int plan_optimization_refused = 0;      ///< ... validated iterates below the kept one that failed the perturbed replays

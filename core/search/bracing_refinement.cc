@@ -43,7 +43,8 @@ double Effort(const std::vector<Eigen::VectorXd>& u, const Eigen::VectorXd& limi
 }  // namespace
 
 BracingRefinementResult RefineBracing(ContactDynamics& dynamics, const Trajectory& plan, const SegmentTarget& target,
-                                      const BracingRefinementOptions& options, const StopCondition& stop) {
+                                      const BracingRefinementOptions& options, const StopCondition& stop,
+                                      const RefinementCandidateTest& test) {
   options.Validate();
   const auto t0 = Clock::now();
   const Scenario& scenario = dynamics.scenario();
@@ -179,6 +180,14 @@ BracingRefinementResult RefineBracing(ContactDynamics& dynamics, const Trajector
         ValidationReport v = ValidateTrajectory(dynamics, from, candidate, target, options.validation);
         if (kTrace) fmt::print(stderr, "refine:   {}\n", v.message);
         if (!v.feasible || !(v.replay.cost.effort < result.effort_after)) continue;
+        if (test) {
+          test(v);
+          if (kTrace) fmt::print(stderr, "refine:   test: {}\n", v.feasible ? "passed" : v.message);
+          if (!v.feasible) {
+            ++result.candidates_refused;
+            continue;  // the phase's next α
+          }
+        }
         feed_forward = candidate.u;
         reference = v.replay;
         result.effort_after = v.replay.cost.effort;

@@ -22,8 +22,11 @@
 // corrects within one control interval and a u_brace that jumps between intervals make the realized
 // torques, the refined plan's feed-forward, chatter (docs/BENCHMARKS.md, "Fifteenth session"). The
 // result is never worse than the input and is validated like any plan. Deterministic: no threads,
-// no randomness.
+// no randomness. A candidate test (the planner: the perturbed closed-loop replays) may refuse a
+// validated candidate; the phase then tries its next α, so that the refinement keeps the most
+// braced candidates that pass it instead of a result that fails it as a whole.
 
+#include <functional>
 #include <vector>
 
 #include "core/dynamics/contact_dynamics.h"
@@ -62,15 +65,22 @@ struct BracingRefinementResult {
   int phases = 0;                ///< contact phases of the input where bracing changes the torque
   int braced_phases = 0;         ///< phase candidates kept (a phase may be kept once per pass)
   int candidates = 0;            ///< candidate trajectories validated
+  int candidates_refused = 0;    ///< validated candidates the candidate test refused
   double effort_before = 0.0;    ///< Σ dt ‖u/u_lim‖² of the input
   double effort_after = 0.0;     ///< ... of the result
   double seconds = 0.0;
   bool stopped = false;          ///< `stop` ended it early (the result is still validated)
 };
 
+/// A test of a validated, lower-effort candidate: sets v.feasible = false (and v.message) to refuse
+/// it; it may give v.replay another feedback law, which the kept candidate then carries.
+using RefinementCandidateTest = std::function<void(ValidationReport& v)>;
+
 /// Refines `plan` (a validated replay from plan.state(0) in `dynamics`, virtual forces off) towards
-/// `target`. Throws std::invalid_argument if the plan does not validate to begin with.
+/// `target`. Throws std::invalid_argument if the plan does not validate to begin with. With `test`,
+/// a candidate is kept only if it passes it too.
 BracingRefinementResult RefineBracing(ContactDynamics& dynamics, const Trajectory& plan, const SegmentTarget& target,
-                                      const BracingRefinementOptions& options = {}, const StopCondition& stop = {});
+                                      const BracingRefinementOptions& options = {}, const StopCondition& stop = {},
+                                      const RefinementCandidateTest& test = {});
 
 }  // namespace insat

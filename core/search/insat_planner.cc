@@ -452,6 +452,43 @@ bool InsatPlanner::MakeRobust(PlanResult& result, const SegmentTarget& goal, con
       fragile = std::move(v);
     }
   }
+  // (1b) A fragile refined plan: the refinement again from the search's plan, keeping only candidates
+  // that are robust too (each judged as a plan is), so that the most braced robust form replaces the
+  // all-or-nothing choice between the refined plan and the search's. Only where the refined plan is
+  // fragile: elsewhere nothing changes. (Measured on gen3_cabinets: the refined plan 2.288 failed
+  // its replays and the search's 3.720 was kept, Table I −2.4 %: docs/BENCHMARKS.md, "Twentieth session".)
+  if (!robust && refined && options_.robustness.enabled) {
+    std::optional<PlanVerdict> candidate_verdict;  // the last kept candidate's
+    const RefinementCandidateTest test = [&](ValidationReport& v) {
+      PlanVerdict verdict = JudgePlan(scenario_, *free_space, v.replay, goal, options_);
+      if (trace) fmt::print(stderr, "[insat]   refinement candidate (effort {:.4f}): {}\n", v.replay.cost.effort, verdict.report.message);
+      if (verdict.report.robust) {
+        v.replay.feedback = verdict.law;
+        candidate_verdict = std::move(verdict);
+      } else {
+        v.feasible = false;
+        v.message = verdict.report.message;
+      }
+    };
+    BracingRefinementOptions refinement = options_.refinement;
+    refinement.validation = options_.segment.validation;  // x^G's tolerance
+    try {
+      BracingRefinementResult again = RefineBracing(dynamics, result.search_trajectory, goal, refinement, stop, test);
+      PlanStats& stats = result.stats;
+      stats.refinement_seconds += again.seconds;
+      stats.refinement_candidates_refused += again.candidates_refused;
+      if (candidate_verdict && again.braced_phases > 0) {
+        stats.refinement_braced = again.braced_phases;
+        stats.refinement_effort_after = again.trajectory.cost.effort;
+        result.trajectory = std::move(again.trajectory);
+        result.validation = std::move(again.validation);
+        robust = std::move(candidate_verdict);
+        note = "; the refined plan failed its perturbed replays, its refinement through robust candidates only is kept";
+      }
+    } catch (const std::exception& e) {
+      if (trace) fmt::print(stderr, "[insat] robust refinement skipped: {}\n", e.what());
+    }
+  }
   if (!robust && refined) {
     PlanVerdict v = judge(result.search_trajectory, "search's");
     if (v.report.robust) {

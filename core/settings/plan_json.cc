@@ -81,6 +81,7 @@ nlohmann::json PlanToJson(const PlanResult& result, const Scenario& scenario, co
                 {"refinement_effort_before", s.refinement_effort_before},
                 {"refinement_effort_after", s.refinement_effort_after},
                 {"refinement_seconds", s.refinement_seconds},
+                {"refinement_candidates_refused", s.refinement_candidates_refused},
                 {"plan_optimization_iterations", s.plan_optimization_iterations},
                 {"plan_optimization_accepted", s.plan_optimization_accepted},
                 {"plan_optimization_refused", s.plan_optimization_refused},

@@ -122,6 +122,32 @@ TEST_CASE("free-space dynamics and linearization along a trajectory", "[lineariz
     expected += one.rollouts;
   }
   CHECK(rollouts == expected);
+
+  // composed_substep: one substep's Jacobian, taken at the interval's middle, composed over the
+  // interval matches the whole interval differenced to second order in the state's change over it
+  // (the arm falls freely here, up to 3 rad/s: 0.56 % on A; at the interval's start it is 4.8 %),
+  // at a fraction of the rollouts.
+  std::vector<IntervalJacobians> composed;
+  LinearizationOptions cheap;
+  cheap.composed_substep = true;
+  const int composed_rollouts = LinearizeAlong(*free, without.x, u, cheap, composed);
+  REQUIRE(composed.size() == u.size());
+  double worst_a = 0.0, worst_b = 0.0;
+  int substep_rollouts = 0;
+  for (size_t i = 0; i < u.size(); ++i) {
+    worst_a = std::max(worst_a, (composed[i].A - along[i].A).norm() / along[i].A.norm());
+    worst_b = std::max(worst_b, (composed[i].B - along[i].B).norm() / along[i].B.norm());
+    substep_rollouts += composed[i].rollouts;
+  }
+  INFO("relative differences to the whole interval differenced: A " << worst_a << ", B " << worst_b);
+  CHECK(worst_a < 0.01);
+  CHECK(worst_b < 0.01);
+  CHECK(worst_a > 0.0);  // a different computation, not the same one
+  const int substeps = free->options().substeps;
+  CHECK(substep_rollouts == static_cast<int>(u.size()) * (substeps / 2 + 4 + 2 + 1));  // to the middle, then N = 2 joints
+  CHECK(composed_rollouts == (substep_rollouts + substeps - 1) / substeps);
+  CHECK(composed_rollouts * 3 < rollouts);
+
   const std::vector<Eigen::MatrixXd> K = TrackingGains(along, 0.01, 0.1, f.scenario->limits().torque);
   REQUIRE(K.size() == u.size());
   CHECK(K.front().rows() == 2);

@@ -74,6 +74,32 @@ TEST_CASE("bracing refinement lets the shelf carry the payload of a plan resting
   const BracingRefinementResult twice = RefineBracing(dynamics, plan, hold);
   CHECK(twice.effort_after == r.effort_after);
 
+  // A candidate test sees every validated, lower candidate: one that passes all changes nothing; one
+  // that refuses the full blend (α = 1) makes each phase try its next α, and one that refuses all
+  // leaves the plan as it was.
+  std::vector<double> tested;
+  const BracingRefinementResult passed =
+      RefineBracing(dynamics, plan, hold, {}, {}, [&](ValidationReport& v) { tested.push_back(v.replay.cost.effort); });
+  CHECK(passed.effort_after == r.effort_after);
+  CHECK(passed.candidates_refused == 0);
+  CHECK(static_cast<int>(tested.size()) == r.braced_phases);
+  const double first = tested.front();  // the first kept candidate's effort, the full blend's
+  const BracingRefinementResult backed_off = RefineBracing(dynamics, plan, hold, {}, {}, [&](ValidationReport& v) {
+    if (v.replay.cost.effort <= first) {
+      v.feasible = false;
+      v.message = "refused";
+    }
+  });
+  INFO("backed off: " << backed_off.effort_after << ", " << backed_off.candidates_refused << " refused");
+  CHECK(backed_off.candidates_refused >= 1);
+  CHECK(backed_off.braced_phases >= 1);
+  CHECK(backed_off.effort_after > first);
+  CHECK(backed_off.effort_after < r.effort_before);
+  const BracingRefinementResult none = RefineBracing(dynamics, plan, hold, {}, {}, [](ValidationReport& v) { v.feasible = false; });
+  CHECK(none.braced_phases == 0);
+  CHECK(none.candidates_refused >= 1);
+  CHECK(none.effort_after == r.effort_before);
+
   // Under a torque-step bound, tracked with the law that charges the step and a smoothed u_brace: the
   // refined plan still lets the board carry the payload, within the bound, and steps by less than with
   // the memoryless law.
