@@ -310,7 +310,9 @@ ScenarioLookup FindScenarioFile(const std::string& name, const std::vector<std::
   std::error_code ec;
   for (const fs::path& candidate : lookup.tried) {
     if (fs::is_regular_file(candidate, ec)) {
-      lookup.file = fs::weakly_canonical(candidate, ec);
+      // As found, not made absolute: plan.json records it (scenario_file), and a plan made in a
+      // checkout names its scenario relative to it, as it was given.
+      lookup.file = candidate.lexically_normal();
       break;
     }
   }

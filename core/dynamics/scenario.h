@@ -149,7 +149,7 @@ class Scenario {
 /// ("planar_ledge" → DIR/planar_ledge.xml). `tried` lists every candidate, in order, for the message
 /// of a name that is nowhere.
 struct ScenarioLookup {
-  std::optional<std::filesystem::path> file;  ///< the first candidate that is a regular file
+  std::optional<std::filesystem::path> file;  ///< the first candidate that is a regular file, as found (lexically normal)
   std::vector<std::filesystem::path> tried;
   std::string Tried() const;                  ///< the candidates, comma-separated
 };

@@ -213,3 +213,25 @@ TEST_CASE("gen3_shelf_to_table start is statically infeasible with 4.7 kg, feasi
 TEST_CASE("planar_ledge goal is statically infeasible with its payload, feasible with 0 kg", "[scenario][configs]") {
   CheckNeedsSupport("planar_ledge", &Scenario::goal);
 }
+
+TEST_CASE("FindScenarioFile finds a file as given, then by name in the directories, and keeps it as found", "[scenario]") {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::path(INSAT_SOURCE_DIR) / "configs" / "scenarios";
+  // By name: DIR/NAME.xml, as DIR was given (absolute here).
+  const ScenarioLookup by_name = FindScenarioFile("planar_ledge", {dir});
+  REQUIRE(by_name.file);
+  CHECK(*by_name.file == dir / "planar_ledge.xml");
+  // A relative path that exists from the working directory stays relative: plan.json records it
+  // (scenario_file), and a plan made in a checkout must not name the machine's absolute path.
+  const fs::path cwd = fs::current_path();
+  fs::current_path(INSAT_SOURCE_DIR);
+  const ScenarioLookup relative = FindScenarioFile("configs/scenarios/./planar_ledge.xml", {});
+  fs::current_path(cwd);
+  REQUIRE(relative.file);
+  CHECK(relative.file->is_relative());
+  CHECK(*relative.file == fs::path("configs/scenarios/planar_ledge.xml"));
+  // Nowhere: every candidate tried is named.
+  const ScenarioLookup missing = FindScenarioFile("no_such_scenario", {dir});
+  CHECK_FALSE(missing.file);
+  CHECK_THAT(missing.Tried(), Catch::Contains("no_such_scenario.xml"));
+}

@@ -5,6 +5,7 @@
 #include <thread>
 
 #include <catch2/catch.hpp>
+#include <fmt/format.h>
 
 #include "core/dynamics/static_torque.h"
 #include "test_paths.h"
@@ -202,28 +203,40 @@ TEST_CASE("bracing discovered from nothing: the arm finds the board and rests on
   MjDataPtr data = MakeData(scenario->model());
   REQUIRE_FALSE(CheckStaticTorque(*scenario, *data, scenario->goal().q).feasible);
   // The optimizer is still sensitive to the horizon on this contact problem (docs/BENCHMARKS.md): a
-  // few settings are tried in order and the first validated plan is checked. On this machine the
-  // first one succeeds; the others guard against last-digit differences of another CPU's libm.
+  // few settings are tried in order and the first validated plan is checked. The first three use the
+  // seed's default cheap linearization (seed_gains_composed), with which none validates here (on this
+  // machine: 0.1 mm deeper than β, a velocity 1.07x its limit, 5 mm deeper than β); with the seed's
+  // gains from the whole interval differenced the first of them succeeds (docs/BENCHMARKS.md,
+  // "Twentieth session"). The rest guard against last-digit differences of another CPU's libm.
   struct Attempt {
     int intervals;
     ScvxOptions::QpBackend backend;
     int max_iterations;
     double state_trust;
+    bool seed_gains_composed;
   };
-  const std::vector<Attempt> attempts = {{40, ScvxOptions::QpBackend::kIpopt, 50, 0.0},
-                                         {60, ScvxOptions::QpBackend::kInteriorPoint, 100, 0.2},
-                                         {40, ScvxOptions::QpBackend::kInteriorPoint, 100, 0.2}};
+  const std::vector<Attempt> attempts = {{40, ScvxOptions::QpBackend::kIpopt, 50, 0.0, true},
+                                         {60, ScvxOptions::QpBackend::kInteriorPoint, 100, 0.2, true},
+                                         {40, ScvxOptions::QpBackend::kInteriorPoint, 100, 0.2, true},
+                                         {40, ScvxOptions::QpBackend::kIpopt, 50, 0.0, false},
+                                         {60, ScvxOptions::QpBackend::kInteriorPoint, 100, 0.2, false},
+                                         {40, ScvxOptions::QpBackend::kInteriorPoint, 100, 0.2, false}};
   OptimizationResult r;
+  std::string tried;
   for (const Attempt& a : attempts) {
     ScvxOptions options = WithIntervals(a.intervals);
     options.qp_backend = a.backend;
     options.max_iterations = a.max_iterations;
     options.state_trust_position = a.state_trust;
     options.state_trust_velocity = 10.0 * a.state_trust;
+    options.seed_gains_composed = a.seed_gains_composed;
     ScvxOptimizer dut(scenario, options);
     r = dut.Optimize(scenario->start(), GoalOf(*scenario), StopCondition::AfterSeconds(120));
+    tried += fmt::format("\n  T={} {} composed={}: {}", a.intervals, a.backend == ScvxOptions::QpBackend::kIpopt ? "ipopt" : "ipm",
+                         a.seed_gains_composed, r.feasible() ? "feasible" : r.message);
     if (r.feasible()) break;
   }
+  INFO(tried);
   INFO(r.message);
   REQUIRE(r.feasible());
   CHECK(r.trajectory.virtual_forces_off());
