@@ -80,6 +80,16 @@ TaskJournal::TaskJournal(const std::filesystem::path& path) : path_(path) {
   }
   try {
     sqlite3_busy_timeout(db_, 2000);
+    // One server per journal: the connection keeps its lock until it closes, so a second server
+    // (or anything else) opening the file gets SQLITE_BUSY instead of mixing its tasks in.
+    Execute("PRAGMA locking_mode = EXCLUSIVE");
+    if (sqlite3_exec(db_, "BEGIN IMMEDIATE", nullptr, nullptr, nullptr) != SQLITE_OK) {
+      if (sqlite3_errcode(db_) == SQLITE_BUSY) {
+        Fail("in use by another process (another insat-server?): give each server its own --journal");
+      }
+      Fail(fmt::format("not a readable SQLite database ({})", sqlite3_errmsg(db_)));
+    }
+    Execute("COMMIT");
     auto integer = [&](const char* sql) {
       Statement s(db_, sql);
       if (!s || sqlite3_step(s.get()) != SQLITE_ROW) Fail(fmt::format("not a readable SQLite database ({})", sqlite3_errmsg(db_)));

@@ -8,7 +8,8 @@
 // The rows hold the LCM encodings of task_t and plan_t (the messages themselves, so the journal
 // follows the message definitions). A file that is not a journal of this format — not SQLite,
 // corrupt, another program's database, another format version — is refused with a clear message,
-// never silently dropped or overwritten.
+// never silently dropped or overwritten; so is a journal another process holds open (one server per
+// journal: the connection keeps an exclusive lock).
 //
 // Thread-safe: every call takes the journal's own lock (the service calls it from the LCM and the
 // planning threads).

@@ -653,6 +653,12 @@ TEST_CASE("a file that is not an insat-server journal is refused with what is wr
   with_sqlite(other, "CREATE TABLE notes (text TEXT)");
   refused(other, "another program");
 
+  {
+    const std::filesystem::path held = FreshJournal();
+    TaskJournal first(held);  // a running server's
+    refused(held, "in use by another process");
+  }
+
   const std::filesystem::path newer = FreshJournal();
   { TaskJournal journal(newer); }
   with_sqlite(newer, "PRAGMA user_version = 99");

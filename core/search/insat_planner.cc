@@ -320,13 +320,51 @@ InsatPlanner::Attempt InsatPlanner::TryAncestor(Worker& worker, int a, const Seg
   return attempt;
 }
 
-std::string InsatPlanner::RefinePlan(PlanResult& result, const SegmentTarget& goal, const StopCondition& stop) {
+BracingRefinementResult InsatPlanner::Refine(const Trajectory& plan, const SegmentTarget& goal, const StopCondition& stop,
+                                             const RefinementCandidateTest& test) {
   BracingRefinementOptions refinement = options_.refinement;
   refinement.validation = options_.segment.validation;  // x^G's tolerance
+  // The workers are idle between expansions: the coordinator uses the first one's dynamics.
+  return RefineBracing(workers_.front()->whole->dynamics(), plan, goal, refinement, stop, test);
+}
+
+std::optional<PlanVerdict> InsatPlanner::RefineThroughRobustCandidates(PlanResult& result, const SegmentTarget& goal,
+                                                                       const StopCondition& stop, ContactDynamics& free_space) {
+  const bool trace = std::getenv("INSAT_PLAN_TRACE") != nullptr;  // diagnostics
+  std::optional<PlanVerdict> verdict;  // the last kept candidate's: the result's, if any was kept
+  const RefinementCandidateTest robust_only = [&](ValidationReport& v) {
+    PlanVerdict candidate = JudgePlan(scenario_, free_space, v.replay, goal, options_);
+    if (trace) fmt::print(stderr, "[insat]   refinement candidate (effort {:.4f}): {}\n", v.replay.cost.effort, candidate.report.message);
+    if (candidate.report.robust) {
+      v.replay.feedback = candidate.law;  // the candidate carries the law it is robust with
+      verdict = std::move(candidate);
+    } else {
+      v.feasible = false;
+      v.message = candidate.report.message;
+    }
+  };
+  BracingRefinementResult again;
+  try {
+    again = Refine(result.search_trajectory, goal, stop, robust_only);
+  } catch (const std::exception& e) {
+    if (trace) fmt::print(stderr, "[insat] refinement through robust candidates skipped: {}\n", e.what());
+    return std::nullopt;
+  }
+  PlanStats& stats = result.stats;
+  stats.refinement_seconds += again.seconds;
+  stats.refinement_candidates_refused += again.candidates_refused;
+  if (!verdict || again.braced_phases == 0) return std::nullopt;
+  stats.refinement_braced = again.braced_phases;
+  stats.refinement_effort_after = again.trajectory.cost.effort;
+  result.trajectory = std::move(again.trajectory);
+  result.validation = std::move(again.validation);
+  return verdict;
+}
+
+std::string InsatPlanner::RefinePlan(PlanResult& result, const SegmentTarget& goal, const StopCondition& stop) {
   BracingRefinementResult refined;
   try {
-    // The workers are idle between expansions: the coordinator uses the first one's dynamics.
-    refined = RefineBracing(workers_.front()->whole->dynamics(), result.trajectory, goal, refinement, stop);
+    refined = Refine(result.trajectory, goal, stop);
   } catch (const std::exception& e) {
     return e.what();  // the search's plan stays: it is validated
   }
@@ -458,36 +496,8 @@ bool InsatPlanner::MakeRobust(PlanResult& result, const SegmentTarget& goal, con
   // fragile: elsewhere nothing changes. (Measured on gen3_cabinets: the refined plan 2.288 failed
   // its replays and the search's 3.720 was kept, Table I −2.4 %: docs/BENCHMARKS.md, "Twentieth session".)
   if (!robust && refined && options_.robustness.enabled) {
-    std::optional<PlanVerdict> candidate_verdict;  // the last kept candidate's
-    const RefinementCandidateTest test = [&](ValidationReport& v) {
-      PlanVerdict verdict = JudgePlan(scenario_, *free_space, v.replay, goal, options_);
-      if (trace) fmt::print(stderr, "[insat]   refinement candidate (effort {:.4f}): {}\n", v.replay.cost.effort, verdict.report.message);
-      if (verdict.report.robust) {
-        v.replay.feedback = verdict.law;
-        candidate_verdict = std::move(verdict);
-      } else {
-        v.feasible = false;
-        v.message = verdict.report.message;
-      }
-    };
-    BracingRefinementOptions refinement = options_.refinement;
-    refinement.validation = options_.segment.validation;  // x^G's tolerance
-    try {
-      BracingRefinementResult again = RefineBracing(dynamics, result.search_trajectory, goal, refinement, stop, test);
-      PlanStats& stats = result.stats;
-      stats.refinement_seconds += again.seconds;
-      stats.refinement_candidates_refused += again.candidates_refused;
-      if (candidate_verdict && again.braced_phases > 0) {
-        stats.refinement_braced = again.braced_phases;
-        stats.refinement_effort_after = again.trajectory.cost.effort;
-        result.trajectory = std::move(again.trajectory);
-        result.validation = std::move(again.validation);
-        robust = std::move(candidate_verdict);
-        note = "; the refined plan failed its perturbed replays, its refinement through robust candidates only is kept";
-      }
-    } catch (const std::exception& e) {
-      if (trace) fmt::print(stderr, "[insat] robust refinement skipped: {}\n", e.what());
-    }
+    robust = RefineThroughRobustCandidates(result, goal, stop, *free_space);
+    if (robust) note = "; the refined plan failed its perturbed replays, its refinement through robust candidates only is kept";
   }
   if (!robust && refined) {
     PlanVerdict v = judge(result.search_trajectory, "search's");

@@ -251,12 +251,21 @@ class InsatPlanner final : public Planner {
   /// RefineBracing on a solved result (its search plan kept in search_trajectory); returns why it was
   /// skipped, or nothing.
   std::string RefinePlan(PlanResult& result, const SegmentTarget& goal, const StopCondition& stop);
+  /// RefineBracing on `plan` with the planner's refinement options (x^G's tolerance); throws what it throws.
+  BracingRefinementResult Refine(const Trajectory& plan, const SegmentTarget& goal, const StopCondition& stop,
+                                 const RefinementCandidateTest& test = {});
+  /// Where the refined plan failed its perturbed replays: the refinement again from the search's plan
+  /// (result.search_trajectory), keeping only candidates that are robust (JudgePlan on each, with
+  /// `free_space`). When it braced a phase, its plan replaces result.trajectory and its verdict is
+  /// returned; else nothing changes but the statistics.
+  std::optional<PlanVerdict> RefineThroughRobustCandidates(PlanResult& result, const SegmentTarget& goal, const StopCondition& stop,
+                                                           ContactDynamics& free_space);
   /// plan_iterations of SCvx (O_w, OptimizeWholePlan) on a solved result's whole plan; its plan replaces
   /// the result's where its effort is lower, the plan it started from then kept in unoptimized_trajectory.
   /// Returns the verdict of the perturbed replays on the plan that replaced it (its iterate test's), if any.
   std::optional<PlanVerdict> OptimizePlan(PlanResult& result, const SegmentTarget& goal, const StopCondition& stop);
   /// The feedback law and the perturbed closed-loop replays of a solved result: tries the refined
-  /// plan, then the search's, each with TV-LQR along it and then with the optimizer's own gains, and
+  /// plan, then (where it is fragile) RefineThroughRobustCandidates, then the search's, each with TV-LQR along it and then with the optimizer's own gains, and
   /// keeps the first that is robust; only then runs OptimizePlan on that robust form, whose plan
   /// replaces it where it is lower in effort and robust too. False: no form is robust
   /// (result.robustness says why; SCvx did not run).

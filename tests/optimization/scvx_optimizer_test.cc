@@ -487,3 +487,31 @@ TEST_CASE("the seed's LQR re-tracking moves a light wrist joint that PD gains le
   CHECK(b.stats.linearized_intervals > 0);
   CHECK(a.stats.linearized_intervals == 0);
 }
+
+TEST_CASE("a cold seed abandoned at a peak is the full seed cut after the knot that reaches it", "[scvx][seed]") {
+  // gen3_cabinets' start rests braced on shelf A: its seeds use the bracing QP where free space
+  // would exceed a limit. The horizon loop (DoOptimize) stops a candidate's seed at the knot where its
+  // running peak reaches the best candidate's; the knots it computed must be the full seed's, bit for
+  // bit, or the early stop would change the plans.
+  auto scenario = std::make_shared<const Scenario>(Scenario::Load(test::ScenarioPath("gen3_cabinets")));
+  ScvxOptimizer dut(scenario, ScvxOptions{});
+  SegmentTarget to = GoalOf(*scenario);
+  to.q = scenario->start().q;
+  to.q[1] += 0.2;  // lift the payload off the shelf a little: a short, torque-hungry move
+  const int intervals = 30;
+  const ScvxOptimizer::Seed full = dut.ColdSeed(scenario->start(), to, intervals);
+  REQUIRE(static_cast<int>(full.u.size()) == intervals);
+  REQUIRE(full.peak_torque_ratio > 0.0);
+  // The running peak at each knot, as ColdSeed computes it (before clamping).
+  const double abandon_at = 0.999 * full.peak_torque_ratio;
+  const ScvxOptimizer::Seed cut = dut.ColdSeed(scenario->start(), to, intervals, abandon_at);
+  INFO("full peak " << full.peak_torque_ratio << ", cut after " << cut.u.size() << " of " << intervals << " knots");
+  CHECK(cut.peak_torque_ratio >= abandon_at);
+  REQUIRE(cut.u.size() <= full.u.size());
+  for (size_t i = 0; i + 1 < cut.u.size(); ++i) CHECK(cut.u[i] == full.u[i]);  // the clamped knots, bit for bit
+  // Never reached: the whole seed, the same.
+  const ScvxOptimizer::Seed whole = dut.ColdSeed(scenario->start(), to, intervals, 2.0 * full.peak_torque_ratio);
+  REQUIRE(whole.u.size() == full.u.size());
+  for (size_t i = 0; i < whole.u.size(); ++i) CHECK(whole.u[i] == full.u[i]);
+  CHECK(whole.peak_torque_ratio == full.peak_torque_ratio);
+}
