@@ -256,7 +256,7 @@ TEST_CASE("a malformed plan.json is refused naming the key") {
              }),
              Catch::Contains("'u'") && Catch::Contains("empty in a solved plan"));
   CHECK(refused([](nlohmann::json&) {}) == "accepted");
-  CHECK(StatusFromName("no_path") == std::optional<std::int8_t>(plan_t::NO_PATH));
-  CHECK(StatusFromName("invalid_request") == std::optional<std::int8_t>(plan_t::INVALID_REQUEST));
+  CHECK(StatusFromName("no_path") == std::optional<std::int8_t>(std::int8_t{plan_t::NO_PATH}));
+  CHECK(StatusFromName("invalid_request") == std::optional<std::int8_t>(std::int8_t{plan_t::INVALID_REQUEST}));
   CHECK_FALSE(StatusFromName("SOLVED").has_value());
 }
