@@ -181,6 +181,15 @@ void PlanningService::Recover() {
       unplannable > 0 ? fmt::format(", {} no longer plannable (answered with why)", unplannable) : std::string());
 }
 
+void PlanningService::Refuse(std::unique_lock<std::mutex>& lock, const std::string& task_id, const std::string& reason) {
+  ++refused_;
+  insat::ack_t ack = MakeAck(task_id, insat::ack_t::TASK, false, reason);
+  ack.state = insat::ack_t::REFUSED;
+  lock.unlock();
+  Log("task '{}' refused: {}", task_id, reason);
+  Publish(options_.channels.ack, ack, true);
+}
+
 void PlanningService::OnTask(const lcm::ReceiveBuffer* buffer, const std::string& channel) {
   if (DropIncoming()) return;
   insat::task_t task;
@@ -212,14 +221,8 @@ void PlanningService::OnTask(const lcm::ReceiveBuffer* buffer, const std::string
     return;
   }
   if (stopping_ || static_cast<int>(queue_.size()) >= options_.queue_capacity) {
-    ++refused_;
-    const std::string reason = stopping_ ? "server is stopping"
-                                         : fmt::format("queue full ({} tasks): not taken, resubmit later", queue_.size());
-    insat::ack_t ack = MakeAck(task.task_id, insat::ack_t::TASK, false, reason);
-    ack.state = insat::ack_t::REFUSED;
-    lock.unlock();
-    Log("task '{}' refused: {}", task.task_id, reason);
-    Publish(options_.channels.ack, ack, true);
+    Refuse(lock, task.task_id, stopping_ ? "server is stopping"
+                                         : fmt::format("queue full ({} tasks): not taken, resubmit later", queue_.size()));
     return;
   }
   ++tasks_received_;
@@ -246,13 +249,7 @@ void PlanningService::OnTask(const lcm::ReceiveBuffer* buffer, const std::string
     } catch (const std::exception& e) {
       lock.lock();
       --tasks_received_;
-      ++refused_;
-      const std::string why = fmt::format("{}: not taken, resubmit later", e.what());
-      insat::ack_t ack = MakeAck(task.task_id, insat::ack_t::TASK, false, why);
-      ack.state = insat::ack_t::REFUSED;
-      lock.unlock();
-      Log("task '{}' refused: {}", task.task_id, why);
-      Publish(options_.channels.ack, ack, true);
+      Refuse(lock, task.task_id, fmt::format("{}: not taken, resubmit later", e.what()));
       return;
     }
   }

@@ -113,6 +113,9 @@ class PlanningService {
   // With mutex_ held: only the last keep_plans final plans are kept (and journaled).
   void ForgetOldPlansLocked();
   int QueuePositionLocked(const std::string& task_id) const;
+  // With `lock` (on mutex_) held: a task not taken (no record) is acknowledged REFUSED with the reason;
+  // unlocks before publishing.
+  void Refuse(std::unique_lock<std::mutex>& lock, const std::string& task_id, const std::string& reason);
   std::int8_t AckStateLocked(const std::string& task_id) const;
   insat::ack_t MakeAck(const std::string& task_id, std::int8_t request, bool accepted, const std::string& reason);
   /// The heartbeat; its state follows from stopping_ and running_ (or STOPPED, the last one).
