@@ -24,6 +24,7 @@
 #include "insat/execution_t.hpp"
 #include "insat/plan_t.hpp"
 #include "insat/robot_status_t.hpp"
+#include "server/lcm_subscribe.h"
 #include "server/messages.h"
 
 namespace insat::service {
@@ -169,8 +170,8 @@ int RunExecute(const ExecuteArgs& args) {
   std::signal(SIGTERM, OnInterrupt);
   BridgeListener heard;
   heard.task_id = plan.task_id;
-  lcm.subscribe(args.channels.robot_status, &BridgeListener::OnStatus, &heard);
-  lcm.subscribe(args.channels.robot_execution, &BridgeListener::OnExecution, &heard);
+  Subscribe<&BridgeListener::OnStatus>(lcm, args.channels.robot_status, &heard);
+  Subscribe<&BridgeListener::OnExecution>(lcm, args.channels.robot_execution, &heard);
   if (!Pump(lcm, [&] { return heard.statuses > 0; }, args.bridge_timeout)) {
     Error("no insat-bridge heard on {} ({}) within {} s: nothing was executed", args.channels.robot_status, args.lcm_url,
           args.bridge_timeout);

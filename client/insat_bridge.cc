@@ -46,6 +46,7 @@
 #include "insat/robot_command_t.hpp"
 #include "insat/robot_status_t.hpp"
 #include "server/channels.h"
+#include "server/lcm_subscribe.h"
 
 namespace fs = std::filesystem;
 using namespace insat;
@@ -595,7 +596,7 @@ int main(int argc, char** argv) {
     }
   }
   Bridge bridge(lcm, channels, o, override_scenario);
-  lcm.subscribe(channels.plan, &Bridge::OnPlan, &bridge);
+  service::Subscribe<&Bridge::OnPlan>(lcm, channels.plan, &bridge);
   bridge.Start();
   Log("ready: backend sim at {} (realtime factor {:g}), plans on {}, status on {} at {:g} Hz, LCM {}",
       o.rate > 0 ? fmt::format("{:g} Hz", o.rate) : std::string("each scenario's own timestep"), o.realtime_factor, channels.plan, channels.robot_status, o.status_rate, o.lcm_url);

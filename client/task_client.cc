@@ -9,6 +9,7 @@
 
 #include "insat/cancel_t.hpp"
 #include "insat/plan_request_t.hpp"
+#include "server/lcm_subscribe.h"
 
 namespace insat::service {
 namespace {
@@ -21,10 +22,10 @@ Clock::duration Duration(double seconds) {
 TaskClient::TaskClient(ClientOptions options) : options_(std::move(options)), lcm_(service::WithReceiveBuffer(options_.lcm_url)) {
   if (!lcm_.good()) throw std::runtime_error("cannot open LCM at '" + options_.lcm_url + "'");
   const Channels& c = options_.channels;
-  lcm_.subscribe(c.ack, &TaskClient::OnAck, this);
-  lcm_.subscribe(c.plan, &TaskClient::OnPlan, this);
-  lcm_.subscribe(c.progress, &TaskClient::OnProgress, this);
-  lcm_.subscribe(c.server_status, &TaskClient::OnStatus, this);
+  Subscribe<&TaskClient::OnAck>(lcm_, c.ack, this);
+  Subscribe<&TaskClient::OnPlan>(lcm_, c.plan, this);
+  Subscribe<&TaskClient::OnProgress>(lcm_, c.progress, this);
+  Subscribe<&TaskClient::OnStatus>(lcm_, c.server_status, this);
 }
 
 std::string TaskClient::NewTaskId() {

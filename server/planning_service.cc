@@ -10,6 +10,7 @@
 #include "insat/plan_request_t.hpp"
 #include "insat/progress_t.hpp"
 #include "insat/task_t.hpp"
+#include "server/lcm_subscribe.h"
 
 namespace insat::service {
 namespace {
@@ -37,9 +38,9 @@ PlanningService::PlanningService(ServiceOptions options)
     Recover();
   }
   const Channels& c = options_.channels;
-  lcm_.subscribe(c.task, &PlanningService::OnTask, this);
-  lcm_.subscribe(c.cancel, &PlanningService::OnCancel, this);
-  lcm_.subscribe(c.plan_request, &PlanningService::OnPlanRequest, this);
+  Subscribe<&PlanningService::OnTask>(lcm_, c.task, this);
+  Subscribe<&PlanningService::OnCancel>(lcm_, c.cancel, this);
+  Subscribe<&PlanningService::OnPlanRequest>(lcm_, c.plan_request, this);
   planning_thread_ = std::thread([this] { PlanningLoop(); });
 }
 

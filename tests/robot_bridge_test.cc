@@ -28,6 +28,7 @@
 #include "insat/plan_t.hpp"
 #include "insat/robot_command_t.hpp"
 #include "insat/robot_status_t.hpp"
+#include "server/lcm_subscribe.h"
 #include <lcm/lcm-cpp.hpp>
 #include <nlohmann/json.hpp>
 #include "child_process.h"
@@ -481,9 +482,9 @@ TEST_CASE("insat-bridge over LCM: refuses, queues, executes, reports at >= 200 H
   lcm::LCM lcm(url);
   REQUIRE(lcm.good());
   Listener heard;
-  lcm.subscribe(prefix + "ROBOT_STATUS", &Listener::OnStatus, &heard);
-  lcm.subscribe(prefix + "ROBOT_EXECUTION", &Listener::OnExecution, &heard);
-  lcm.subscribe(prefix + "ROBOT_COMMAND", &Listener::OnCommand, &heard);
+  service::Subscribe<&Listener::OnStatus>(lcm, prefix + "ROBOT_STATUS", &heard);
+  service::Subscribe<&Listener::OnExecution>(lcm, prefix + "ROBOT_EXECUTION", &heard);
+  service::Subscribe<&Listener::OnCommand>(lcm, prefix + "ROBOT_COMMAND", &heard);
 
   const std::string log_dir = (dir / "logs").string(), out = (dir / "bridge.out").string();
   test::ChildProcess bridge(INSAT_BRIDGE_EXE, {"--lcm-url", url, "--channel-prefix", prefix, "--log-dir", log_dir, "--settle", "0.3"},

@@ -30,6 +30,7 @@
 #include "insat/progress_t.hpp"
 #include "insat/server_status_t.hpp"
 #include "server/messages.h"
+#include "server/lcm_subscribe.h"
 #include "server/task_journal.h"
 #include "test_paths.h"
 
@@ -229,8 +230,8 @@ TEST_CASE("submit -> plan -> execute: the bridge runs the server's plan and repo
                             (ScratchDir() / "bridge.log").string());
   TaskClient client(server.client_options());
   RobotListener robot;
-  client.lcm().subscribe(server.net.channels.robot_execution, &RobotListener::OnExecution, &robot);
-  client.lcm().subscribe(server.net.channels.robot_status, &RobotListener::OnStatus, &robot);
+  Subscribe<&RobotListener::OnExecution>(client.lcm(), server.net.channels.robot_execution, &robot);
+  Subscribe<&RobotListener::OnStatus>(client.lcm(), server.net.channels.robot_status, &robot);
   WaitForServer(client, server);
   client.Pump(0.5);  // the bridge subscribes
   client.Submit(TrivialTask("execute-me"));
