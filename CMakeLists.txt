@@ -14,6 +14,8 @@ endif()
 add_compile_options(-Wall -Wextra)
 
 option(INSAT_BUILD_TESTS "Build the Catch2 test suite" ON)
+# libFuzzer targets (tests/fuzz): clang only; scripts/fuzz configures a build with it.
+option(INSAT_BUILD_FUZZERS "Build the libFuzzer targets (clang, -fsanitize=fuzzer)" OFF)
 
 # ---- Dependencies: Debian packages, installed by scripts/setup -------------------------------
 # Each is found explicitly and a missing one fails with the Debian package that provides it.
@@ -93,4 +95,10 @@ add_subdirectory(client)
 if(INSAT_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(INSAT_BUILD_FUZZERS)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "INSAT_BUILD_FUZZERS needs clang (libFuzzer): scripts/fuzz configures it.")
+  endif()
+  add_subdirectory(tests/fuzz)
 endif()

@@ -12,8 +12,11 @@ target_link_libraries(insat_task_client PUBLIC insat_service)
 add_subdirectory(robot)
 add_executable(insat-client insat_client.cc execute_command.cc)
 target_link_libraries(insat-client PRIVATE insat_task_client insat_robot CLI11::CLI11)
+# The bridge's reading of a received plan_t (PrepareBridgeJob), shared with its fuzz target.
+add_library(insat_bridge_plan bridge_plan.cc)
+target_link_libraries(insat_bridge_plan PUBLIC insat_robot insat_lcmtypes PRIVATE fmt::fmt)
 add_executable(insat-bridge insat_bridge.cc)
-target_link_libraries(insat-bridge PRIVATE insat_robot insat_service insat_lcmtypes fmt::fmt CLI11::CLI11 nlohmann_json::nlohmann_json Threads::Threads)
+target_link_libraries(insat-bridge PRIVATE insat_bridge_plan insat_robot insat_service insat_lcmtypes fmt::fmt CLI11::CLI11 nlohmann_json::nlohmann_json Threads::Threads)
 target_compile_definitions(insat-bridge PRIVATE INSAT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 # Film strips of plans (docs/ARCHITECTURE.md, "Rendering"): MuJoCo's offscreen renderer on an

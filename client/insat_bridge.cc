@@ -1,6 +1,7 @@
 // insat-bridge: executes received plans on a robot backend (client/robot/README.md).
 //
-//   INSAT_PLAN (plan_t, SOLVED) ─▶ load scenario ─▶ CheckPlanLimits ─▶ queue ─▶ servo thread:
+//   INSAT_PLAN (plan_t, SOLVED) ─▶ PrepareBridgeJob (client/bridge_plan.h: load scenario,
+//     CheckPlanLimits) ─▶ queue ─▶ servo thread:
 //     SimRobot reset to the plan's first state ─▶ ExecutePlan (JointTorqueServo at --rate)
 //       ─▶ ROBOT_STATUS (robot_status_t) and ROBOT_COMMAND (robot_command_t) at --status-rate
 //       ─▶ ROBOT_EXECUTION (execution_t) + execution log JSON (--log-dir) + a summary line.
@@ -35,6 +36,7 @@
 #include <lcm/lcm-cpp.hpp>
 #include <nlohmann/json.hpp>
 
+#include "client/bridge_plan.h"
 #include "client/robot/joint_torque_servo.h"
 #include "client/robot/plan_execution.h"
 #include "client/robot/sim_robot.h"
@@ -88,23 +90,6 @@ struct BridgeOptions {
   double friction_scale = 1.0;    ///< every friction coefficient × this
 };
 
-// A scenario file named on the command line or in a plan: as given, else relative to the source tree.
-fs::path ResolveScenarioFile(const std::string& file) {
-  fs::path path = file;
-  if (path.is_relative() && !fs::exists(path) && fs::exists(fs::path(INSAT_SOURCE_DIR) / path)) {
-    path = fs::path(INSAT_SOURCE_DIR) / path;
-  }
-  return path;
-}
-
-struct Job {
-  ExecutablePlan plan;
-  std::shared_ptr<const Scenario> scenario;
-  std::string scenario_label;
-  std::string plan_scenario;  ///< the scenario the plan was made for (plan_t.scenario)
-  double payload_mass = 0.0;
-};
-
 std::string Now() {
   const auto t = std::time(nullptr);
   char buf[32];
@@ -131,7 +116,14 @@ class Bridge {
   /// `override_scenario`: --scenario's model (null: each plan's own).
   Bridge(lcm::LCM& lcm, service::Channels channels, BridgeOptions options,
          std::shared_ptr<const Scenario> override_scenario = nullptr)
-      : lcm_(lcm), channels_(std::move(channels)), options_(std::move(options)), override_(std::move(override_scenario)) {}
+      : lcm_(lcm), channels_(std::move(channels)), options_(std::move(options)), override_(std::move(override_scenario)) {
+    model_.source_dir = INSAT_SOURCE_DIR;
+    model_.scenario_dir = options_.scenario_dir;
+    model_.override_scenario = override_;
+    model_.override_name = options_.scenario_override;
+    model_.payload_scale = options_.payload_scale;
+    model_.friction_scale = options_.friction_scale;
+  }
 
   void Start() { thread_ = std::thread([this] { ServoLoop(); }); }
 
@@ -164,14 +156,8 @@ class Bridge {
       Log("plan for task '{}' ignored: --once and a plan was already taken", msg.task_id);
       return;
     }
-    Job job;
-    std::string problem;
-    try {
-      problem = Prepare(msg, job);
-    } catch (const std::exception& e) {
-      problem = e.what();
-    }
-    if (!problem.empty()) {
+    BridgeJob job;
+    if (const std::string problem = PrepareBridgeJob(msg, model_, job); !problem.empty()) {
       Refuse(msg, problem);
       return;
     }
@@ -187,78 +173,6 @@ class Bridge {
   }
 
  private:
-  // "" when the plan's joints (number and names) are those of s's robot, else why not.
-  static std::string CheckJoints(const plan_t& msg, const Scenario& s) {
-    if (msg.num_joints != s.dof()) {
-      return fmt::format("the plan has {} joints, the robot ({}) {}", msg.num_joints, s.name(), s.dof());
-    }
-    if (!msg.joint_names.empty() && msg.joint_names != s.joint_names()) {
-      return fmt::format("joint names [{}] differ from the robot's ({}) [{}]", fmt::join(msg.joint_names, " "), s.name(),
-                         fmt::join(s.joint_names(), " "));
-    }
-    return "";
-  }
-
-  // The model to execute on with the plan's payload mass; throws (the reason to refuse) if there is none.
-  std::shared_ptr<const Scenario> LoadScenario(const plan_t& msg, std::string& label) const {
-    std::optional<Scenario> scenario;
-    if (override_) {
-      // --scenario: the plan's own scenario is not loaded; its robot must be this one.
-      if (const std::string wrong = CheckJoints(msg, *override_); !wrong.empty()) {
-        throw std::runtime_error(fmt::format("{} (--scenario {} instead of the plan's own '{}')", wrong, options_.scenario_override,
-                                             msg.scenario));
-      }
-      scenario = *override_;
-      label = fmt::format("--scenario {} (model '{}'; the plan's own: '{}')", options_.scenario_override, override_->name(),
-                          msg.scenario);
-    } else if (!msg.scenario_path.empty()) {
-      const fs::path path = ResolveScenarioFile(msg.scenario_path);
-      scenario = Scenario::Load(path);
-      label = path.string();
-    } else if (!msg.scenario_xml.empty()) {
-      scenario = Scenario::LoadFromString(msg.scenario_xml, msg.scenario.empty() ? "inline" : msg.scenario, options_.scenario_dir);
-      label = fmt::format("inline scenario '{}'", msg.scenario);
-    } else {
-      throw std::runtime_error("the plan names no scenario (scenario_path and scenario_xml are empty)");
-    }
-    if (scenario->payload_body()) {
-      if (!(msg.payload_mass >= 0.0)) throw std::runtime_error(fmt::format("payload mass {} kg is invalid", msg.payload_mass));
-      if (msg.payload_mass != scenario->payload_mass()) scenario = scenario->WithPayloadMass(msg.payload_mass);
-    } else if (msg.payload_mass > 0.0) {
-      throw std::runtime_error(fmt::format("the plan carries a {} kg payload but scenario '{}' has no payload body",
-                                           msg.payload_mass, scenario->name()));
-    }
-    // The sim as a real arm differs from the model (--payload-scale, --friction-scale).
-    if (options_.payload_scale != 1.0) scenario = scenario->WithBodyMassScale(PerturbedLoadBody(*scenario), options_.payload_scale);
-    if (options_.friction_scale != 1.0) scenario = scenario->WithFrictionScale(options_.friction_scale);
-    return std::make_shared<const Scenario>(std::move(*scenario));
-  }
-
-  // "" when the job is ready, else why the plan is refused.
-  std::string Prepare(const plan_t& msg, Job& job) const {
-    job.scenario = LoadScenario(msg, job.scenario_label);
-    job.payload_mass = msg.payload_mass;
-    job.plan_scenario = msg.scenario;
-    const Scenario& s = *job.scenario;
-    if (const std::string wrong = CheckJoints(msg, s); !wrong.empty()) return wrong;
-    ExecutablePlan& p = job.plan;
-    p.task_id = msg.task_id;
-    p.dt = msg.dt;
-    auto vec = [](const std::vector<double>& v) { return Eigen::Map<const Eigen::VectorXd>(v.data(), v.size()).eval(); };
-    for (const auto& row : msg.q) p.q.push_back(vec(row));
-    for (const auto& row : msg.qd) p.qd.push_back(vec(row));
-    for (const auto& row : msg.u) p.u.push_back(vec(row));
-    for (const auto& gain : msg.K) {
-      Eigen::MatrixXd K(static_cast<Eigen::Index>(gain.size()), gain.empty() ? 0 : static_cast<Eigen::Index>(gain.front().size()));
-      for (size_t r = 0; r < gain.size(); ++r) {
-        if (static_cast<Eigen::Index>(gain[r].size()) != K.cols()) return fmt::format("feedback law: K rows of unequal length");
-        K.row(static_cast<Eigen::Index>(r)) = vec(gain[r]).transpose();
-      }
-      p.K.push_back(std::move(K));
-    }
-    return CheckPlanLimits(p, s);
-  }
-
   void Refuse(const plan_t& msg, const std::string& reason) {
     Log("plan for task '{}' REFUSED: {}", msg.task_id, reason);
     execution_t e{};
@@ -295,7 +209,7 @@ class Bridge {
   void ServoLoop() {
     const auto status_period = std::chrono::duration<double>(1.0 / options_.status_rate);
     while (true) {
-      std::optional<Job> job;
+      std::optional<BridgeJob> job;
       {
         std::unique_lock lock(mutex_);
         cv_.wait_for(lock, status_period, [&] { return shutdown_ || !queue_.empty(); });
@@ -332,7 +246,7 @@ class Bridge {
     }
   }
 
-  void Execute(const Job& job) {
+  void Execute(const BridgeJob& job) {
     const ExecutablePlan& plan = job.plan;
     SimRobotOptions ro;
     ro.rate = options_.rate;
@@ -438,7 +352,7 @@ class Bridge {
     ++handled_;
   }
 
-  std::string WriteLog(const Job& job, const SimRobot& robot, const JointTorqueServo& servo, const ExecutionReport& r,
+  std::string WriteLog(const BridgeJob& job, const SimRobot& robot, const JointTorqueServo& servo, const ExecutionReport& r,
                        const Eigen::VectorXd& plan_rms, double wall, nlohmann::json series) const {
     std::string stem;
     for (char c : job.plan.task_id) stem += (std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_') ? c : '_';
@@ -492,11 +406,12 @@ class Bridge {
   service::Channels channels_;
   BridgeOptions options_;
   std::shared_ptr<const Scenario> override_;
+  BridgeModelOptions model_;  ///< how a received plan gets its model (PrepareBridgeJob)
   StopCondition stop_;
   std::thread thread_;
   std::mutex mutex_;
   std::condition_variable cv_;
-  std::deque<Job> queue_;
+  std::deque<BridgeJob> queue_;
   bool shutdown_ = false;
   bool queued_once_ = false;  // main thread only
   std::atomic<bool> busy_{false};
@@ -589,7 +504,7 @@ int main(int argc, char** argv) {
   std::shared_ptr<const Scenario> override_scenario;
   if (!o.scenario_override.empty()) {
     try {
-      override_scenario = std::make_shared<const Scenario>(Scenario::Load(ResolveScenarioFile(o.scenario_override)));
+      override_scenario = std::make_shared<const Scenario>(Scenario::Load(ResolveScenarioFile(o.scenario_override, INSAT_SOURCE_DIR)));
     } catch (const std::exception& e) {
       fmt::print(stderr, "insat-bridge: --scenario {}: {}\n", o.scenario_override, e.what());
       return 2;

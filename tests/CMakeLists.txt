@@ -113,3 +113,25 @@ add_test(NAME settings_doc_current
 
 # core/'s folders are layers: every include runs down (docs/ARCHITECTURE.md, "core/ components").
 add_test(NAME core_layers COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_core_layers.sh ${PROJECT_SOURCE_DIR})
+
+# Fuzz targets (tests/fuzz, issue 19 §2) replayed on their seed corpora and on every input that once
+# crashed one (tests/fuzz/regressions/TARGET): each target's LLVMFuzzerTestOneInput under a plain main
+# (tests/fuzz/replay_main.cc), so the normal build and CI run them without clang. insat-fuzz-seeds
+# writes the seed corpora (scripts/fuzz --seeds).
+add_executable(insat-fuzz-seeds fuzz/make_seeds.cc)
+target_link_libraries(insat-fuzz-seeds PRIVATE insat_service)
+target_compile_definitions(insat-fuzz-seeds PRIVATE INSAT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+set(_fuzz_libraries task_t:insat_service service_messages:insat_lcmtypes bridge_plan:insat_bridge_plan
+    scenario_xml:insat_core plan_json:insat_service settings_json:insat_core)
+foreach(entry IN LISTS _fuzz_libraries)
+  string(REPLACE ":" ";" entry "${entry}")
+  list(GET entry 0 target)
+  list(GET entry 1 library)
+  add_executable(fuzz_replay_${target} fuzz/fuzz_${target}.cc fuzz/replay_main.cc)
+  target_link_libraries(fuzz_replay_${target} PRIVATE ${library})
+  target_compile_definitions(fuzz_replay_${target} PRIVATE INSAT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  target_include_directories(fuzz_replay_${target} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/fuzz)
+  add_test(NAME fuzz_replay:${target}
+           COMMAND fuzz_replay_${target} ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/${target}
+                   ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/regressions/${target})
+endforeach()

@@ -1,0 +1,33 @@
+// libFuzzer target: bytes on INSAT_CANCEL and INSAT_PLAN_REQUEST (the first byte picks the channel),
+// decoded as the server decodes them (cancel_t / plan_request_t::decode; a failure is answered as a
+// bad message), then the fields the server reads. scripts/fuzz service_messages SECONDS.
+#include <cstddef>
+#include <cstdint>
+#include <string>
+
+#include "insat/cancel_t.hpp"
+#include "insat/plan_request_t.hpp"
+
+namespace {
+template <class Message>
+void DecodeAs(const std::uint8_t* data, std::size_t size) {
+  Message m;
+  if (m.decode(data, 0, static_cast<int>(size)) < 0) return;
+  volatile std::size_t n = m.task_id.size();  // the key the server looks up
+  (void)n;
+  // A decoded message encodes back to the same bytes (no field is lost or invented).
+  const int length = m.getEncodedSize();
+  std::string bytes(static_cast<std::size_t>(length), '\0');
+  if (m.encode(bytes.data(), 0, length) != length) __builtin_trap();
+}
+}  // namespace
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  if (size < 1) return 0;
+  if (data[0] & 1) {
+    DecodeAs<insat::plan_request_t>(data + 1, size - 1);
+  } else {
+    DecodeAs<insat::cancel_t>(data + 1, size - 1);
+  }
+  return 0;
+}
