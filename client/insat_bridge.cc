@@ -88,6 +88,12 @@ struct BridgeOptions {
   double perturb_start = 0.0;     ///< [rad] added to every joint of the start, along the surfaces it rests on
   double payload_scale = 1.0;     ///< the payload's mass (or the tip link's) × this
   double friction_scale = 1.0;    ///< every friction coefficient × this
+  /// The sim keeps its state from one plan to the next, as a real arm does: a plan must start where
+  /// the robot is (else it is refused); false: the sim is put at each plan's first state.
+  bool continuous = false;
+  /// Fault injection (tests, demos): the first execution's setpoint stream stops for
+  /// dropout[1] s at plan time dropout[0] (the servo's stale-command watchdog).
+  std::vector<double> dropout;
 };
 
 std::string Now() {
@@ -258,7 +264,11 @@ class Bridge {
       Log("start perturbed by {:g} rad per joint (along the surfaces it rests on): {:.3e} rad max-norm", options_.perturb_start,
           (q0 - plan.q.front()).cwiseAbs().maxCoeff());
     }
-    robot.Reset({q0, plan.qd.front()});
+    if (options_.continuous && robot_state_) {
+      robot.Reset(*robot_state_);  // where the last execution left it
+    } else {
+      robot.Reset({q0, plan.qd.front()});
+    }
     const double intervals_per_period = plan.dt / robot.period();
     if (plan.has_feedback() && options_.feedback_law && std::abs(intervals_per_period - std::round(intervals_per_period)) > 1e-6) {
       Log("warning: the control interval {:g} s is not a multiple of the servo period {:g} s: the law's intervals are rounded",
@@ -304,11 +314,17 @@ class Bridge {
     eo.settle_seconds = options_.settle;
     eo.feedback_law = options_.feedback_law;
     eo.servo_pd = options_.servo_pd;
+    if (options_.dropout.size() == 2 && executions_started_ == 0) {
+      eo.dropout_start = options_.dropout[0];
+      eo.dropout_duration = options_.dropout[1];
+    }
+    ++executions_started_;
     const ExecutionReport r = ExecutePlan(robot, servo, plan, eo, on_tick, stop_);
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
 
     // The final state, then IDLE (or the fault's mode, kept until the next plan).
     RobotState last = robot.ReadState();
+    if (options_.continuous) robot_state_ = State{last.q, last.qd};
     const std::int64_t end_utime = epoch + static_cast<std::int64_t>(std::llround((last.time - t0) * 1e6));
     idle_state_ = last;
     idle_mode_ = r.fault_flags ? servo.mode() : ServoMode::kIdle;
@@ -407,6 +423,9 @@ class Bridge {
   BridgeOptions options_;
   std::shared_ptr<const Scenario> override_;
   BridgeModelOptions model_;  ///< how a received plan gets its model (PrepareBridgeJob)
+  // Servo thread: --continuous's robot state between executions; executions begun (--command-dropout).
+  std::optional<State> robot_state_;
+  int executions_started_ = 0;
   StopCondition stop_;
   std::thread thread_;
   std::mutex mutex_;
@@ -463,6 +482,13 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.01, 100.0))->capture_default_str();
   app.add_option("--friction-scale", o.friction_scale, "the sim's friction coefficients × this")
       ->check(CLI::Range(0.01, 100.0))->capture_default_str();
+  app.add_flag("--continuous", o.continuous,
+               "the sim keeps its state from one plan to the next, as a real arm: a plan must start where the robot is "
+               "(within --tracking-error-limit) or it is refused (default: the sim is put at each plan's first state)");
+  app.add_option("--command-dropout", o.dropout,
+                 "testing: the first execution's setpoint stream stops for DURATION s at plan time START (the stale-command "
+                 "watchdog holds the robot)")
+      ->expected(2)->type_name("START DURATION");
   CLI11_PARSE(app, argc, argv);
   o.feedback_law = !no_law;
 
@@ -478,6 +504,9 @@ int main(int argc, char** argv) {
       throw std::invalid_argument(fmt::format("--status-rate {} Hz: must be in (0, --rate = {}]", o.status_rate, o.rate));
     }
     if (!(o.settle >= 0)) throw std::invalid_argument("--settle must be >= 0");
+    if (!o.dropout.empty() && !(o.dropout[0] >= 0 && o.dropout[1] > 0)) {
+      throw std::invalid_argument("--command-dropout START DURATION: START >= 0 and DURATION > 0 [s]");
+    }
     ServoOptions so;
     so.tracking_error_limit = o.tracking_error_limit;
     so.stale_timeout = o.stale_timeout;

@@ -1,5 +1,7 @@
 #include "server/planning_service.h"
 
+#include <malloc.h>
+
 #include <cstdio>
 #include <stdexcept>
 
@@ -416,7 +418,16 @@ void PlanningService::PlanningLoop() {
     }
     Log("task '{}': {} after {:.2f} s: {}", task->task_id, StatusName(kept->status), kept->planning_time, kept->message);
     Publish(options_.channels.plan, *kept, true);
+    ReturnFreedMemory();
   }
+}
+
+void PlanningService::ReturnFreedMemory() {
+  // glibc keeps what a task freed in its malloc arenas, and a thread that finds its arena locked
+  // moves to another one (up to 8 per core): without this the server's resident memory climbed to
+  // 9 arenas of ~60 MB in 11 minutes of scripts/soak (docs/BENCHMARKS.md, "Soak"). A few
+  // milliseconds per task.
+  malloc_trim(0);
 }
 
 void PlanningService::PublishHeartbeat(bool stopped) {

@@ -122,6 +122,8 @@ class PlanningService {
   void PublishHeartbeat(bool stopped = false);
   void PublishProgress();
   bool DropIncoming();
+  // After each task: the memory the planner freed goes back to the system (malloc_trim).
+  static void ReturnFreedMemory();
   template <class Message>
   void Publish(const std::string& channel, const Message& message, bool droppable);
   template <class... Args>

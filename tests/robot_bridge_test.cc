@@ -595,6 +595,143 @@ TEST_CASE("insat-bridge over LCM: refuses, queues, executes, reports at >= 200 H
 }
 
 namespace {
+// One insat-bridge process with `args` on its own port and prefix, and what the test hears from it.
+struct BridgeUnderTest {
+  std::string url, prefix;
+  std::unique_ptr<lcm::LCM> lcm;
+  Listener heard;
+  std::unique_ptr<test::ChildProcess> process;
+
+  BridgeUnderTest(const std::string& name, int port_offset, std::vector<std::string> args) {
+    const int pid = static_cast<int>(getpid());
+    url = "udpm://239.255.76.67:" + std::to_string(7950 + (pid + port_offset) % 40) + "?ttl=0";  // this host only
+    prefix = "RBF" + std::to_string(pid) + name + "_";
+    lcm = std::make_unique<lcm::LCM>(url);
+    REQUIRE(lcm->good());
+    service::Subscribe<&Listener::OnStatus>(*lcm, prefix + "ROBOT_STATUS", &heard);
+    service::Subscribe<&Listener::OnExecution>(*lcm, prefix + "ROBOT_EXECUTION", &heard);
+    args.insert(args.begin(), {"--lcm-url", url, "--channel-prefix", prefix, "--realtime-factor", "0", "--settle", "0.2"});
+    const auto log = std::filesystem::temp_directory_path() / ("robot_bridge_fault_" + std::to_string(pid) + name + ".out");
+    process = std::make_unique<test::ChildProcess>(INSAT_BRIDGE_EXE, args, log.string());
+    REQUIRE(HandleUntil(*lcm, [&] { return !heard.status.empty(); }, 10.0));  // the idle heartbeat: up
+  }
+  // Publishes the plan and waits for its execution_t.
+  const insat::execution_t& Run(const insat::plan_t& plan) {
+    const std::size_t before = heard.executions.size();
+    lcm->publish(prefix + "INSAT_PLAN", &plan);
+    INFO(process->log());
+    REQUIRE(HandleUntil(*lcm, [&] { return heard.executions.size() > before; }, 30.0));
+    HandleUntil(*lcm, [] { return false; }, 0.1);  // the final status after it
+    return heard.executions.back();
+  }
+  // The ROBOT_STATUS messages of one task.
+  std::vector<insat::robot_status_t> StatusOf(const std::string& task_id) const {
+    std::vector<insat::robot_status_t> out;
+    for (const auto& s : heard.status) {
+      if (s.msg.task_id == task_id) out.push_back(s.msg);
+    }
+    return out;
+  }
+};
+
+// After a fault the robot holds: the statuses from the hold on are HOLDING, still, and within the limits.
+void CheckHolds(const std::vector<insat::robot_status_t>& status, const Scenario& s) {
+  auto hold = std::find_if(status.begin(), status.end(), [](const auto& m) { return m.mode == +insat::robot_status_t::HOLDING; });
+  REQUIRE(hold != status.end());
+  const std::vector<double> q_hold = hold->q;
+  int holding = 0;
+  for (auto it = hold; it != status.end(); ++it) {
+    if (it->mode != +insat::robot_status_t::HOLDING) continue;
+    ++holding;
+    for (int j = 0; j < s.dof(); ++j) {
+      CHECK(std::abs(it->q[j] - q_hold[j]) < 0.02);
+      CHECK(std::abs(it->tau_measured[j]) <= s.limits().torque[j] + 1e-9);
+    }
+  }
+  CHECK(holding >= 10);  // ~0.2 s of --settle at the 250 Hz status rate
+}
+}  // namespace
+
+TEST_CASE("insat-bridge faults end in a hold, are reported with their reason, and the next plan runs", "[lcm]") {
+  auto scenario = LedgeScenario();
+  const ExecutablePlan& plan = LedgePlan();
+  const insat::plan_t good = ToPlanMessage(plan, *scenario, "good");
+  REQUIRE((plan.q.back() - plan.q.front()).cwiseAbs().maxCoeff() > 0.09);  // its end is 0.1 rad from its start
+
+  SECTION("--continuous: a plan that starts away from the robot; NaN torques") {
+    // A start tolerance (the tracking error limit) of 0.05 rad; the plan tracks within 0.01.
+    BridgeUnderTest bridge("c", 0, {"--continuous", "--tracking-error-limit", "0.05"});
+    const insat::execution_t first = bridge.Run(good);
+    INFO(first.message);
+    CHECK(first.completed);
+    // The robot is at the plan's end now: the same plan again starts 0.1 rad away.
+    insat::plan_t again = good;
+    again.task_id = "again";
+    const insat::execution_t refused = bridge.Run(again);
+    CHECK_FALSE(refused.completed);
+    CHECK(refused.fault_flags == +insat::robot_status_t::FAULT_PLAN_REFUSED);
+    CHECK_THAT(refused.message, Catch::Contains("from the plan's first state"));
+    // NaN in a torque: refused before it reaches the robot.
+    insat::plan_t nan_plan = good;
+    nan_plan.task_id = "nan";
+    nan_plan.u[5][1] = std::nan("");
+    const insat::execution_t nan_refused = bridge.Run(nan_plan);
+    CHECK_FALSE(nan_refused.completed);
+    CHECK(nan_refused.fault_flags == +insat::robot_status_t::FAULT_PLAN_REFUSED);
+    CHECK_THAT(nan_refused.message, Catch::Contains("finite"));
+    // The next plan, from where the robot is (holding the plan's last state): runs.
+    ExecutablePlan hold = plan;
+    for (auto& q : hold.q) q = plan.q.back();
+    for (auto& qd : hold.qd) qd.setZero();
+    for (auto& u : hold.u) u = plan.u.back();
+    const insat::execution_t next = bridge.Run(ToPlanMessage(hold, *scenario, "next"));
+    INFO(next.message);
+    CHECK(next.completed);
+    CHECK(next.fault_flags == 0);
+    CHECK(next.final_error < 0.02);
+  }
+  SECTION("the setpoint stream stalls: the watchdog holds; then the next plan runs") {
+    BridgeUnderTest bridge("d", 1, {"--command-dropout", "0.2", "0.08"});
+    const insat::execution_t stalled = bridge.Run(good);
+    INFO(stalled.message);
+    CHECK_FALSE(stalled.completed);
+    CHECK(stalled.fault_flags == +insat::robot_status_t::FAULT_STALE_COMMAND);
+    CHECK_THAT(stalled.message, Catch::Contains("stale"));
+    CheckHolds(bridge.StatusOf("good"), *scenario);
+    insat::plan_t next = good;
+    next.task_id = "next";
+    const insat::execution_t after = bridge.Run(next);
+    INFO(after.message);
+    CHECK(after.completed);
+    CHECK(after.fault_flags == 0);
+  }
+  SECTION("a motion the arm cannot follow: the tracking error holds the robot; then the next plan runs") {
+    BridgeUnderTest bridge("t", 2, {});
+    // Joint 1 raised 0.4 rad in 0.5 s (lifting the arm off the ledge) with the start's torques: within
+    // every limit the bridge checks, but beyond what the torque-limited arm can do.
+    ExecutablePlan lift = plan;
+    const int T = lift.intervals();
+    for (int k = 0; k <= T; ++k) {
+      lift.q[k] = plan.q.front();
+      lift.q[k][0] += 0.4 * k / T;
+      lift.qd[k].setZero();
+      lift.qd[k][0] = 0.4 / (T * lift.dt);
+    }
+    for (auto& u : lift.u) u = plan.u.front();
+    const insat::execution_t lifted = bridge.Run(ToPlanMessage(lift, *scenario, "lift"));
+    INFO(lifted.message);
+    CHECK_FALSE(lifted.completed);
+    CHECK(lifted.fault_flags == +insat::robot_status_t::FAULT_TRACKING_ERROR);
+    CHECK_THAT(lifted.message, Catch::Contains("tracking error"));
+    CheckHolds(bridge.StatusOf("lift"), *scenario);
+    const insat::execution_t next = bridge.Run(good);
+    INFO(next.message);
+    CHECK(next.completed);
+    CHECK(next.fault_flags == 0);
+  }
+}
+
+namespace {
 
 std::string ReadText(const std::string& file) {
   std::ifstream f(file);
