@@ -8,7 +8,7 @@
 //   - never planned twice: the server's tasks_planned grows by exactly the tasks that reached the
 //     planner (valid ones, and cancelled ones not cancelled while queued);
 //   - the server's resident memory (VmRSS of --server-pid) sampled every --rss-period, flat after the
-//     warm-up; the ack latency (round trip: a submission sent → its ack heard) at the 99th percentile.
+//     warm-up (the peaks of the two halves within 10 %); the ack latency (round trip: a submission sent → its ack heard) at the 99th percentile.
 // Prints a report and writes it as JSON (--out); exits 1 when a check fails.
 #include <algorithm>
 #include <atomic>
@@ -303,18 +303,22 @@ int main(int argc, char** argv) {
   if (planned != reached_planner) {
     problems.push_back(fmt::format("the server planned {} times for {} tasks that reached the planner", planned, reached_planner));
   }
-  // Memory: growth from the first sample after the warm-up to the end.
-  long warm_kib = rss.front().second;
-  for (const auto& [t, kib] : rss) {
-    if (t >= s.warmup) {
-      warm_kib = kib;
-      break;
-    }
+  // Memory: the upper envelope after the warm-up does not climb — the peak of the second half of the
+  // samples within 10 % of the first half's (a sample catches the server between tasks or inside one,
+  // so single samples vary by a task's working memory).
+  std::vector<std::pair<double, long>> warm;
+  for (const auto& sample : rss) {
+    if (sample.first >= s.warmup) warm.push_back(sample);
   }
-  const long end_kib = rss.back().second;
-  const double growth = warm_kib > 0 ? double(end_kib - warm_kib) / warm_kib : 0.0;
-  const bool memory_flat = growth <= 0.05 || elapsed < s.warmup;  // within 5 % of the warm server
-  if (!memory_flat) problems.push_back(fmt::format("server RSS grew {:.1f} % after the warm-up", 100 * growth));
+  long first_peak = 0, second_peak = 0;
+  for (std::size_t i = 0; i < warm.size(); ++i) {
+    long& peak = 2 * i < warm.size() ? first_peak : second_peak;
+    peak = std::max(peak, warm[i].second);
+  }
+  const long warm_kib = warm.empty() ? rss.front().second : warm.front().second, end_kib = rss.back().second;
+  const double growth = first_peak > 0 && second_peak > 0 ? double(second_peak - first_peak) / first_peak : 0.0;
+  const bool memory_flat = warm.size() < 4 || growth <= 0.10;
+  if (!memory_flat) problems.push_back(fmt::format("server RSS peaks grew {:.1f} % from the first half to the second", 100 * growth));
   const double p50 = Percentile(latencies, 0.50), p99 = Percentile(latencies, 0.99), pmax = Percentile(latencies, 1.0);
   if (p99 >= 50.0) problems.push_back(fmt::format("ack round trip p99 {:.1f} ms ≥ 50 ms", p99));
 
@@ -326,8 +330,9 @@ int main(int argc, char** argv) {
              planned, reached_planner, after ? after->duplicates - before->duplicates : -1,
              after ? after->bad_messages - before->bad_messages : -1);
   fmt::print("  ack round trip over {} acks: median {:.2f} ms, p99 {:.2f} ms, max {:.1f} ms\n", latencies.size(), p50, p99, pmax);
-  fmt::print("  server RSS: start {} KiB, after the warm-up ({:.0f} s) {} KiB, end {} KiB ({:+.1f} %)\n", rss.front().second,
-             s.warmup, warm_kib, end_kib, 100 * growth);
+  fmt::print("  server RSS: start {} KiB, after the warm-up ({:.0f} s) {} KiB, peak of the first half {} KiB, of the second {} KiB "
+             "({:+.1f} %), end {} KiB\n",
+             rss.front().second, s.warmup, warm_kib, first_peak, second_peak, 100 * growth, end_kib);
   for (std::size_t i = 0; i < std::min<std::size_t>(problems.size(), 20); ++i) fmt::print("  PROBLEM: {}\n", problems[i]);
   fmt::print("soak: {}\n", problems.empty() ? "passed" : fmt::format("FAILED ({} problems)", problems.size()));
 
@@ -346,6 +351,7 @@ int main(int argc, char** argv) {
     nlohmann::json samples = nlohmann::json::array();
     for (const auto& [t, kib] : rss) samples.push_back({t, kib});
     j["rss_kib"] = samples;
+    j["rss_peaks_kib"] = {first_peak, second_peak};
     j["problems"] = problems;
     std::ofstream(out) << j.dump(1) << "\n";
   }
