@@ -150,7 +150,7 @@ class Bridge {
   // ---- main thread: INSAT_PLAN ---------------------------------------------------------------
   void OnPlan(const lcm::ReceiveBuffer* rbuf, const std::string& channel) {
     plan_t msg;
-    if (msg.decode(rbuf->data, 0, rbuf->data_size) < 0) {
+    if (!service::DecodeMessage(msg, rbuf->data, static_cast<int>(rbuf->data_size))) {
       Log("malformed message on {} ({} bytes): not a plan_t, ignored", channel, rbuf->data_size);
       return;
     }

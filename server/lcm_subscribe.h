@@ -1,6 +1,14 @@
 #pragma once
-// Subscribe<&Handler::Method>(lcm, channel, handler): LCM's member-function subscription without
-// its pointer-to-member call.
+// How the project receives LCM messages: DecodeMessage (LCM's generated decode, made safe on hostile
+// bytes) and Subscribe<&Handler::Method> (LCM's member-function subscription without its
+// pointer-to-member call, decoding through DecodeMessage).
+//
+// DecodeMessage: LCM 1.3's generated decode throws instead of returning < 0 on some corrupt input —
+// a string whose length field is ≤ 0 becomes `assign(p, len - 1)`, std::length_error, and an array
+// count < 0 a resize(size_t(count)), std::length_error — and an exception out of an LCM handler
+// unwinds through LCM's C dispatch into std::terminate: one corrupt datagram with a valid fingerprint
+// killed insat-server (tests/fuzz/fuzz_service_messages.cc found it in 6 executions; the input is in
+// tests/fuzz/regressions/service_messages/).
 //
 // LCM 1.3's `lcm.subscribe(channel, &Handler::Method, handler)` dispatches through
 // `(subs->handler->*subs->handlerMethod)(...)`. GCC 12's UBSan instrumentation of that expression
@@ -8,13 +16,28 @@
 // report on every message, and with recovery on a SEGV at address 0x41 — a compiler defect, not a
 // defect of LCM or ours (clang 14 instruments it correctly; a 20-line reproduction without LCM is
 // tests/sanitizers/gcc_pmf_member_access.cc, the same report as dotnet/runtime#73927 on gcc 10–12).
-// This goes through LCM's plain-function subscription (subscribeFunction) instead, with the method
-// a compile-time constant, so the sanitizer builds check every handler and no suppression is needed.
+// Subscribe goes through LCM's plain-function subscription (subscribeFunction, undecoded) instead,
+// with the method a compile-time constant, so the sanitizer builds check every handler and no
+// suppression is needed.
+#include <cstdio>
+#include <exception>
 #include <string>
 
 #include <lcm/lcm-cpp.hpp>
 
 namespace insat::service {
+
+/// Decodes `size` bytes into `message`; false when they are not one such message (LCM's decode
+/// returned < 0 or threw). Never throws.
+template <class Message>
+bool DecodeMessage(Message& message, const void* data, int size) noexcept {
+  try {
+    return message.decode(data, 0, size) >= 0;
+  } catch (const std::exception&) {  // std::length_error, std::bad_alloc from a corrupt length or count
+    return false;
+  }
+}
+
 namespace internal {
 template <auto Method>
 struct MemberHandler;
@@ -23,9 +46,14 @@ template <class Handler, class Message, void (Handler::*Method)(const lcm::Recei
                                                                  const Message*)>
 struct MemberHandler<Method> {
   using HandlerType = Handler;
-  static void Call(const lcm::ReceiveBuffer* rbuf, const std::string& channel, const Message* message,
-                   Handler* handler) {
-    (handler->*Method)(rbuf, channel, message);
+  static void Call(const lcm::ReceiveBuffer* rbuf, const std::string& channel, Handler* handler) {
+    Message message;
+    if (!DecodeMessage(message, rbuf->data, static_cast<int>(rbuf->data_size))) {
+      std::fprintf(stderr, "a message of %u bytes on %s is not a %s: ignored\n", rbuf->data_size, channel.c_str(),
+                   Message::getTypeName());
+      return;
+    }
+    (handler->*Method)(rbuf, channel, &message);
   }
 };
 
@@ -38,7 +66,8 @@ struct MemberHandler<Method> {  // undecoded: the handler decodes (and answers m
 };
 }  // namespace internal
 
-/// Calls `handler->Method(rbuf, channel, message)` for every message decoded on `channel` (or
+/// Calls `handler->Method(rbuf, channel, message)` for every message on `channel` that decodes
+/// (DecodeMessage; one that does not is reported on stderr and dropped), or
 /// `handler->Method(rbuf, channel)` with the bytes undecoded, per Method's signature); the
 /// subscription lives as long as `lcm` (or until lcm.unsubscribe on the returned pointer).
 template <auto Method>

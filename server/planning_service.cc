@@ -196,7 +196,7 @@ void PlanningService::Refuse(std::unique_lock<std::mutex>& lock, const std::stri
 void PlanningService::OnTask(const lcm::ReceiveBuffer* buffer, const std::string& channel) {
   if (DropIncoming()) return;
   insat::task_t task;
-  if (task.decode(buffer->data, 0, buffer->data_size) < 0) {
+  if (!DecodeMessage(task, buffer->data, static_cast<int>(buffer->data_size))) {
     std::shared_ptr<insat::plan_t> plan;
     {
       std::lock_guard lock(mutex_);
@@ -297,7 +297,7 @@ void PlanningService::OnTask(const lcm::ReceiveBuffer* buffer, const std::string
 template <class Message>
 bool PlanningService::Decode(const lcm::ReceiveBuffer* buffer, const std::string& channel, const char* type,
                              Message& message) {
-  if (message.decode(buffer->data, 0, buffer->data_size) >= 0) return true;
+  if (DecodeMessage(message, buffer->data, static_cast<int>(buffer->data_size))) return true;
   {
     std::lock_guard lock(mutex_);
     ++bad_messages_;

@@ -38,7 +38,12 @@ template <class Message>
 bool Decode(sqlite3_stmt* row, int column, Message& message) {
   const void* data = sqlite3_column_blob(row, column);
   const int size = sqlite3_column_bytes(row, column);
-  return data != nullptr && message.decode(data, 0, size) == size;
+  if (data == nullptr) return false;
+  try {  // LCM's decode throws on some corrupt lengths (server/lcm_subscribe.h, DecodeMessage)
+    return message.decode(data, 0, size) == size;
+  } catch (const std::exception&) {
+    return false;
+  }
 }
 
 }  // namespace

@@ -121,7 +121,7 @@ add_test(NAME core_layers COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_core_la
 add_executable(insat-fuzz-seeds fuzz/make_seeds.cc)
 target_link_libraries(insat-fuzz-seeds PRIVATE insat_service)
 target_compile_definitions(insat-fuzz-seeds PRIVATE INSAT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-set(_fuzz_libraries task_t:insat_service service_messages:insat_lcmtypes bridge_plan:insat_bridge_plan
+set(_fuzz_libraries task_t:insat_service service_messages:insat_service bridge_plan:insat_bridge_plan
     scenario_xml:insat_core plan_json:insat_service settings_json:insat_core)
 foreach(entry IN LISTS _fuzz_libraries)
   string(REPLACE ":" ";" entry "${entry}")

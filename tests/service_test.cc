@@ -404,6 +404,22 @@ TEST_CASE("bad input is answered with what is wrong, and the server keeps servin
   const std::string garbage = "\x01\x02garbage\xff\xfe not an lcm message";
   client.lcm().publish(server.net.channels.task, garbage.data(), static_cast<unsigned>(garbage.size()));
 
+  // Bytes with a valid fingerprint whose string length field is 0 (LCM's decode threw on them and the
+  // exception killed the server: the input tests/fuzz found, tests/fuzz/regressions/service_messages/),
+  // on the cancel channel and, as a task whose task_id length is -5, on the task channel.
+  auto with_string_length = [](auto message, int length) {
+    std::string bytes(static_cast<std::size_t>(message.getEncodedSize()), '\0');
+    message.encode(bytes.data(), 0, static_cast<int>(bytes.size()));
+    for (int i = 0; i < 4; ++i) bytes[16 + i] = static_cast<char>((static_cast<std::uint32_t>(length) >> (24 - 8 * i)) & 0xff);
+    return bytes;  // 8 bytes of fingerprint, 8 of utime, then the first string's length
+  };
+  cancel_t cancel_probe{};
+  cancel_probe.task_id = "x";
+  const std::string bad_cancel = with_string_length(cancel_probe, 0);
+  client.lcm().publish(server.net.channels.cancel, bad_cancel.data(), static_cast<unsigned>(bad_cancel.size()));
+  const std::string bad_task = with_string_length(TrivialTask("y"), -5);
+  client.lcm().publish(server.net.channels.task, bad_task.data(), static_cast<unsigned>(bad_task.size()));
+
   client.Submit(TrivialTask("valid-after-bad"));
   // Valid overrides: the scenario inline (its <include> resolved in the server's scenario dir) and a
   // lighter payload.
@@ -432,7 +448,7 @@ TEST_CASE("bad input is answered with what is wrong, and the server keeps servin
     REQUIRE(tr.ack);
     CHECK_FALSE(tr.ack->accepted);
   }
-  REQUIRE(client.anonymous_plans().size() == 2);
+  REQUIRE(client.anonymous_plans().size() == 3);
   for (const auto& p : client.anonymous_plans()) {
     CHECK(p.status == int(plan_t::INVALID_REQUEST));
     CHECK_THAT(p.message, Catch::Contains("not an insat.task_t"));
@@ -448,7 +464,7 @@ TEST_CASE("bad input is answered with what is wrong, and the server keeps servin
   CHECK(client.tracked("valid-after-bad").plan->payload_mass == Approx(0.5));
   auto status = client.WaitForStatus(3.0);
   REQUIRE(status);
-  CHECK(status->bad_messages == 2);
+  CHECK(status->bad_messages == 4);
   CHECK(status->tasks_planned == 3);
   CHECK(server.process->running());
 }

@@ -1,5 +1,5 @@
 // libFuzzer target: bytes on INSAT_PLAN at insat-bridge, through the bridge's own steps
-// (Bridge::OnPlan): plan_t::decode, then for a SOLVED plan PrepareBridgeJob (client/bridge_plan.h:
+// (Bridge::OnPlan): DecodeMessage, then for a SOLVED plan PrepareBridgeJob (client/bridge_plan.h:
 // the model by path or inline MJCF, payload, joints, CheckPlanLimits). PrepareBridgeJob returns the
 // reason to refuse and must never throw or crash. scripts/fuzz bridge_plan SECONDS.
 #include <cstddef>
@@ -8,6 +8,7 @@
 #include "client/bridge_plan.h"
 #include "fuzz_support.h"
 #include "insat/plan_t.hpp"
+#include "server/lcm_subscribe.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   static const insat::robot::BridgeModelOptions options = [] {
@@ -17,7 +18,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     return o;
   }();
   insat::plan_t plan;
-  if (plan.decode(data, 0, static_cast<int>(size)) < 0) return 0;  // logged as malformed, ignored
+  if (!insat::service::DecodeMessage(plan, data, static_cast<int>(size))) return 0;  // logged as malformed, ignored
   if (plan.status != insat::plan_t::SOLVED) return 0;              // nothing to execute
   insat::robot::BridgeJob job;
   const std::string problem = insat::robot::PrepareBridgeJob(plan, options, job);

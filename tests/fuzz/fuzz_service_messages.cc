@@ -1,18 +1,19 @@
 // libFuzzer target: bytes on INSAT_CANCEL and INSAT_PLAN_REQUEST (the first byte picks the channel),
-// decoded as the server decodes them (cancel_t / plan_request_t::decode; a failure is answered as a
-// bad message), then the fields the server reads. scripts/fuzz service_messages SECONDS.
+// decoded as the server decodes them (DecodeMessage, server/lcm_subscribe.h; a failure is answered
+// as a bad message), then the fields the server reads. scripts/fuzz service_messages SECONDS.
 #include <cstddef>
 #include <cstdint>
 #include <string>
 
 #include "insat/cancel_t.hpp"
 #include "insat/plan_request_t.hpp"
+#include "server/lcm_subscribe.h"
 
 namespace {
 template <class Message>
 void DecodeAs(const std::uint8_t* data, std::size_t size) {
   Message m;
-  if (m.decode(data, 0, static_cast<int>(size)) < 0) return;
+  if (!insat::service::DecodeMessage(m, data, static_cast<int>(size))) return;
   volatile std::size_t n = m.task_id.size();  // the key the server looks up
   (void)n;
   // A decoded message encodes back to the same bytes (no field is lost or invented).

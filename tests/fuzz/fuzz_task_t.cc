@@ -1,5 +1,5 @@
 // libFuzzer target: bytes on INSAT_TASK, through the server's own steps (PlanningService::OnTask):
-// task_t::decode, then PrepareTask (scenario by name or inline MJCF, payload, start/goal overrides,
+// DecodeMessage, then PrepareTask (scenario by name or inline MJCF, payload, start/goal overrides,
 // settings JSON). A TaskRejected is the answer to bad input; any other exception escapes and is a
 // finding (the server would answer it as an internal error). scripts/fuzz task_t SECONDS.
 #include <cstddef>
@@ -7,6 +7,7 @@
 
 #include "fuzz_support.h"
 #include "insat/task_t.hpp"
+#include "server/lcm_subscribe.h"
 #include "server/messages.h"
 
 namespace {
@@ -22,7 +23,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   static insat::service::ServiceDefaults defaults = ServerDefaults();
   static insat::service::ScenarioCache cache;
   insat::task_t task;
-  if (task.decode(data, 0, static_cast<int>(size)) < 0) return 0;  // answered "not an insat.task_t"
+  if (!insat::service::DecodeMessage(task, data, static_cast<int>(size))) return 0;  // answered "not an insat.task_t"
   try {
     insat::service::PrepareTask(task, defaults, cache);
   } catch (const insat::service::TaskRejected&) {
