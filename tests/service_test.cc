@@ -132,7 +132,7 @@ TEST_CASE("submit -> plan: the server plans a task and the plan is the in-proces
   TaskClient client(server.client_options());
   WaitForServer(client, server);
   client.Submit(TrivialTask("round-trip"));
-  REQUIRE(client.WaitForPlan("round-trip", 60.0));
+  REQUIRE(client.WaitForPlan("round-trip", test::Scaled(60.0)));
   const TrackedTask& t = client.tracked("round-trip");
   INFO(server.process->log());
   REQUIRE(t.ack);
@@ -235,7 +235,7 @@ TEST_CASE("submit -> plan -> execute: the bridge runs the server's plan and repo
   WaitForServer(client, server);
   client.Pump(0.5);  // the bridge subscribes
   client.Submit(TrivialTask("execute-me"));
-  REQUIRE(client.WaitForPlan("execute-me", 60.0));
+  REQUIRE(client.WaitForPlan("execute-me", test::Scaled(60.0)));
   const plan_t& plan = *client.tracked("execute-me").plan;
   REQUIRE(plan.status == int(plan_t::SOLVED));
   const auto t0 = std::chrono::steady_clock::now();
@@ -273,7 +273,7 @@ TEST_CASE("a queue of 20 tasks is answered exactly once each, in order") {
     ids.push_back(fmt::format("burst-{:02d}", i));
     client.Submit(TrivialTask(ids.back()));
   }
-  REQUIRE(client.WaitForAll(120.0));
+  REQUIRE(client.WaitForAll(test::Scaled(120.0)));
   client.Pump(0.5);  // any extra answer would arrive now
   INFO(server.process->log());
   CHECK(client.plan_order() == ids);
@@ -337,7 +337,7 @@ TEST_CASE("cancel a queued and a running task") {
   REQUIRE(ack);
   CHECK_FALSE(ack->accepted);
   client.Submit(TrivialTask("after"));
-  REQUIRE(client.WaitForPlan("after", 60.0));
+  REQUIRE(client.WaitForPlan("after", test::Scaled(60.0)));
   CHECK(client.tracked("after").plan->status == int(plan_t::SOLVED));
 }
 
@@ -435,7 +435,7 @@ TEST_CASE("bad input is answered with what is wrong, and the server keeps servin
   task_t light = TrivialTask("valid-light-payload");
   light.payload_mass = 0.2;
   client.Submit(light);
-  REQUIRE(client.WaitForAll(60.0));
+  REQUIRE(client.WaitForAll(test::Scaled(60.0)));
   client.Pump(0.3);
   INFO(server.process->log());
   for (const auto& c : cases) {
@@ -482,7 +482,7 @@ TEST_CASE("with messages lost on the wire, every task gets its plan and none is 
     ids.push_back(fmt::format("lossy-{}", i));
     client.Submit(TrivialTask(ids.back()));
   }
-  REQUIRE(client.WaitForAll(120.0));
+  REQUIRE(client.WaitForAll(test::Scaled(120.0)));
   INFO(server.process->log());
   int resubmissions = 0, plan_requests = 0;
   for (const auto& id : ids) {
@@ -520,12 +520,12 @@ TEST_CASE("a full queue refuses a task clearly, and takes it again once there is
   client.Pump(0.3);
   CHECK_FALSE(client.tracked("q3").plan);
   REQUIRE(client.Cancel("busy", 5.0));
-  REQUIRE(client.WaitForPlan("q2", 60.0));
+  REQUIRE(client.WaitForPlan("q2", test::Scaled(60.0)));
   CHECK(client.tracked("q2").plan->status == int(plan_t::SOLVED));
   // Room again: the same task, resubmitted under a new id, is taken.
   task_t again = TrivialTask("q3-again");
   client.Submit(again);
-  REQUIRE(client.WaitForPlan("q3-again", 60.0));
+  REQUIRE(client.WaitForPlan("q3-again", test::Scaled(60.0)));
   CHECK(client.tracked("q3-again").plan->status == int(plan_t::SOLVED));
   auto status = client.WaitForStatus(3.0);
   REQUIRE(status);
@@ -570,7 +570,7 @@ TEST_CASE("a session recorded with lcm-logger decodes with the generated types")
                               (ScratchDir() / "logger.log").string());
     client.Pump(0.5);  // the logger subscribes
     client.Submit(TrivialTask("logged"));
-    REQUIRE(client.WaitForPlan("logged", 60.0));
+    REQUIRE(client.WaitForPlan("logged", test::Scaled(60.0)));
     client.WaitForStatus(3.0);
     client.Pump(0.3);
     logger.Signal(SIGINT);
@@ -706,8 +706,8 @@ TEST_CASE("a server killed while planning answers every task it had taken after 
     client.Submit(task);
   }
   for (const auto& id : ids) REQUIRE(client.WaitForAck(id, 10.0));
-  REQUIRE(client.WaitForPlan(ids[0], 60.0));
-  REQUIRE(client.WaitForPlan(ids[1], 60.0));
+  REQUIRE(client.WaitForPlan(ids[0], test::Scaled(60.0)));
+  REQUIRE(client.WaitForPlan(ids[1], test::Scaled(60.0)));
   REQUIRE(WaitForProgress(client, ids[2], 20.0));
   const plan_t first_plan = *client.tracked(ids[0]).plan;
   server->process->Signal(SIGKILL);
@@ -715,7 +715,7 @@ TEST_CASE("a server killed while planning answers every task it had taken after 
   for (size_t i = 2; i < ids.size(); ++i) CHECK_FALSE(client.tracked(ids[i]).plan);
 
   server = std::make_unique<Server>(std::vector<std::string>{}, journal);  // the same journal, network and channels
-  REQUIRE(client.WaitForAll(120.0));
+  REQUIRE(client.WaitForAll(test::Scaled(120.0)));
   client.Pump(0.5);
   INFO(server->process->log());
   CHECK_THAT(server->process->log(), Catch::Contains("2 finished task(s) kept, 8 taken but unfinished task(s) queued"));
