@@ -1,7 +1,7 @@
 # insat_service: what server and clients share (channel names, message conversions, the task
 # client with its resubmission protocol, the service and its journal); insat-server: the long-running planning service.
 find_package(SQLite3 REQUIRED)
-add_library(insat_service channels.cc messages.cc)
+add_library(insat_service channels.cc messages.cc lcm_subscribe.cc)
 target_link_libraries(insat_service PUBLIC insat_core insat_workers insat_lcmtypes fmt::fmt nlohmann_json::nlohmann_json
                       PRIVATE SQLite::SQLite3)
 target_include_directories(insat_service PUBLIC ${PROJECT_SOURCE_DIR})

@@ -19,6 +19,7 @@
 // Subscribe goes through LCM's plain-function subscription (subscribeFunction, undecoded) instead,
 // with the method a compile-time constant, so the sanitizer builds check every handler and no
 // suppression is needed.
+#include <cstddef>
 #include <cstdio>
 #include <exception>
 #include <string>
@@ -27,13 +28,37 @@
 
 namespace insat::service {
 
+namespace internal {
+/// While alive, this thread's ::operator new allocations beyond `bytes` in all throw std::bad_alloc
+/// (server/lcm_subscribe.cc replaces the global operator new for it).
+class DecodeBudget {
+ public:
+  explicit DecodeBudget(std::size_t bytes);
+  ~DecodeBudget();
+  DecodeBudget(const DecodeBudget&) = delete;
+  DecodeBudget& operator=(const DecodeBudget&) = delete;
+
+ private:
+  std::size_t left_;
+  std::size_t* outer_;
+};
+}  // namespace internal
+
+/// What a decode of `size` bytes may allocate: every array and string the bytes can really hold
+/// (a row of an N-dimensional array costs a 24-byte vector per entry of its count), with room.
+inline std::size_t DecodeAllocationLimit(int size) { return 64 * static_cast<std::size_t>(size > 0 ? size : 0) + (1u << 20); }
+
 /// Decodes `size` bytes into `message`; false when they are not one such message (LCM's decode
-/// returned < 0 or threw). Never throws.
+/// returned < 0 or threw). Never throws, and allocates at most DecodeAllocationLimit(size): LCM's
+/// generated code resizes an array to its count before it reads the elements, so a count of 2^31 in
+/// a 200-byte datagram asked for 14 GB (tests/fuzz/regressions/task_t, bridge_plan).
 template <class Message>
 bool DecodeMessage(Message& message, const void* data, int size) noexcept {
   try {
+    internal::DecodeBudget budget(DecodeAllocationLimit(size));
     return message.decode(data, 0, size) >= 0;
   } catch (const std::exception&) {  // std::length_error, std::bad_alloc from a corrupt length or count
+    message = Message();
     return false;
   }
 }

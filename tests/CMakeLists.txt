@@ -52,7 +52,7 @@ find_package(SQLite3 REQUIRED)
 target_link_libraries(service_test PRIVATE insat_task_client SQLite::SQLite3)
 target_compile_definitions(service_test PRIVATE INSAT_BINARY_DIR="${PROJECT_BINARY_DIR}")
 add_dependencies(service_test insat-server insat-client insat-bridge)
-target_link_libraries(robot_bridge_test PRIVATE insat_lcmtypes nlohmann_json::nlohmann_json)
+target_link_libraries(robot_bridge_test PRIVATE insat_lcmtypes insat_service nlohmann_json::nlohmann_json)
 target_compile_definitions(robot_bridge_test PRIVATE INSAT_BRIDGE_EXE="$<TARGET_FILE:insat-bridge>"
   INSAT_CLIENT_EXE="$<TARGET_FILE:insat-client>" INSAT_PLAN_EXE="$<TARGET_FILE:insat-plan>")
 add_dependencies(robot_bridge_test insat-bridge insat-client insat-plan)
@@ -135,3 +135,4 @@ foreach(entry IN LISTS _fuzz_libraries)
            COMMAND fuzz_replay_${target} ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/${target}
                    ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/regressions/${target})
 endforeach()
+target_link_libraries(fuzz_replay_bridge_plan PRIVATE insat_service)  # DecodeMessage, as insat-bridge
