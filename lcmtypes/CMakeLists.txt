@@ -1,5 +1,6 @@
 # LCM message types of package `insat` (docs/messages.md). lcm-gen runs at build time:
-#   C++  → ${CMAKE_CURRENT_BINARY_DIR}/insat/*.hpp   (target insat_lcmtypes: include + link LCM)
+#   C++  → ${CMAKE_CURRENT_BINARY_DIR}/insat/*.hpp   (target insat_lcmtypes: include + link LCM),
+#          their string decoding hardened against lengths <= 0 (harden_decode.cmake)
 #   Java → ${CMAKE_CURRENT_BINARY_DIR}/insat_lcmtypes.jar   (for lcm-spy: scripts/lcm-spy)
 file(GLOB INSAT_LCM_FILES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.lcm)
 
@@ -12,7 +13,8 @@ endforeach()
 add_custom_command(
   OUTPUT ${_headers}
   COMMAND ${LCM_GEN} --cpp --cpp-hpath ${_cpp_out} ${INSAT_LCM_FILES}
-  DEPENDS ${INSAT_LCM_FILES}
+  COMMAND ${CMAKE_COMMAND} -DDIR=${_cpp_out}/insat -P ${CMAKE_CURRENT_SOURCE_DIR}/harden_decode.cmake
+  DEPENDS ${INSAT_LCM_FILES} ${CMAKE_CURRENT_SOURCE_DIR}/harden_decode.cmake
   COMMENT "lcm-gen: C++ headers of the insat message types")
 add_custom_target(insat_lcmtypes_cpp DEPENDS ${_headers})
 
