@@ -458,8 +458,8 @@ struct Listener {
 };
 
 template <typename Pred>
-bool HandleUntil(lcm::LCM& lcm, Pred done, double seconds) {
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+bool HandleUntil(lcm::LCM& lcm, Pred done, double seconds) {  // seconds × INSAT_TEST_TIME_SCALE (Scaled)
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(test::Scaled(seconds));
   while (!done()) {
     if (std::chrono::steady_clock::now() > deadline) return false;
     lcm.handleTimeout(20);
