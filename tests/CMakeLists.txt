@@ -130,7 +130,7 @@ foreach(entry IN LISTS _fuzz_libraries)
   add_executable(fuzz_replay_${target} fuzz/fuzz_${target}.cc fuzz/replay_main.cc)
   target_link_libraries(fuzz_replay_${target} PRIVATE ${library})
   target_compile_definitions(fuzz_replay_${target} PRIVATE INSAT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-  target_include_directories(fuzz_replay_${target} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/fuzz)
+  target_include_directories(fuzz_replay_${target} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/fuzz ${CMAKE_CURRENT_SOURCE_DIR})
   add_test(NAME fuzz_replay:${target}
            COMMAND fuzz_replay_${target} ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/${target}
                    ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/regressions/${target})
