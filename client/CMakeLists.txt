@@ -21,5 +21,8 @@ target_compile_definitions(insat-bridge PRIVATE INSAT_SOURCE_DIR="${PROJECT_SOUR
 
 # Film strips of plans (docs/ARCHITECTURE.md, "Rendering"): MuJoCo's offscreen renderer on an
 # EGL context without a window system, PNG by libpng.
+# insat-render's reading of plan.json (ParsePlan, SelectFrames), shared with its fuzz target.
+add_library(insat_render_plan render_plan.cc)
+target_link_libraries(insat_render_plan PUBLIC insat_core PRIVATE fmt::fmt nlohmann_json::nlohmann_json)
 add_executable(insat-render insat_render.cc)
-target_link_libraries(insat-render PRIVATE insat_core fmt::fmt CLI11::CLI11 nlohmann_json::nlohmann_json OpenGL::EGL PNG::PNG)
+target_link_libraries(insat-render PRIVATE insat_render_plan insat_core fmt::fmt CLI11::CLI11 nlohmann_json::nlohmann_json OpenGL::EGL PNG::PNG)

@@ -30,10 +30,22 @@
 #include <EGL/eglext.h>
 #include <png.h>
 
+#if defined(__SANITIZE_ADDRESS__)
+#define INSAT_LEAK_CHECK_BEFORE_EGL_TERMINATE 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define INSAT_LEAK_CHECK_BEFORE_EGL_TERMINATE 1
+#endif
+#endif
+#if defined(INSAT_LEAK_CHECK_BEFORE_EGL_TERMINATE)
+#include <sanitizer/lsan_interface.h>
+#endif
+
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
+#include "client/render_plan.h"
 #include "core/dynamics/contact_dynamics.h"
 #include "core/dynamics/mujoco_support.h"
 #include "core/dynamics/scenario.h"
@@ -53,9 +65,10 @@ constexpr std::array<float, 4> kTouchedSurfaceRgba = {0.45f, 0.78f, 0.45f, 1.0f}
 constexpr std::array<float, 4> kTouchingRobotRgba = {1.0f, 0.55f, 0.1f, 1.0f};
 constexpr std::array<float, 4> kContactRgba = {0.95f, 0.1f, 0.85f, 1.0f};
 
-struct InputError : std::runtime_error {
-  using std::runtime_error::runtime_error;
-};
+using render::Frame;
+using render::InputError;
+using render::PlanData;
+
 struct GlError : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
@@ -72,154 +85,6 @@ struct CameraPose {
                        lookat[1], lookat[2]);
   }
 };
-
-/// One frame of the strip: a state of the plan, the torque held from it, and what it touches.
-struct Frame {
-  int index = 0;  ///< state index in the plan
-  double t = 0.0;
-  std::vector<double> q, qd, u;
-  std::vector<std::string> contact;  ///< surfaces touched (plan.json `contact` of interval index)
-};
-
-/// The part of plan.json the renderer uses.
-struct PlanData {
-  std::vector<std::vector<double>> q, qd, u;
-  std::vector<double> t;
-  std::vector<std::vector<std::string>> contact;
-  std::vector<std::string> joint_names;
-  std::optional<double> payload_mass;
-  std::string scenario;
-};
-
-std::vector<double> Row(const nlohmann::json& row, const std::string& what) {
-  if (!row.is_array()) throw InputError(fmt::format("{} is not an array", what));
-  std::vector<double> v;
-  for (const auto& x : row) {
-    if (!x.is_number()) throw InputError(fmt::format("{} holds a non-number", what));
-    v.push_back(x.get<double>());
-    if (!std::isfinite(v.back())) throw InputError(fmt::format("{} holds a non-finite value", what));
-  }
-  return v;
-}
-
-PlanData ReadPlan(const std::string& file) {
-  std::ifstream in(file);
-  if (!in) throw InputError(fmt::format("cannot open plan {}", file));
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(in);
-  } catch (const nlohmann::json::exception& e) {
-    throw InputError(fmt::format("plan {} is not valid JSON: {}", file, e.what()));
-  }
-  if (!j.is_object()) throw InputError(fmt::format("plan {} is not a JSON object", file));
-  const std::string status = j.value("status", std::string("(missing)"));
-  if (status != "solved") {
-    throw InputError(fmt::format("plan {} has status '{}' ({}): only a solved plan holds a trajectory to render", file,
-                                 status, j.value("message", std::string("no message"))));
-  }
-  PlanData p;
-  p.scenario = j.value("scenario", std::string());
-  try {
-    for (const char* key : {"q", "qd"}) {
-      if (!j.contains(key) || !j[key].is_array()) throw InputError(fmt::format("has no array '{}'", key));
-    }
-    for (size_t i = 0; i < j["q"].size(); ++i) p.q.push_back(Row(j["q"][i], fmt::format("q[{}]", i)));
-    for (size_t i = 0; i < j["qd"].size(); ++i) p.qd.push_back(Row(j["qd"][i], fmt::format("qd[{}]", i)));
-    if (j.contains("u")) {
-      for (size_t i = 0; i < j["u"].size(); ++i) p.u.push_back(Row(j["u"][i], fmt::format("u[{}]", i)));
-    }
-    if (j.contains("t")) p.t = Row(j["t"], "t");
-    if (j.contains("contact")) {
-      for (const auto& step : j["contact"]) p.contact.push_back(step.get<std::vector<std::string>>());
-    }
-    if (j.contains("joint_names")) p.joint_names = j["joint_names"].get<std::vector<std::string>>();
-    if (j.contains("payload_mass") && j["payload_mass"].is_number()) p.payload_mass = j["payload_mass"].get<double>();
-  } catch (const nlohmann::json::exception& e) {
-    throw InputError(fmt::format("plan {}: {}", file, e.what()));
-  } catch (const InputError& e) {
-    throw InputError(fmt::format("plan {}: {}", file, e.what()));
-  }
-  if (p.q.empty()) throw InputError(fmt::format("plan {} is solved but holds no states", file));
-  const size_t states = p.q.size(), intervals = states - 1;
-  auto check_size = [&](size_t size, size_t expected, const char* key) {
-    if (size != expected) {
-      throw InputError(fmt::format("plan {}: '{}' has {} entries, expected {} (q has {} states)", file, key, size,
-                                   expected, states));
-    }
-  };
-  check_size(p.qd.size(), states, "qd");
-  if (!p.t.empty()) check_size(p.t.size(), states, "t");
-  if (!p.u.empty()) check_size(p.u.size(), intervals, "u");
-  if (!p.contact.empty()) check_size(p.contact.size(), intervals, "contact");
-  return p;
-}
-
-/// Throws InputError unless the plan's vectors fit the scenario's joints.
-void CheckPlanMatchesScenario(const PlanData& plan, const Scenario& scenario, const std::string& plan_file) {
-  const size_t n = static_cast<size_t>(scenario.dof());
-  if (!plan.joint_names.empty() && plan.joint_names != scenario.joint_names()) {
-    throw InputError(fmt::format("DoF mismatch: plan {} is for joints [{}], scenario {} has joints [{}]", plan_file,
-                                 fmt::join(plan.joint_names, " "), scenario.source(),
-                                 fmt::join(scenario.joint_names(), " ")));
-  }
-  auto check_rows = [&](const std::vector<std::vector<double>>& rows, const char* key) {
-    for (size_t i = 0; i < rows.size(); ++i) {
-      if (rows[i].size() != n) {
-        throw InputError(fmt::format("DoF mismatch: plan {} {}[{}] has {} values, scenario {} has {} joints", plan_file,
-                                     key, i, rows[i].size(), scenario.source(), n));
-      }
-    }
-  };
-  check_rows(plan.q, "q");
-  check_rows(plan.qd, "qd");
-  check_rows(plan.u, "u");
-}
-
-/// The plan's contact surfaces that the scenario has; each one it lacks is named once on stderr (a
-/// plan may be shown in a variant of its scenario, e.g. gen3_cabinets in gen3_cabinets_freespace).
-void DropUnknownSurfaces(PlanData& plan, const Scenario& scenario, const std::string& plan_file) {
-  std::set<std::string> unknown;
-  for (auto& step : plan.contact) {
-    std::erase_if(step, [&](const std::string& name) {
-      const int g = mj_name2id(&scenario.model(), mjOBJ_GEOM, name.c_str());
-      if (g >= 0 && scenario.is_contact_surface(g)) return false;
-      unknown.insert(name);
-      return true;
-    });
-  }
-  for (const auto& name : unknown) {
-    fmt::print(stderr, "insat-render: warning: plan {} touches '{}', which is no contact surface of {}: not marked\n",
-               plan_file, name, scenario.source());
-  }
-}
-
-/// K state indices spread evenly over `states` states, first and last included (K = 1: the last).
-std::vector<int> FrameIndices(int states, int frames) {
-  std::vector<int> idx;
-  if (frames == 1) return {states - 1};
-  for (int k = 0; k < frames; ++k) {
-    idx.push_back(static_cast<int>(std::lround(static_cast<double>(k) * (states - 1) / (frames - 1))));
-  }
-  return idx;
-}
-
-std::vector<Frame> SelectFrames(const PlanData& plan, int frames) {
-  const int states = static_cast<int>(plan.q.size());
-  std::vector<Frame> out;
-  for (int i : FrameIndices(states, frames)) {
-    Frame f;
-    f.index = i;
-    f.t = plan.t.empty() ? 0.0 : plan.t[i];
-    f.q = plan.q[i];
-    f.qd = plan.qd[i];
-    // The torque and the contact of the interval that starts at state i (the last state: the last interval's).
-    const int interval = std::min(i, states - 2);
-    if (interval >= 0 && !plan.u.empty()) f.u = plan.u[interval];
-    if (interval >= 0 && !plan.contact.empty()) f.contact = plan.contact[interval];
-    out.push_back(std::move(f));
-  }
-  return out;
-}
 
 CameraPose ParseCamera(const std::string& text) {
   std::istringstream in(text);
@@ -287,6 +152,15 @@ class EglContext {
       eglMakeCurrent(display_, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
       if (surface_ != EGL_NO_SURFACE) eglDestroySurface(display_, surface_);
       if (context_ != EGL_NO_CONTEXT) eglDestroyContext(display_, context_);
+#if defined(INSAT_LEAK_CHECK_BEFORE_EGL_TERMINATE)
+      // Under ASan the leak check runs here, once, instead of at exit: eglTerminate unloads Mesa's
+      // DRI driver (swrast_dri.so), whose globals still point at the ~240 bytes it keeps for the
+      // process, so LeakSanitizer's exit-time scan would find them unreachable and report a leak that
+      // is the driver's (none with the driver kept loaded). Everything of ours is freed or reachable
+      // by now (the FrameRenderer is destroyed before this); only eglTerminate's own frees and the
+      // static destructors after it go unchecked.
+      __lsan_do_leak_check();
+#endif
       eglTerminate(display_);
     }
   }
@@ -660,7 +534,7 @@ int main(int argc, char** argv) {
     InstallMujocoErrorHandlers();
     std::optional<CameraPose> camera_override;
     if (!camera_text.empty()) camera_override = ParseCamera(camera_text);
-    PlanData plan = ReadPlan(plan_file);
+    PlanData plan = render::ReadPlan(plan_file);
     Scenario scenario = [&] {
       try {
         Scenario s = Scenario::Load(scenario_file);
@@ -677,9 +551,12 @@ int main(int argc, char** argv) {
       fmt::print(stderr, "insat-render: warning: plan {} was made for scenario '{}', rendering it in '{}' ({})\n",
                  plan_file, plan.scenario, scenario.name(), scenario_file);
     }
-    CheckPlanMatchesScenario(plan, scenario, plan_file);
-    DropUnknownSurfaces(plan, scenario, plan_file);
-    const std::vector<Frame> chosen = SelectFrames(plan, frames);
+    render::CheckPlanMatchesScenario(plan, scenario, plan_file);
+    for (const std::string& name : render::DropUnknownSurfaces(plan, scenario)) {
+      fmt::print(stderr, "insat-render: warning: plan {} touches '{}', which is no contact surface of {}: not marked\n",
+                 plan_file, name, scenario.source());
+    }
+    const std::vector<Frame> chosen = render::SelectFrames(plan, frames);
 
     std::optional<EglContext> gl;
     std::optional<FrameRenderer> renderer;

@@ -122,7 +122,7 @@ add_executable(insat-fuzz-seeds fuzz/make_seeds.cc)
 target_link_libraries(insat-fuzz-seeds PRIVATE insat_service)
 target_compile_definitions(insat-fuzz-seeds PRIVATE INSAT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 set(_fuzz_libraries task_t:insat_service service_messages:insat_service bridge_plan:insat_bridge_plan
-    scenario_xml:insat_core plan_json:insat_service settings_json:insat_core)
+    scenario_xml:insat_core plan_json:insat_service render_plan:insat_render_plan settings_json:insat_core)
 foreach(entry IN LISTS _fuzz_libraries)
   string(REPLACE ":" ";" entry "${entry}")
   list(GET entry 0 target)

@@ -174,6 +174,20 @@ TEST_CASE("insat-render refuses plans it cannot show, with exit code 1 and the r
     CHECK(render(fx.Write(plan, "four-joints.json")) == 1);
     CHECK_THAT(log, Catch::Contains("DoF mismatch") && Catch::Contains("has 4 values") && Catch::Contains("5 joints"));
   }
+  SECTION("fields of the wrong type are bad input, not a rendering failure (exit 2 before the reader was fuzzed)") {
+    nlohmann::json plan = good;
+    plan["status"] = 3;
+    CHECK(render(fx.Write(plan, "status-number.json")) == 1);
+    CHECK_THAT(log, Catch::Contains("has status 3"));
+    plan = good;
+    plan["scenario"] = nlohmann::json::array();
+    CHECK(render(fx.Write(plan, "scenario-array.json")) == 1);
+    CHECK_THAT(log, Catch::Contains("type must be string"));
+    plan = good;
+    plan["payload_mass"] = -1.0;
+    CHECK(render(fx.Write(plan, "negative-payload.json")) == 1);
+    CHECK_THAT(log, Catch::Contains("payload_mass") && Catch::Contains("not a mass"));
+  }
   SECTION("not JSON") {
     const std::string file = fx.Path("broken.json");
     std::ofstream(file) << "{\"status\": \"solved\", \"q\": [";

@@ -130,6 +130,13 @@ int main(int argc, char** argv) {
       K = std::vector<nlohmann::json>(K.begin(), K.begin() + 8);
       cut.erase("robustness");
       Write(out / "plan_json", "insat_plan_layout_8_intervals.json", cut.dump(1));
+      // insat-render reads the same files; one more with a surface planar_ledge lacks and no payload.
+      Write(out / "render_plan", "planar_ledge_8_intervals.json", service::PlanMessageToJson(plan).dump(1));
+      Write(out / "render_plan", "insat_plan_layout_8_intervals.json", cut.dump(1));
+      nlohmann::json other = cut;
+      other["contact"][0] = {"cabinet_top"};
+      other.erase("payload_mass");
+      Write(out / "render_plan", "unknown_surface_8_intervals.json", other.dump(1));
       Write(out / "settings_json", "plan_options.json", plan_json.at("options").dump(1));
     }
     // scenario_xml: every scenario of configs/ as a task's inline MJCF.
