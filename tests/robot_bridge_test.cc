@@ -28,6 +28,7 @@
 #include "insat/plan_t.hpp"
 #include "insat/robot_command_t.hpp"
 #include "insat/robot_status_t.hpp"
+#include "server/channels.h"
 #include "server/lcm_subscribe.h"
 #include <lcm/lcm-cpp.hpp>
 #include <nlohmann/json.hpp>
@@ -457,6 +458,12 @@ struct Listener {
   void OnCommand(const lcm::ReceiveBuffer*, const std::string&, const insat::robot_command_t*) { ++commands; }
 };
 
+// LCM queues at most 30 undispatched messages per subscription and drops the rest (LCM 1.3's
+// default): with --realtime-factor 0 a bridge publishes an execution's ~100 statuses within a few
+// milliseconds, and a test process that is descheduled meanwhile (a loaded machine, a sanitizer
+// build) lost the last of them, the hold's (seen on this VM beside two fuzzers and a build).
+constexpr int kHearEveryMessage = 1 << 20;
+
 template <typename Pred>
 bool HandleUntil(lcm::LCM& lcm, Pred done, double seconds) {  // seconds × INSAT_TEST_TIME_SCALE (Scaled)
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(test::Scaled(seconds));
@@ -479,12 +486,13 @@ TEST_CASE("insat-bridge over LCM: refuses, queues, executes, reports at >= 200 H
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
 
-  lcm::LCM lcm(url);
+  lcm::LCM lcm(service::WithReceiveBuffer(url));  // as the programs do (server/channels.h)
   REQUIRE(lcm.good());
   Listener heard;
-  service::Subscribe<&Listener::OnStatus>(lcm, prefix + "ROBOT_STATUS", &heard);
-  service::Subscribe<&Listener::OnExecution>(lcm, prefix + "ROBOT_EXECUTION", &heard);
-  service::Subscribe<&Listener::OnCommand>(lcm, prefix + "ROBOT_COMMAND", &heard);
+  // Every message is judged: no subscription may drop one behind LCM's queue of 30 (kHearEveryMessage).
+  service::Subscribe<&Listener::OnStatus>(lcm, prefix + "ROBOT_STATUS", &heard)->setQueueCapacity(kHearEveryMessage);
+  service::Subscribe<&Listener::OnExecution>(lcm, prefix + "ROBOT_EXECUTION", &heard)->setQueueCapacity(kHearEveryMessage);
+  service::Subscribe<&Listener::OnCommand>(lcm, prefix + "ROBOT_COMMAND", &heard)->setQueueCapacity(kHearEveryMessage);
 
   const std::string log_dir = (dir / "logs").string(), out = (dir / "bridge.out").string();
   test::ChildProcess bridge(INSAT_BRIDGE_EXE, {"--lcm-url", url, "--channel-prefix", prefix, "--log-dir", log_dir, "--settle", "0.3"},
@@ -606,10 +614,10 @@ struct BridgeUnderTest {
     const int pid = static_cast<int>(getpid());
     url = "udpm://239.255.76.67:" + std::to_string(7950 + (pid + port_offset) % 40) + "?ttl=0";  // this host only
     prefix = "RBF" + std::to_string(pid) + name + "_";
-    lcm = std::make_unique<lcm::LCM>(url);
+    lcm = std::make_unique<lcm::LCM>(service::WithReceiveBuffer(url));  // as the programs do
     REQUIRE(lcm->good());
-    service::Subscribe<&Listener::OnStatus>(*lcm, prefix + "ROBOT_STATUS", &heard);
-    service::Subscribe<&Listener::OnExecution>(*lcm, prefix + "ROBOT_EXECUTION", &heard);
+    service::Subscribe<&Listener::OnStatus>(*lcm, prefix + "ROBOT_STATUS", &heard)->setQueueCapacity(kHearEveryMessage);
+    service::Subscribe<&Listener::OnExecution>(*lcm, prefix + "ROBOT_EXECUTION", &heard)->setQueueCapacity(kHearEveryMessage);
     args.insert(args.begin(), {"--lcm-url", url, "--channel-prefix", prefix, "--realtime-factor", "0", "--settle", "0.2"});
     const auto log = std::filesystem::temp_directory_path() / ("robot_bridge_fault_" + std::to_string(pid) + name + ".out");
     process = std::make_unique<test::ChildProcess>(INSAT_BRIDGE_EXE, args, log.string());
@@ -978,7 +986,7 @@ TEST_CASE("insat-client execute: a stored Gen3 plan.json on insat-bridge, as is 
   // 5. A bridge that is heard but never executes it (here: only its heartbeat, published by the
   //    test): the timeout says that nothing was executed.
   {
-    lcm::LCM lcm(url);
+    lcm::LCM lcm(service::WithReceiveBuffer(url));  // as the programs do
     REQUIRE(lcm.good());
     const std::string silent = prefix + "SILENT_";
     test::ChildProcess client(INSAT_CLIENT_EXE,
