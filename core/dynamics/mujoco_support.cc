@@ -66,21 +66,27 @@ MjModelPtr LoadModelFromString(std::string_view xml, std::string_view virtual_na
   // the model directory, which mj_loadXML takes from the (virtual) file's path.
   namespace fs = std::filesystem;
   const std::string path = (fs::path(include_directory) / fs::path(virtual_name).filename()).string();
-  auto vfs = std::make_unique<mjVFS>();  // ~2 MB: keep it off the stack
-  mj_defaultVFS(vfs.get());
+  // An mjVFS is ~2 MB (2000 file names of 1000 bytes): each thread keeps one and reuses it. A fresh
+  // one cost its zeroing and page faults on every load (every task's inline scenario), ~60 % of the
+  // time of a small scenario's load under ASan (perf of tests/fuzz/fuzz_scenario_xml).
+  thread_local const std::unique_ptr<mjVFS> reused_vfs(new mjVFS);
+  mjVFS* const vfs = reused_vfs.get();
+  mj_defaultVFS(vfs);
+  struct FreeFiles {  // the in-memory file, also when MuJoCo's error handler throws out of mj_loadXML
+    mjVFS* vfs;
+    ~FreeFiles() { mj_deleteVFS(vfs); }
+  } free_files{vfs};
   const std::string name = fs::path(virtual_name).filename().string();
-  if (mj_makeEmptyFileVFS(vfs.get(), name.c_str(), static_cast<int>(xml.size()) + 1) != 0) {
-    mj_deleteVFS(vfs.get());
+  if (mj_makeEmptyFileVFS(vfs, name.c_str(), static_cast<int>(xml.size()) + 1) != 0) {
     throw MujocoError(fmt::format("cannot create in-memory MJCF '{}'", name));
   }
-  const int index = mj_findFileVFS(vfs.get(), name.c_str());
+  const int index = mj_findFileVFS(vfs, name.c_str());
   auto* buffer = static_cast<char*>(vfs->filedata[index]);
   std::copy(xml.begin(), xml.end(), buffer);
   buffer[xml.size()] = '\0';
   vfs->filesize[index] = static_cast<int>(xml.size());
   std::array<char, 1024> error{};
-  mjModel* raw = mj_loadXML(path.c_str(), vfs.get(), error.data(), static_cast<int>(error.size()));
-  mj_deleteVFS(vfs.get());
+  mjModel* raw = mj_loadXML(path.c_str(), vfs, error.data(), static_cast<int>(error.size()));
   if (!raw) throw MujocoError(LoadError("cannot load MJCF text", std::string(virtual_name), error.data()));
   return MjModelPtr(raw);
 }

@@ -11,6 +11,7 @@
 #include "server/lcm_subscribe.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  insat::fuzz::UseMujocoBlockPool();
   static const insat::robot::BridgeModelOptions options = [] {
     insat::robot::BridgeModelOptions o;
     o.source_dir = insat::fuzz::SourceDir();

@@ -10,6 +10,7 @@
 #include "fuzz_support.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  insat::fuzz::UseMujocoBlockPool();
   static const std::string dir = insat::fuzz::ScenarioDir();
   const std::string xml(reinterpret_cast<const char*>(data), size);
   try {

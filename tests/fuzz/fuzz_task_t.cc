@@ -20,6 +20,7 @@ insat::service::ServiceDefaults ServerDefaults() {
 }  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  insat::fuzz::UseMujocoBlockPool();
   static insat::service::ServiceDefaults defaults = ServerDefaults();
   static insat::service::ScenarioCache cache;
   insat::task_t task;
