@@ -1,5 +1,9 @@
 #include "core/dynamics/mujoco_support.h"
 
+#include <functional>
+#include <string>
+#include <thread>
+
 #include <catch2/catch.hpp>
 
 #include "core/dynamics/scenario.h"
@@ -28,6 +32,29 @@ TEST_CASE("MJCF load failures carry MuJoCo's message", "[mujoco]") {
   MjModelPtr ok = LoadModelFromString("<mujoco><worldbody><geom type='sphere' size='0.1'/></worldbody></mujoco>",
                                       "inline", "/tmp");
   CHECK(ok->ngeom == 1);
+}
+
+TEST_CASE("inline MJCF loads on two threads at once, each through its own reused VFS", "[mujoco][workers]") {
+  // LoadModelFromString keeps one in-memory file system per thread; a failed load leaves it clean.
+  auto load_many = [](int geoms, int& wrong) {
+    std::string xml = "<mujoco><worldbody>";
+    for (int g = 0; g < geoms; ++g) xml += "<geom type='sphere' size='0.1' pos='" + std::to_string(g) + " 0 0'/>";
+    xml += "</worldbody></mujoco>";
+    for (int i = 0; i < 20; ++i) {
+      try {
+        LoadModelFromString("<mujoco><worldbody><geom type='sphere'/></worldbody>", "broken", "/tmp");
+        ++wrong;
+      } catch (const MujocoError&) {
+      }
+      if (LoadModelFromString(xml, "inline" + std::to_string(geoms) + ".xml", "/tmp")->ngeom != geoms) ++wrong;
+    }
+  };
+  int wrong_a = 0, wrong_b = 0;
+  std::thread a(load_many, 3, std::ref(wrong_a)), b(load_many, 5, std::ref(wrong_b));
+  a.join();
+  b.join();
+  CHECK(wrong_a == 0);
+  CHECK(wrong_b == 0);
 }
 
 TEST_CASE("a worker's model copy is its own, equal to the scenario's, with its own data", "[mujoco][workers]") {
