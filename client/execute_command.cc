@@ -79,8 +79,10 @@ std::string DefaultTaskId(const fs::path& file) {
   if (stem.size() > 80) stem.resize(80);
   const auto now = std::chrono::system_clock::now();
   const std::time_t t = std::chrono::system_clock::to_time_t(now);
+  std::tm local{};
+  localtime_r(&t, &local);  // thread-safe, unlike std::localtime's static result
   char buf[32];
-  std::strftime(buf, sizeof buf, "%Y%m%d-%H%M%S", std::localtime(&t));
+  std::strftime(buf, sizeof buf, "%Y%m%d-%H%M%S", &local);
   const auto micros = std::chrono::duration_cast<std::chrono::microseconds>(now.time_since_epoch()).count() % 1000000;
   return fmt::format("exec-{}-{}-{:06d}-{}", stem, buf, micros, getpid());
 }

@@ -96,10 +96,14 @@ struct BridgeOptions {
   std::vector<double> dropout;
 };
 
+// The log's clock. localtime_r: both threads log, and std::localtime's one static result (and its
+// re-reading of TZ on every call) raced between them (TSan, robot_bridge_test's LCM test).
 std::string Now() {
-  const auto t = std::time(nullptr);
+  const std::time_t t = std::time(nullptr);
+  std::tm local{};
+  localtime_r(&t, &local);
   char buf[32];
-  std::strftime(buf, sizeof buf, "%H:%M:%S", std::localtime(&t));
+  std::strftime(buf, sizeof buf, "%H:%M:%S", &local);
   return buf;
 }
 
