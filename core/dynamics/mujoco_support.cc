@@ -1,6 +1,7 @@
 #include "core/dynamics/mujoco_support.h"
 
 #include <array>
+#include <cstdlib>
 #include <filesystem>
 #include <mutex>
 #include <vector>
@@ -18,6 +19,42 @@ void ThrowOnMujocoError(const char* message) { throw MujocoError(fmt::format("Mu
 
 void RecordMujocoWarning(const char* message) { last_warning = message; }
 
+// The compile running on this thread (CompileBudget), if any: bytes left, and the allocation refused.
+struct CompileAccount {
+  std::size_t left = 0;
+  std::size_t refused = 0;
+};
+thread_local CompileAccount* compile_account = nullptr;
+
+void* AllocateForMujoco(std::size_t bytes) {
+  if (!ChargeMujocoAllocation(bytes)) return nullptr;
+  return std::aligned_alloc(64, (bytes + 63) / 64 * 64);  // MuJoCo's own alignment is 8
+}
+void FreeForMujoco(void* p) { std::free(p); }
+
+// While alive, MuJoCo's allocations on this thread are charged to one compile's kModelCompileBudget.
+class CompileBudget {
+ public:
+  CompileBudget() : outer_(compile_account) {
+    account_.left = kModelCompileBudget;
+    compile_account = &account_;
+  }
+  ~CompileBudget() { compile_account = outer_; }
+  CompileBudget(const CompileBudget&) = delete;
+  CompileBudget& operator=(const CompileBudget&) = delete;
+  // The load error to throw instead of `error`, when the budget refused an allocation.
+  std::string Explain(const std::string& error) const {
+    if (account_.refused == 0) return error;
+    return fmt::format("the model asks for more memory than a scenario may have ({} MiB in one allocation; at most "
+                       "{} MiB in all: a texture, height field or mesh this large?)",
+                       (account_.refused + (1u << 19)) >> 20, kModelCompileBudget >> 20);
+  }
+
+ private:
+  CompileAccount account_;
+  CompileAccount* outer_;
+};
+
 std::string LoadError(const char* what, const std::string& where, const char* message) {
   std::string msg = message;
   while (!msg.empty() && (msg.back() == '\n' || msg.back() == ' ')) msg.pop_back();
@@ -31,7 +68,20 @@ void InstallMujocoErrorHandlers() {
   std::call_once(once, [] {
     mju_user_error = &ThrowOnMujocoError;
     mju_user_warning = &RecordMujocoWarning;
+    mju_user_malloc = &AllocateForMujoco;  // blocks from MuJoCo's default allocator free with free() too
+    mju_user_free = &FreeForMujoco;
   });
+}
+
+bool ChargeMujocoAllocation(std::size_t bytes) {
+  CompileAccount* account = compile_account;
+  if (account == nullptr) return true;
+  if (bytes > account->left) {
+    account->refused = bytes;
+    return false;
+  }
+  account->left -= bytes;
+  return true;
 }
 
 const std::string& LastMujocoWarning() { return last_warning; }
@@ -54,8 +104,14 @@ MjDataPtr MakeData(const mjModel& model) {
 MjModelPtr LoadModelFromFile(const std::string& path) {
   InstallMujocoErrorHandlers();
   std::array<char, 1024> error{};
-  MjModelPtr model(mj_loadXML(path.c_str(), nullptr, error.data(), static_cast<int>(error.size())));
-  if (!model) throw MujocoError(LoadError("cannot load MJCF file", path, error.data()));
+  CompileBudget budget;
+  MjModelPtr model;
+  try {
+    model.reset(mj_loadXML(path.c_str(), nullptr, error.data(), static_cast<int>(error.size())));
+  } catch (const MujocoError& e) {
+    throw MujocoError(LoadError("cannot load MJCF file", path, budget.Explain(e.what()).c_str()));
+  }
+  if (!model) throw MujocoError(LoadError("cannot load MJCF file", path, budget.Explain(error.data()).c_str()));
   return model;
 }
 
@@ -86,8 +142,16 @@ MjModelPtr LoadModelFromString(std::string_view xml, std::string_view virtual_na
   buffer[xml.size()] = '\0';
   vfs->filesize[index] = static_cast<int>(xml.size());
   std::array<char, 1024> error{};
-  mjModel* raw = mj_loadXML(path.c_str(), vfs, error.data(), static_cast<int>(error.size()));
-  if (!raw) throw MujocoError(LoadError("cannot load MJCF text", std::string(virtual_name), error.data()));
+  CompileBudget budget;
+  mjModel* raw = nullptr;
+  try {
+    raw = mj_loadXML(path.c_str(), vfs, error.data(), static_cast<int>(error.size()));
+  } catch (const MujocoError& e) {
+    throw MujocoError(LoadError("cannot load MJCF text", std::string(virtual_name), budget.Explain(e.what()).c_str()));
+  }
+  if (!raw) {
+    throw MujocoError(LoadError("cannot load MJCF text", std::string(virtual_name), budget.Explain(error.data()).c_str()));
+  }
   return MjModelPtr(raw);
 }
 

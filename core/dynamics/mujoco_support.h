@@ -6,6 +6,7 @@
 // exhausted stack becomes a failed status, never a process exit. Warnings are recorded per thread
 // (LastMujocoWarning) and counted in mjData::warning, which rollouts inspect.
 
+#include <cstddef>
 #include <memory>
 #include <stdexcept>
 #include <string>
@@ -21,9 +22,22 @@ class MujocoError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-/// Installs the process-wide mju_user_error / mju_user_warning handlers. Idempotent, thread-safe.
-/// Every entry point of core/ that calls MuJoCo calls it, so users need not.
+/// Installs the process-wide mju_user_error / mju_user_warning handlers and MuJoCo's allocator
+/// (mju_user_malloc / mju_user_free: aligned_alloc and free, charging ChargeMujocoAllocation).
+/// Idempotent, thread-safe. Every entry point of core/ that calls MuJoCo calls it, so users need not.
 void InstallMujocoErrorHandlers();
+
+/// What one MJCF compile (LoadModelFromFile, LoadModelFromString) may allocate through MuJoCo: the
+/// model, the data its compiler makes, textures, height fields, meshes. The paper's scenarios take
+/// 16 MB; a task's inline scenario with a 1 111 111 × 256 texture asked for 1.7 GB and 14 s of
+/// insat-server's LCM thread before it was refused (fuzz_scenario_xml found it).
+inline constexpr std::size_t kModelCompileBudget = std::size_t{256} << 20;
+
+/// Charges `bytes` to the compile running on this thread, if any: false when that exceeds
+/// kModelCompileBudget (the allocation must then fail; MuJoCo raises "could not allocate memory" and
+/// the load throws a MujocoError that names the budget). An allocator that replaces MuJoCo's after
+/// InstallMujocoErrorHandlers must call it.
+bool ChargeMujocoAllocation(std::size_t bytes);
 
 /// The last MuJoCo warning raised on this thread ("" if none), and a way to clear it.
 const std::string& LastMujocoWarning();

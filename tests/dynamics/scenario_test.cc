@@ -1,5 +1,6 @@
 #include "core/dynamics/scenario.h"
 
+#include <chrono>
 #include <cmath>
 #include <fstream>
 #include <regex>
@@ -122,6 +123,21 @@ TEST_CASE("bad scenario input gets a clear error naming the file and the problem
     const std::string text = ReadFile(test::TestModelPath("two_link_table"));
     const Scenario ok = Scenario::LoadFromString(text, "inline_task", test::SourceDir() / "tests" / "models");
     CHECK(ok.dof() == 2);
+  }
+  SECTION("a model that asks for more memory than a scenario may have (kModelCompileBudget)") {
+    // fuzz_scenario_xml's input: planar_ledge with a 1 111 111 x 256 texture asked MuJoCo for 1.7 GB
+    // and 14 s of compiling (twice 853 MB = 814 MiB of pixels); now the first allocation over the budget fails.
+    std::string text = ReadFile((test::SourceDir() / "configs" / "scenarios" / "planar_ledge.xml").string());
+    const std::string grid = R"(builtin="checker" rgb1="0.82 0.82 0.8" rgb2="0.7 0.7 0.68" width="256")";
+    REQUIRE(text.find(grid) != std::string::npos);
+    text.replace(text.find(grid), grid.size(), R"(builtin="checker" rgb1="0.82 0.82 0.8" rgb2="0.7 0.7 0.68" width="1111111")");
+    const auto t0 = std::chrono::steady_clock::now();
+    CHECK_THROWS_WITH(Scenario::LoadFromString(text, "big_texture", test::SourceDir() / "configs" / "scenarios"),
+                      Catch::Contains("big_texture") && Catch::Contains("more memory than a scenario may have") &&
+                          Catch::Contains("814 MiB in one allocation"));
+    CHECK(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() < 5.0);
+    // The same file with its own texture still loads, on the same thread.
+    CHECK(Scenario::Load(test::SourceDir() / "configs" / "scenarios" / "planar_ledge.xml").dof() == 5);
   }
 }
 

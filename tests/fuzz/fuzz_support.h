@@ -10,6 +10,8 @@
 
 #include <mujoco/mujoco.h>
 
+#include "core/dynamics/mujoco_support.h"
+
 #include "test_paths.h"
 
 namespace insat::fuzz {
@@ -29,6 +31,7 @@ inline std::string ScenarioDir() { return (test::SourceDir() / "configs" / "scen
 class MujocoBlockPool {
  public:
   static void Install() {
+    InstallMujocoErrorHandlers();  // first: it installs core's allocator, which this one replaces
     mju_user_malloc = &Allocate;
     mju_user_free = &Free;
   }
@@ -38,6 +41,7 @@ class MujocoBlockPool {
   static constexpr std::size_t kKeptBytes = 256u << 20;  // free blocks kept at most (then freed)
   // A kept block of at least `size` and at most 1.25 `size` bytes, else a new one.
   static void* Allocate(std::size_t size) {
+    if (!ChargeMujocoAllocation(size)) return nullptr;  // a compile's budget, as core's allocator does
     if (size < kPooledBytes) return std::aligned_alloc(64, RoundUp(size));
     auto& free_blocks = FreeBlocks();
     auto it = free_blocks.lower_bound(size);
