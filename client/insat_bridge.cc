@@ -168,7 +168,7 @@ class Bridge {
     }
     BridgeJob job;
     if (const std::string problem = PrepareBridgeJob(msg, model_, job); !problem.empty()) {
-      Refuse(msg, problem);
+      Refuse(msg.task_id, override_ ? override_->name() : msg.scenario, problem);
       return;
     }
     Log("plan for task '{}' accepted: {} ({} intervals of {:.3f} s = {:.2f} s, payload {:.2f} kg){}", msg.task_id,
@@ -183,18 +183,18 @@ class Bridge {
   }
 
  private:
-  void Refuse(const plan_t& msg, const std::string& reason) {
-    Log("plan for task '{}' REFUSED: {}", msg.task_id, reason);
+  void Refuse(const std::string& task_id, const std::string& scenario, const std::string& reason) {
+    Log("plan for task '{}' REFUSED: {}", task_id, reason);
     execution_t e{};
     e.utime = service::NowMicros();
-    e.task_id = msg.task_id;
-    e.scenario = override_ ? override_->name() : msg.scenario;
+    e.task_id = task_id;
+    e.scenario = scenario;
     e.completed = false;
     e.fault_flags = robot_status_t::FAULT_PLAN_REFUSED;
     e.message = "plan refused: " + reason;
     e.num_joints = 0;
     lcm_.publish(channels_.robot_execution, &e);
-    fmt::print("task {}: REFUSED ({})\n", msg.task_id, reason);
+    fmt::print("task {}: REFUSED ({})\n", task_id, reason);
     std::fflush(stdout);
     ++handled_;
   }
@@ -258,6 +258,13 @@ class Bridge {
 
   void Execute(const BridgeJob& job) {
     const ExecutablePlan& plan = job.plan;
+    if (options_.continuous && robot_state_ && robot_joints_ != job.scenario->joint_names()) {
+      Refuse(plan.task_id, job.scenario->name(),
+             fmt::format("the robot is where the last plan left it (--continuous), with joints [{}]; this plan is for "
+                         "joints [{}] ({})",
+                         fmt::join(robot_joints_, " "), fmt::join(job.scenario->joint_names(), " "), job.scenario->name()));
+      return;
+    }
     SimRobotOptions ro;
     ro.rate = options_.rate;
     ro.realtime_factor = options_.realtime_factor;
@@ -328,7 +335,10 @@ class Bridge {
 
     // The final state, then IDLE (or the fault's mode, kept until the next plan).
     RobotState last = robot.ReadState();
-    if (options_.continuous) robot_state_ = State{last.q, last.qd};
+    if (options_.continuous) {
+      robot_state_ = State{last.q, last.qd};
+      robot_joints_ = job.scenario->joint_names();
+    }
     const std::int64_t end_utime = epoch + static_cast<std::int64_t>(std::llround((last.time - t0) * 1e6));
     idle_state_ = last;
     idle_mode_ = r.fault_flags ? servo.mode() : ServoMode::kIdle;
@@ -429,6 +439,7 @@ class Bridge {
   BridgeModelOptions model_;  ///< how a received plan gets its model (PrepareBridgeJob)
   // Servo thread: --continuous's robot state between executions; executions begun (--command-dropout).
   std::optional<State> robot_state_;
+  std::vector<std::string> robot_joints_;  // the joints of robot_state_
   int executions_started_ = 0;
   StopCondition stop_;
   std::thread thread_;

@@ -687,6 +687,22 @@ TEST_CASE("insat-bridge faults end in a hold, are reported with their reason, an
     CHECK_FALSE(nan_refused.completed);
     CHECK(nan_refused.fault_flags == +insat::robot_status_t::FAULT_PLAN_REFUSED);
     CHECK_THAT(nan_refused.message, Catch::Contains("finite"));
+    // A plan for another robot: refused, naming both robots' joints (the state kept is planar_ledge's).
+    {
+      const Scenario tube = Scenario::Load(test::ScenarioPath("hyper9_tube_step"));
+      ExecutablePlan other;
+      other.dt = plan.dt;
+      other.q.assign(3, tube.start().q);
+      other.qd.assign(3, Eigen::VectorXd::Zero(tube.dof()));
+      other.u.assign(2, Eigen::VectorXd::Zero(tube.dof()));
+      insat::plan_t other_msg = ToPlanMessage(other, tube, "other-robot");
+      other_msg.scenario_path = test::ScenarioPath("hyper9_tube_step");
+      const insat::execution_t other_refused = bridge.Run(other_msg);
+      CHECK_FALSE(other_refused.completed);
+      CHECK(other_refused.fault_flags == +insat::robot_status_t::FAULT_PLAN_REFUSED);
+      CHECK_THAT(other_refused.message, Catch::Contains("--continuous") && Catch::Contains(tube.joint_names().back()) &&
+                                            Catch::Contains(scenario->joint_names().front()));
+    }
     // The next plan, from where the robot is (holding the plan's last state): runs.
     ExecutablePlan hold = plan;
     for (auto& q : hold.q) q = plan.q.back();
