@@ -3,7 +3,10 @@
 #include <array>
 #include <cstdlib>
 #include <filesystem>
+#include <algorithm>
+#include <cctype>
 #include <mutex>
+#include <utility>
 #include <vector>
 
 #include <fmt/format.h>
@@ -59,6 +62,78 @@ std::string LoadError(const char* what, const std::string& where, const char* me
   std::string msg = message;
   while (!msg.empty() && (msg.back() == '\n' || msg.back() == ' ')) msg.pop_back();
   return fmt::format("{} '{}': {}", what, where, msg.empty() ? "unknown MuJoCo load error" : msg);
+}
+
+// An attribute value as XML reads it: character references and the five predefined entities decoded
+// (a reference this does not know stays as written).
+std::string DecodeXmlAttribute(std::string_view raw) {
+  std::string out;
+  for (std::size_t i = 0; i < raw.size(); ++i) {
+    const std::size_t end = raw[i] == '&' ? raw.find(';', i) : std::string_view::npos;
+    if (end == std::string_view::npos || end - i > 12) {
+      out += raw[i];
+      continue;
+    }
+    const std::string_view name = raw.substr(i + 1, end - i - 1);
+    static const std::array<std::pair<std::string_view, char>, 5> kEntities{
+        {{"amp", '&'}, {"lt", '<'}, {"gt", '>'}, {"quot", '"'}, {"apos", '\''}}};
+    char decoded = 0;
+    for (const auto& [entity, c] : kEntities) {
+      if (name == entity) decoded = c;
+    }
+    if (name.size() >= 2 && name[0] == '#') {
+      const bool hex = name[1] == 'x' || name[1] == 'X';
+      unsigned long code = 0;
+      bool digits = name.size() > (hex ? 2u : 1u);
+      for (char c : name.substr(hex ? 2 : 1)) {
+        const int d = std::isdigit(static_cast<unsigned char>(c)) ? c - '0'
+                      : hex && std::isxdigit(static_cast<unsigned char>(c)) ? std::tolower(c) - 'a' + 10
+                                                                             : -1;
+        if (d < 0) digits = false;
+        code = std::min<unsigned long>(code * (hex ? 16 : 10) + (d < 0 ? 0 : d), 0x110000);
+      }
+      if (digits) decoded = code > 0 && code < 0x80 ? static_cast<char>(code) : '?';
+    }
+    if (decoded == 0) {
+      out += raw[i];
+      continue;
+    }
+    out += decoded;
+    i = end;
+  }
+  return out;
+}
+
+// MuJoCo 2.2.2 leaks 8.6 kB when MJCF text loaded through a VFS includes a file whose name ends in
+// '/' or is empty (fuzz_scenario_xml; the same file on disk does not leak): such an include names a
+// directory, and the load fails either way, so it is refused before MuJoCo reads the text. A plain
+// scan (no std::regex: its recursion per character overflows the stack on long inputs).
+void RefuseIncludesOfDirectories(std::string_view xml) {
+  for (std::size_t at = xml.find("<include"); at != std::string_view::npos; at = xml.find("<include", at + 1)) {
+    const std::size_t after = at + 8;
+    if (after < xml.size() && !std::isspace(static_cast<unsigned char>(xml[after])) && xml[after] != '/' &&
+        xml[after] != '>') {
+      continue;  // another element, e.g. <includes>
+    }
+    const std::size_t close = xml.find('>', after);
+    const std::string_view tag = xml.substr(after, close == std::string_view::npos ? std::string_view::npos : close - after);
+    for (std::size_t f = tag.find("file"); f != std::string_view::npos; f = tag.find("file", f + 1)) {
+      if (f > 0 && !std::isspace(static_cast<unsigned char>(tag[f - 1]))) continue;
+      std::size_t i = f + 4;
+      while (i < tag.size() && std::isspace(static_cast<unsigned char>(tag[i]))) ++i;
+      if (i >= tag.size() || tag[i] != '=') continue;
+      ++i;
+      while (i < tag.size() && std::isspace(static_cast<unsigned char>(tag[i]))) ++i;
+      if (i >= tag.size() || (tag[i] != '"' && tag[i] != '\'')) continue;
+      const std::size_t end = tag.find(tag[i], i + 1);
+      if (end == std::string_view::npos) break;
+      const std::string name = DecodeXmlAttribute(tag.substr(i + 1, end - i - 1));
+      if (name.empty() || name.back() == '/' || name.back() == '\\') {
+        throw MujocoError(fmt::format("<include file=\"{}\"> names a directory, not a file", name));
+      }
+      break;
+    }
+  }
 }
 
 }  // namespace
@@ -141,6 +216,11 @@ MjModelPtr LoadModelFromString(std::string_view xml, std::string_view virtual_na
   std::copy(xml.begin(), xml.end(), buffer);
   buffer[xml.size()] = '\0';
   vfs->filesize[index] = static_cast<int>(xml.size());
+  try {
+    RefuseIncludesOfDirectories(xml);
+  } catch (const MujocoError& e) {
+    throw MujocoError(LoadError("cannot load MJCF text", std::string(virtual_name), e.what()));
+  }
   std::array<char, 1024> error{};
   CompileBudget budget;
   mjModel* raw = nullptr;

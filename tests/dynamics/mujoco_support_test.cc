@@ -34,6 +34,18 @@ TEST_CASE("MJCF load failures carry MuJoCo's message", "[mujoco]") {
   CHECK(ok->ngeom == 1);
 }
 
+TEST_CASE("inline MJCF that includes a directory is refused before MuJoCo reads it (2.2.2 leaks 8.6 kB there)", "[mujoco]") {
+  for (const char* include : {R"(<include file=""/>)", R"(<include file="a/"/>)", R"(<include  file = '&#47;' />)",
+                              R"(<include file="models&#x2F;"/>)"}) {
+    INFO(include);
+    CHECK_THROWS_WITH(LoadModelFromString(std::string("<mujoco>") + include + "</mujoco>", "inline", "/tmp"),
+                      Catch::Contains("names a directory"));
+  }
+  // A file's name is no directory, whatever the element around it.
+  CHECK_THROWS_WITH(LoadModelFromString(R"(<mujoco><include file="absent.xml"/></mujoco>)", "inline", "/tmp"),
+                    !Catch::Contains("names a directory"));
+}
+
 TEST_CASE("inline MJCF loads on two threads at once, each through its own reused VFS", "[mujoco][workers]") {
   // LoadModelFromString keeps one in-memory file system per thread; a failed load leaves it clean.
   auto load_many = [](int geoms, int& wrong) {
