@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cctype>
 #include <mutex>
+#include <unordered_set>
 #include <utility>
 #include <vector>
 
@@ -22,18 +23,25 @@ void ThrowOnMujocoError(const char* message) { throw MujocoError(fmt::format("Mu
 
 void RecordMujocoWarning(const char* message) { last_warning = message; }
 
-// The compile running on this thread (CompileBudget), if any: bytes left, and the allocation refused.
+// The compile running on this thread (CompileBudget), if any: bytes left, the allocation refused, and
+// the blocks it allocated that are not freed yet.
 struct CompileAccount {
   std::size_t left = 0;
   std::size_t refused = 0;
+  std::unordered_set<void*> live;
 };
 thread_local CompileAccount* compile_account = nullptr;
 
 void* AllocateForMujoco(std::size_t bytes) {
   if (!ChargeMujocoAllocation(bytes)) return nullptr;
-  return std::aligned_alloc(64, (bytes + 63) / 64 * 64);  // MuJoCo's own alignment is 8
+  void* p = std::aligned_alloc(64, (bytes + 63) / 64 * 64);  // MuJoCo's own alignment is 8
+  TrackMujocoBlock(p, true);
+  return p;
 }
-void FreeForMujoco(void* p) { std::free(p); }
+void FreeForMujoco(void* p) {
+  TrackMujocoBlock(p, false);
+  std::free(p);
+}
 
 // While alive, MuJoCo's allocations on this thread are charged to one compile's kModelCompileBudget.
 class CompileBudget {
@@ -51,6 +59,15 @@ class CompileBudget {
     return fmt::format("the model asks for more memory than a scenario may have ({} MiB in one allocation; at most "
                        "{} MiB in all: a texture, height field or mesh this large?)",
                        (account_.refused + (1u << 19)) >> 20, kModelCompileBudget >> 20);
+  }
+  // After a compile the budget stopped: MuJoCo 2.2.2's compiler does not free what it had allocated
+  // when an allocation fails (2 blocks, 6.6 kB, when a texture was refused: fuzz_scenario_xml), and
+  // nothing of a failed compile is kept, so every block it left is freed here.
+  void FreeLeftovers() {
+    if (account_.refused == 0) return;
+    const std::vector<void*> left(account_.live.begin(), account_.live.end());
+    account_.live.clear();
+    for (void* p : left) mju_free(p);
   }
 
  private:
@@ -148,6 +165,16 @@ void InstallMujocoErrorHandlers() {
   });
 }
 
+void TrackMujocoBlock(void* block, bool allocated) {
+  CompileAccount* account = compile_account;
+  if (account == nullptr || block == nullptr) return;
+  if (allocated) {
+    account->live.insert(block);
+  } else {
+    account->live.erase(block);
+  }
+}
+
 bool ChargeMujocoAllocation(std::size_t bytes) {
   CompileAccount* account = compile_account;
   if (account == nullptr) return true;
@@ -184,9 +211,13 @@ MjModelPtr LoadModelFromFile(const std::string& path) {
   try {
     model.reset(mj_loadXML(path.c_str(), nullptr, error.data(), static_cast<int>(error.size())));
   } catch (const MujocoError& e) {
+    budget.FreeLeftovers();
     throw MujocoError(LoadError("cannot load MJCF file", path, budget.Explain(e.what()).c_str()));
   }
-  if (!model) throw MujocoError(LoadError("cannot load MJCF file", path, budget.Explain(error.data()).c_str()));
+  if (!model) {
+    budget.FreeLeftovers();
+    throw MujocoError(LoadError("cannot load MJCF file", path, budget.Explain(error.data()).c_str()));
+  }
   return model;
 }
 
@@ -227,9 +258,11 @@ MjModelPtr LoadModelFromString(std::string_view xml, std::string_view virtual_na
   try {
     raw = mj_loadXML(path.c_str(), vfs, error.data(), static_cast<int>(error.size()));
   } catch (const MujocoError& e) {
+    budget.FreeLeftovers();
     throw MujocoError(LoadError("cannot load MJCF text", std::string(virtual_name), budget.Explain(e.what()).c_str()));
   }
   if (!raw) {
+    budget.FreeLeftovers();
     throw MujocoError(LoadError("cannot load MJCF text", std::string(virtual_name), budget.Explain(error.data()).c_str()));
   }
   return MjModelPtr(raw);

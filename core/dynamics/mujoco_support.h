@@ -36,8 +36,12 @@ inline constexpr std::size_t kModelCompileBudget = std::size_t{256} << 20;
 /// Charges `bytes` to the compile running on this thread, if any: false when that exceeds
 /// kModelCompileBudget (the allocation must then fail; MuJoCo raises "could not allocate memory" and
 /// the load throws a MujocoError that names the budget). An allocator that replaces MuJoCo's after
-/// InstallMujocoErrorHandlers must call it.
+/// InstallMujocoErrorHandlers must call it, and TrackMujocoBlock.
 bool ChargeMujocoAllocation(std::size_t bytes);
+
+/// Records a block MuJoCo got (`allocated`) or gave back, for the compile running on this thread, if
+/// any: what a compile stopped by the budget leaves is freed (mju_free) before its error is thrown.
+void TrackMujocoBlock(void* block, bool allocated);
 
 /// The last MuJoCo warning raised on this thread ("" if none), and a way to clear it.
 const std::string& LastMujocoWarning();

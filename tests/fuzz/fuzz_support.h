@@ -42,7 +42,11 @@ class MujocoBlockPool {
   // A kept block of at least `size` and at most 1.25 `size` bytes, else a new one.
   static void* Allocate(std::size_t size) {
     if (!ChargeMujocoAllocation(size)) return nullptr;  // a compile's budget, as core's allocator does
-    if (size < kPooledBytes) return std::aligned_alloc(64, RoundUp(size));
+    if (size < kPooledBytes) {
+      void* small = std::aligned_alloc(64, RoundUp(size));
+      TrackMujocoBlock(small, true);
+      return small;
+    }
     auto& free_blocks = FreeBlocks();
     auto it = free_blocks.lower_bound(size);
     void* p = nullptr;
@@ -56,9 +60,11 @@ class MujocoBlockPool {
       p = std::aligned_alloc(64, capacity);
     }
     if (p) Pooled()[Mask(p)] = capacity;
+    TrackMujocoBlock(p, true);
     return p;
   }
   static void Free(void* p) {
+    TrackMujocoBlock(p, false);
     auto& pooled = Pooled();
     auto it = pooled.find(Mask(p));
     if (it == pooled.end()) return std::free(p);
