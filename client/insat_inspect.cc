@@ -11,6 +11,7 @@
 
 #include "client/parse_vector.h"
 #include "core/dynamics/contact_dynamics.h"
+#include "core/dynamics/mujoco_support.h"
 #include "core/search/insat_planner.h"
 #include "core/search/lattice.h"
 #include "core/dynamics/scenario.h"
@@ -157,6 +158,7 @@ int main(int argc, char** argv) {
 
   try {
     Scenario loaded = Scenario::Load(file);
+    const std::size_t compile_bytes = LastModelCompileBytes();
     if (payload >= 0.0) loaded = loaded.WithPayloadMass(payload);
     auto scenario = std::make_shared<const Scenario>(std::move(loaded));
     const mjModel& m = scenario->model();
@@ -164,6 +166,9 @@ int main(int argc, char** argv) {
     fmt::print("  {} joints, timestep {} s, payload {:.2f} kg, {} contact surfaces, {} candidate pairs\n",
                scenario->dof(), m.opt.timestep, scenario->payload_mass(), scenario->contact_surface_geoms().size(),
                scenario->contact_pairs().size());
+    fmt::print("  MJCF compile: {:.1f} MB allocated through MuJoCo (a scenario may take {} MiB); model {:.1f} MB, "
+               "each mjData's stack {:.1f} MB\n",
+               compile_bytes / 1e6, kModelCompileBudget >> 20, m.nbuffer / 1e6, m.nstack * sizeof(mjtNum) / 1e6);
     const JointLimits& lim = scenario->limits();
     for (int j = 0; j < scenario->dof(); ++j) {
       fmt::print("  joint {} {:<24} range [{:+.3f}, {:+.3f}] rad  |qd| <= {:.3f} rad/s  |qdd| <= {:.1f} rad/s^2  |u| <= {:.1f} N·m\n",

@@ -31,6 +31,7 @@ struct CompileAccount {
   std::unordered_set<void*> live;
 };
 thread_local CompileAccount* compile_account = nullptr;
+thread_local std::size_t last_compile_bytes = 0;
 
 void* AllocateForMujoco(std::size_t bytes) {
   if (!ChargeMujocoAllocation(bytes)) return nullptr;
@@ -50,7 +51,10 @@ class CompileBudget {
     account_.left = kModelCompileBudget;
     compile_account = &account_;
   }
-  ~CompileBudget() { compile_account = outer_; }
+  ~CompileBudget() {
+    compile_account = outer_;
+    last_compile_bytes = kModelCompileBudget - account_.left;
+  }
   CompileBudget(const CompileBudget&) = delete;
   CompileBudget& operator=(const CompileBudget&) = delete;
   // The load error to throw instead of `error`, when the budget refused an allocation.
@@ -185,6 +189,8 @@ bool ChargeMujocoAllocation(std::size_t bytes) {
   account->left -= bytes;
   return true;
 }
+
+std::size_t LastModelCompileBytes() { return last_compile_bytes; }
 
 const std::string& LastMujocoWarning() { return last_warning; }
 void ClearLastMujocoWarning() { last_warning.clear(); }

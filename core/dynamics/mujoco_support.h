@@ -39,6 +39,10 @@ inline constexpr std::size_t kModelCompileBudget = std::size_t{256} << 20;
 /// InstallMujocoErrorHandlers must call it, and TrackMujocoBlock.
 bool ChargeMujocoAllocation(std::size_t bytes);
 
+/// What the last MJCF compile on this thread (LoadModelFromFile, LoadModelFromString) allocated through
+/// MuJoCo in all, in bytes, freed or not: the figure kModelCompileBudget bounds (insat-inspect prints it).
+std::size_t LastModelCompileBytes();
+
 /// Records a block MuJoCo got (`allocated`) or gave back, for the compile running on this thread, if
 /// any: what a compile stopped by the budget leaves is freed (mju_free) before its error is thrown.
 void TrackMujocoBlock(void* block, bool allocated);

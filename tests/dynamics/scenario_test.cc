@@ -138,6 +138,10 @@ TEST_CASE("bad scenario input gets a clear error naming the file and the problem
     CHECK(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() < 5.0);
     // The same file with its own texture still loads, on the same thread.
     CHECK(Scenario::Load(test::SourceDir() / "configs" / "scenarios" / "planar_ledge.xml").dof() == 5);
+    // What that compile took, as insat-inspect reports it: well inside the budget, and more than the
+    // texture's own 256 x 256 x 6 faces x 3 bytes.
+    CHECK(LastModelCompileBytes() > std::size_t{256} * 256 * 6 * 3);
+    CHECK(LastModelCompileBytes() < kModelCompileBudget / 4);
   }
 }
 
