@@ -24,6 +24,9 @@ double Since(Clock::time_point t0) { return std::chrono::duration<double>(Clock:
 
 constexpr double kVirtualZero = 1e-9;
 const bool kTrace = std::getenv("INSAT_SCVX_TRACE") != nullptr;  // diagnostics, read once
+// ... and the same step scaled down (TraceScaledSteps): how the rollout's gap to the prediction and
+// the merit's terms shrink with the step, i.e. whether the linear model holds for small steps.
+const bool kTraceScaling = std::getenv("INSAT_SCVX_TRACE_SCALING") != nullptr;
 
 // Seconds an Ipopt solver has waited for the process-wide lock since it was made (0 for others).
 double LockWait(const ConvexQpSolver* solver) {
@@ -291,6 +294,7 @@ class ScvxOptimizer::Solve {
   bool UpdateTrustRegion(double rho);  // false: the step is rejected
   void TraceStep(const Iterate& cand, const std::vector<Eigen::VectorXd>& x_ref, double predicted, double actual,
                  double rho, int qp_iterations) const;
+  void TraceScaledSteps(const Layout& layout, const QpSolution& sol);
   // The homotopy on the virtual forces.
   void TightenHomotopy();
   void AdvanceHomotopy();
@@ -907,6 +911,13 @@ void ScvxOptimizer::Solve::TraceStep(const Iterate& cand, const std::vector<Eige
   fmt::print(stderr, "    candidate: eff {:.4g} virt {:.4g} goal {:.4g} viol {:.4g} max|u|/lim {:.3f} numerr {}\n", cand.cost.effort,
              cand.cost.virtual_penalty, cand.cost.goal_error, cand.cost.constraint_violation, cand.cost.max_torque_ratio,
              cand.rollout.numerical_error_interval);
+  // The merit's terms (Evaluate): what the goal penalty adds is the rest of the total.
+  const auto goal_term = [&](const Iterate& it) {
+    return it.cost.total - it.cost.effort - it.cost.virtual_penalty - opt_.limit_penalty * it.cost.constraint_violation;
+  };
+  fmt::print(stderr, "    merit terms, current → candidate: effort {:.4g} → {:.4g}, goal penalty {:.4g} → {:.4g}, limit penalty {:.4g} → {:.4g}\n",
+             cur.cost.effort, cand.cost.effort, goal_term(cur), goal_term(cand), opt_.limit_penalty * cur.cost.constraint_violation,
+             opt_.limit_penalty * cand.cost.constraint_violation);
   // Where the candidate's rollout leaves the QP's predicted states (the linear model's validity).
   int first_gap = -1;
   double gap = 0.0, predicted_step = 0.0, torque_step = 0.0;
@@ -919,6 +930,60 @@ void ScvxOptimizer::Solve::TraceStep(const Iterate& cand, const std::vector<Eige
   for (int i = 0; i < T; ++i) torque_step = std::max(torque_step, (cand.u[i] - cur.u[i]).cwiseAbs().maxCoeff());
   fmt::print(stderr, "    prediction: max |δq| {:.4g} rad, max |δu| {:.4g} N·m; the rollout leaves it by > 0.01 rad at state {} of {}, "
              "by {:.4g} rad at most\n", predicted_step, torque_step, first_gap, T, gap);
+}
+
+// Diagnostics (INSAT_SCVX_TRACE_SCALING): the QP's step times α for α = 1, 0.1, 0.01, 0.001, each rolled
+// out as a candidate: the predicted states' gap and the merit's change should shrink ∝ α where the
+// linear model holds.
+void ScvxOptimizer::Solve::TraceScaledSteps(const Layout& layout, const QpSolution& sol) {
+  for (const double alpha : {1.0, 0.1, 0.01, 0.001}) {
+    QpSolution scaled = sol;
+    scaled.z *= alpha;
+    std::vector<Eigen::VectorXd> x_ref;
+    Iterate cand = Candidate(layout, scaled, x_ref);
+    Evaluate(cand, &x_ref, &gains_);
+    double gap = 0.0, gap_qd = 0.0, du_tracking = 0.0;
+    int first_gap = -1, first_contact_change = -1;
+    for (size_t i = 1; i < cand.rollout.x.size(); ++i) {
+      const double e = (cand.rollout.x[i] - x_ref[i]).head(n_).cwiseAbs().maxCoeff();
+      if (first_gap < 0 && e > 1e-4) first_gap = static_cast<int>(i);
+      gap = std::max(gap, e);
+      gap_qd = std::max(gap_qd, (cand.rollout.x[i] - x_ref[i]).tail(n_).cwiseAbs().maxCoeff());
+    }
+    for (size_t i = 0; i < cand.rollout.reports.size() && i < cur_.rollout.reports.size(); ++i) {
+      if (cand.rollout.reports[i].pair_in_contact != cur_.rollout.reports[i].pair_in_contact) {
+        first_contact_change = static_cast<int>(i);
+        break;
+      }
+    }
+    for (int i = 0; i < T_; ++i) {
+      Eigen::VectorXd planned(n_);
+      for (int j = 0; j < n_; ++j) planned[j] = std::clamp(cur_.u[i][j] + scaled.z[layout.u(i, j)], -ulim_ff_[j], ulim_ff_[j]);
+      du_tracking = std::max(du_tracking, (cand.u[i] - planned).cwiseAbs().maxCoeff());
+    }
+    const auto goal_term = [&](const Iterate& it) {
+      return it.cost.total - it.cost.effort - it.cost.virtual_penalty - opt_.limit_penalty * it.cost.constraint_violation;
+    };
+    fmt::print(stderr, "    step × {:<6g}: gap to prediction {:.3g} rad (> 1e-4 from state {}; contacts differ from interval {}), {:.3g} rad/s; "
+               "tracking adds up to {:.3g} N·m; Δmerit {:+.4g} (effort {:+.4g}, goal {:+.4g}, limits {:+.4g})\n", alpha, gap,
+               first_gap, first_contact_change, gap_qd, du_tracking, cand.merit - cur_.merit,
+               cand.cost.effort - cur_.cost.effort, goal_term(cand) - goal_term(cur_),
+               opt_.limit_penalty * (cand.cost.constraint_violation - cur_.cost.constraint_violation));
+    if (first_gap > 0) {  // how the gap grows from there: a jump (a discontinuity) or exponentially (instability)
+      std::string growth;
+      for (const int d : {-8, -4, -2, -1, 0, 1, 2, 4, 8, 16, 32}) {
+        const int i = first_gap + d;
+        if (i < 1 || i >= static_cast<int>(cand.rollout.x.size())) continue;
+        growth += fmt::format(" {}:{:.2g}", i, (cand.rollout.x[i] - x_ref[i]).head(n_).cwiseAbs().maxCoeff());
+      }
+      const auto& a = cur_.rollout.reports[static_cast<size_t>(first_gap - 1)];
+      const auto& b = cand.rollout.reports[static_cast<size_t>(first_gap - 1)];
+      fmt::print(stderr, "      gap by state:{}; interval {}: in range {} → {}, touched {:#x} → {:#x}, largest MuJoCo normal force {:.4g} → {:.4g} N, "
+                 "virtual {:.3g} → {:.3g} N\n", growth, first_gap - 1, std::count(a.pair_in_range.begin(), a.pair_in_range.end(), 1),
+                 std::count(b.pair_in_range.begin(), b.pair_in_range.end(), 1), a.surfaces_touched, b.surfaces_touched,
+                 a.max_contact_normal_force, b.max_contact_normal_force, a.max_virtual_force, b.max_virtual_force);
+    }
+  }
 }
 
 // Stationary for this homotopy weight: the virtual forces become much costlier at once.
@@ -1020,6 +1085,7 @@ OptimizationResult ScvxOptimizer::Solve::Run(int move_intervals, Seed* precomput
     const double actual = cur_.merit - cand.merit;
     const double rho = std::isfinite(cand.merit) ? actual / predicted : -1.0;
     if (kTrace) TraceStep(cand, x_ref, predicted, actual, rho, sol.iterations);
+    if (kTraceScaling) TraceScaledSteps(layout, sol);
     if (!UpdateTrustRegion(rho)) continue;
     cur_ = std::move(cand);
     ++stats_.accepted;

@@ -112,6 +112,8 @@ int main(int argc, char** argv) {
   app.add_option("--seed-smoothing", seed_smoothing, "ScvxOptions::seed_smoothing [s] (default: the option's; the planner's under a torque-step bound: 0.1)");
   double goal_penalty = -1.0;
   app.add_option("--goal-penalty", goal_penalty, "ScvxOptions::goal_penalty (default: the option's)");
+  double goal_band = -1.0;
+  app.add_option("--goal-band", goal_band, "ScvxOptions::goal_band, a fraction of the goal tolerances (default: the option's)");
   int free_gains = -1;
   app.add_option("--free-space-gains", free_gains, "ScvxOptions::free_space_tracking_gains, 0 or 1 (default: the option's)");
   double trust_region = -1.0;
@@ -334,6 +336,8 @@ int main(int argc, char** argv) {
       settings.whole.tracking_position_scale = tracking_scale;
       settings.whole.tracking_velocity_scale = 10.0 * tracking_scale;
     }
+    if (goal_band >= 0) settings.whole.goal_band = goal_band;
+    if (goal_penalty > 0) settings.whole.goal_penalty = goal_penalty;
     const OptimizationResult r = OptimizeWholePlan(scenario, before, to, settings, StopCondition::AfterSeconds(3600)).result;
     fmt::print("optimize {} ({} intervals, effort {:.4f}): {} SCvx its ({} accepted, {:.1f} s): {} effort {:.4f} ({:+.1f} %), max |u|/u_lim {:.3f} | {}\n",
                optimize_file, before.intervals(), before.cost.effort, r.stats.iterations, r.stats.accepted, r.stats.wall_seconds,
@@ -365,6 +369,7 @@ int main(int argc, char** argv) {
   if (seed_smoothing >= 0) options.seed_smoothing = seed_smoothing;
   if (trust_region > 0) options.trust_region_initial = trust_region;
   if (goal_penalty > 0) options.goal_penalty = goal_penalty;
+  if (goal_band >= 0) options.goal_band = goal_band;
   if (free_gains >= 0) options.free_space_tracking_gains = free_gains != 0;
   apply_limits(options.validation);
   ScvxOptimizer optimizer(scenario, options);
