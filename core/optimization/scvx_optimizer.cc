@@ -70,6 +70,8 @@ void ScvxOptions::Validate() const {
     if (!ok) throw std::invalid_argument(std::string("ScvxOptions: ") + what);
   };
   require(intervals >= 0, "intervals must be >= 0");
+  require(contact_smoothing >= 0 && contact_smoothing < 0.9999, "contact_smoothing must be in [0, 0.9999)");
+  require(contact_smoothing_restore >= 0 && contact_smoothing_restore < 1, "contact_smoothing_restore must be in [0, 1)");
   require(speed_fraction > 0 && speed_fraction <= 1, "speed_fraction must be in (0, 1]");
   require(min_duration > 0 && max_duration >= min_duration, "need 0 < min_duration <= max_duration");
   require(horizon_retries >= 0 && horizon_growth > 1, "need horizon_retries >= 0 and horizon_growth > 1");
@@ -104,6 +106,26 @@ ScvxOptimizer::ScvxOptimizer(std::shared_ptr<const Scenario> scenario, std::shar
 }
 
 ScvxOptimizer::~ScvxOptimizer() = default;
+
+ContactDynamics& ScvxOptimizer::OptimizationDynamics(double level) {
+  if (level <= 0.0 || options_.contact_smoothing <= 0.0) return dynamics_;
+  if (!smooth_dynamics_ || smooth_level_ != level) {
+    const mjModel& real = dynamics_.model();
+    MjModelPtr copy = CopyModel(real);
+    const double d0 = options_.contact_smoothing;
+    for (int g = 0; g < copy->ngeom; ++g) {
+      copy->geom_solimp[mjNIMP * g] = real.geom_solimp[mjNIMP * g] + level * (d0 - real.geom_solimp[mjNIMP * g]);
+    }
+    for (int p = 0; p < copy->npair; ++p) {
+      copy->pair_solimp[mjNIMP * p] = real.pair_solimp[mjNIMP * p] + level * (d0 - real.pair_solimp[mjNIMP * p]);
+    }
+    smooth_dynamics_ = std::make_unique<ContactDynamics>(dynamics_.shared_scenario(),
+                                                         std::shared_ptr<const mjModel>(copy.release(), MjModelDeleter{}),
+                                                         dynamics_.options());
+    smooth_level_ = level;
+  }
+  return *smooth_dynamics_;
+}
 
 void ScvxOptimizer::set_options(const ScvxOptions& options) {
   options.Validate();
@@ -312,6 +334,7 @@ class ScvxOptimizer::Solve {
   int n_ = 0, P_ = 0, nx_ = 0, T_ = 0;  // joints, candidate pairs, state size, intervals
   double dt_ = 0.0;                      // control interval
   int first_goal_state_ = 0;             // the goal penalty is on states first_goal_state_..T
+  double smoothing_level_ = 0.0;         // the contact smoothing homotopy (ScvxOptions::contact_smoothing): 1 → 0
   int acceleration_window_ = 1;          // intervals of the checked mean acceleration (ValidationOptions)
   int onset_window_ = 0;                 // intervals of a contact onset's window, where q̈ is not bounded
   const JointLimits& lim_;
@@ -369,6 +392,7 @@ ScvxOptimizer::Solve::Solve(ScvxOptimizer& optimizer, const State& from, const W
   acceleration_window_ = opt_.validation.AccelerationWindowIntervals(dt_);
   onset_window_ = opt_.validation.OnsetWindowIntervals(dt_);
   ulim_ff_ = opt_.validation.torque_headroom * lim_.torque;
+  smoothing_level_ = opt_.contact_smoothing > 0.0 ? 1.0 : 0.0;
   max_step_ = opt_.validation.TorqueStepBound(lim_.torque);
 }
 
@@ -419,7 +443,8 @@ void ScvxOptimizer::Solve::Evaluate(Iterate& it, const std::vector<Eigen::Vector
                                     const std::vector<Eigen::MatrixXd>* gains, bool validation_only) {
   const auto t0 = Clock::now();
   const int n = n_, T = T_;
-  ContactDynamics& dynamics = o_.dynamics_;
+  // A plain-MuJoCo candidate (validation_only) runs in the scenario's own contacts.
+  ContactDynamics& dynamics = validation_only ? o_.dynamics_ : o_.OptimizationDynamics(smoothing_level_);
   if (x_ref == nullptr) {
     it.rollout = Rollout(dynamics, StackState(from_), it.u, it.theta, /*record_memory=*/true);
   } else {
@@ -537,6 +562,10 @@ bool ScvxOptimizer::Solve::Consider(const std::vector<Eigen::VectorXd>& plan_u, 
   }
   if (gains != nullptr && v.feasible) v.replay.feedback = ShareGains(*gains);
   stats_.rollout_seconds += Since(t0);
+  if (kTrace) {
+    fmt::print(stderr, "    validation ({}): {}\n", plain != nullptr ? "tracked in plain MuJoCo" : "open loop",
+               v.feasible ? fmt::format("feasible, effort {:.4f}", v.replay.cost.effort) : v.message);
+  }
   return KeepIfBetter(std::move(v));
 }
 
@@ -636,7 +665,7 @@ bool ScvxOptimizer::Solve::Linearize() {
   std::vector<char> in_range(P_, 0);
   for (int i = 0; i < T_; ++i) {
     if (stop_.ShouldStop()) break;
-    LinearizeInterval(o_.dynamics_, cur_.rollout.x[i], cur_.u[i], cur_.theta[i], cur_.rollout.memory[i], opt_.linearization,
+    LinearizeInterval(o_.OptimizationDynamics(smoothing_level_), cur_.rollout.x[i], cur_.u[i], cur_.theta[i], cur_.rollout.memory[i], opt_.linearization,
                       jac_[i]);
     stats_.interval_rollouts += jac_[i].rollouts;
     ++stats_.linearized_intervals;
@@ -998,6 +1027,13 @@ void ScvxOptimizer::Solve::AdvanceHomotopy() {
   if (weight_ < opt_.virtual_weight_max) {
     weight_ = std::min(opt_.virtual_weight_max, weight_ * opt_.virtual_weight_growth);
     Reweigh(cur_);
+  }
+  if (smoothing_level_ > 0.0) {  // the contacts one step nearer the scenario's: the iterate tracked in them
+    smoothing_level_ *= opt_.contact_smoothing_restore;
+    if (smoothing_level_ < 0.05) smoothing_level_ = 0.0;
+    const std::vector<Eigen::VectorXd> states = cur_.rollout.x;
+    Evaluate(cur_, &states, &gains_);
+    if (kTrace) fmt::print(stderr, "    contact smoothing at level {:.3g}: merit {:.5g}\n", smoothing_level_, cur_.merit);
   }
 }
 

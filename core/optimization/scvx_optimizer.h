@@ -134,6 +134,17 @@ struct ScvxOptions {
   /// planner's is InsatOptions::seed_smoothing.
   double seed_smoothing = 0.0;
 
+  /// SCvx's own rollouts and linearizations (not the validation, which is plain MuJoCo) on a model whose
+  /// contacts are soft at first touch: every geom's and pair's solimp d0 (MuJoCo's impedance at zero
+  /// penetration, 0.9 by default) set to this, rising to its dmax over its width. MuJoCo's box–box contact
+  /// sets change from interval to interval (a payload resting on a shelf: 2, 3, 4 points), and a point
+  /// that appears carries force at once; SCvx's linear model breaks there at any step size
+  /// (docs/BENCHMARKS.md, "Twenty-third session"). 0: off (the scenario's contacts).
+  double contact_smoothing = 0.0;
+  /// The smoothing is a homotopy: each accepted step keeps this fraction of what is left of it (d0 moves
+  /// back towards the scenario's), and below 5 % the scenario's own contacts are used.
+  double contact_smoothing_restore = 0.5;
+
   /// Solver of the convex subproblems. Ipopt (MUMPS) serializes on a process-wide lock; the
   /// interior-point solver of core/qp/interior_point_qp_solver.h is thread-safe (a QP it fails on is
   /// solved again by Ipopt, counted in OptimizerStats::qp_fallbacks).
@@ -191,6 +202,11 @@ class ScvxOptimizer final : public TrajectoryOptimizer {
   class Solve;  // one SolveWithHorizon call: its state and named parts (scvx_optimizer.cc)
   ContactDynamics dynamics_;
   std::unique_ptr<ContactDynamics> free_dynamics_;  ///< the same model with contact disabled (seed LQR gains)
+  std::unique_ptr<ContactDynamics> smooth_dynamics_;  ///< ScvxOptions::contact_smoothing's model, when on
+  double smooth_level_ = 0.0;                          ///< ... at this level of the homotopy
+  /// The dynamics of SCvx's rollouts and linearizations at `level` of the contact smoothing (1: every
+  /// solimp d0 at contact_smoothing, 0: the scenario's own model, dynamics_).
+  ContactDynamics& OptimizationDynamics(double level);
   ScvxOptions options_;
   IterateTest iterate_test_;
   std::unique_ptr<ConvexQpSolver> qp_solver_;

@@ -53,6 +53,49 @@ ValidationReport ComputedTorqueDescent(const std::shared_ptr<const Scenario>& sc
   return ValidateTrajectory(dynamics, scenario->start(), u, {scenario->goal().q, scenario->goal().qd, hold});
 }
 
+// How one control interval of a plan responds to a torque change of ε·u_lim (alternating signs per
+// joint) for ε from 1e-9 to 1e-2: |Δx_next|∞/ε is constant where the dynamics are smooth; a jump marks
+// a discontinuity (MuJoCo's contact set or forces switching). Prints MuJoCo's contacts after each step.
+void ContactSensitivity(const std::shared_ptr<const Scenario>& scenario, const Trajectory& plan, int at) {
+  ContactDynamics dynamics(scenario);
+  const mjModel& m = dynamics.model();
+  const int n = scenario->dof();
+  if (at < 0 || at >= plan.intervals()) throw std::invalid_argument(fmt::format("--at-interval must be in [0, {})", plan.intervals()));
+  // The plan's nominal replay (its torques open loop, as its nominal closed-loop replay) up to `at`.
+  Eigen::VectorXd x = StackState(scenario->start()), next;
+  DynamicsMemory memory = dynamics.InitialMemory();
+  for (int i = 0; i < at; ++i) {
+    dynamics.Step(x, plan.u[static_cast<size_t>(i)], {}, memory, next);
+    x = next;
+  }
+  fmt::print("interval {} of {} (t = {:.3f} s), x drifted {:.3g} rad from the plan's state there\n", at, plan.intervals(),
+             at * dynamics.control_interval(), (x - plan.x[static_cast<size_t>(at)]).head(n).cwiseAbs().maxCoeff());
+  Eigen::VectorXd pattern(n);
+  for (int j = 0; j < n; ++j) pattern[j] = (j % 2 == 0 ? 1.0 : -1.0) * scenario->limits().torque[j];
+  const auto contacts = [&]() {
+    const mjData& d = dynamics.data();
+    std::string text;
+    for (int c = 0; c < d.ncon; ++c) {
+      if (d.contact[c].exclude != 0 || d.contact[c].efc_address < 0) continue;  // within the detection gap: no force
+      mjtNum wrench[6];
+      mj_contactForce(&m, &d, c, wrench);
+      text += fmt::format(" [{}–{} d {:.2e} f {:.4g}]", ObjectName(m, mjOBJ_GEOM, d.contact[c].geom1),
+                          ObjectName(m, mjOBJ_GEOM, d.contact[c].geom2), d.contact[c].dist, wrench[0]);
+    }
+    return text;
+  };
+  DynamicsMemory base_memory = memory;
+  Eigen::VectorXd base;
+  dynamics.Step(x, plan.u[static_cast<size_t>(at)], {}, base_memory, base);
+  fmt::print("  ε 0: contacts with force:{}\n", contacts());
+  for (const double eps : {1e-9, 1e-8, 1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2}) {
+    DynamicsMemory mem = memory;
+    dynamics.Step(x, plan.u[static_cast<size_t>(at)] + eps * pattern, {}, mem, next);
+    fmt::print("  ε {:g}: |Δq| {:.3g} rad, |Δq̇| {:.3g} rad/s, |Δq̇|/ε {:.4g};{}\n", eps, (next - base).head(n).cwiseAbs().maxCoeff(),
+               (next - base).tail(n).cwiseAbs().maxCoeff(), (next - base).tail(n).cwiseAbs().maxCoeff() / eps, contacts());
+  }
+}
+
 // The input plan.json with its trajectory replaced by `trajectory`, written to `path` (nothing where
 // `path` is empty).
 void WriteReplacedPlan(const nlohmann::json& plan, const Trajectory& trajectory, const std::string& path) {
@@ -112,6 +155,8 @@ int main(int argc, char** argv) {
   app.add_option("--seed-smoothing", seed_smoothing, "ScvxOptions::seed_smoothing [s] (default: the option's; the planner's under a torque-step bound: 0.1)");
   double goal_penalty = -1.0;
   app.add_option("--goal-penalty", goal_penalty, "ScvxOptions::goal_penalty (default: the option's)");
+  double contact_smoothing = -1.0;
+  app.add_option("--contact-smoothing", contact_smoothing, "ScvxOptions::contact_smoothing, solimp d0 of SCvx's rollouts (default: the option's)");
   double goal_band = -1.0;
   app.add_option("--goal-band", goal_band, "ScvxOptions::goal_band, a fraction of the goal tolerances (default: the option's)");
   int free_gains = -1;
@@ -162,6 +207,13 @@ int main(int argc, char** argv) {
                  "SCvx on a whole plan.json exactly as the planner's last step runs it (OptimizeWholePlan with the default "
                  "settings: its states, law and virtual parameters as the warm start, each lower iterate kept only if robust "
                  "under the perturbed replays); with --out, write the optimized plan");
+  std::string sensitivity_file;
+  int sensitivity_interval = 0;
+  app.add_option("--contact-sensitivity", sensitivity_file,
+                 "instead of optimizing: one interval of plan.json (--at-interval) stepped with its torque changed by ε·u_lim "
+                 "(ε = 1e-9 … 1e-2): the response per ε and MuJoCo's contacts (where SCvx's linear model breaks)")
+      ->check(CLI::ExistingFile);
+  app.add_option("--at-interval", sensitivity_interval, "with --contact-sensitivity: the interval");
   std::string robustness_file;
   app.add_option("--robustness", robustness_file,
                  "instead of optimizing: plan.json's torques open loop, its feedback law (if it has one) and a TV-LQR law "
@@ -325,6 +377,11 @@ int main(int argc, char** argv) {
     }
     return 0;
   }
+  if (!sensitivity_file.empty()) {
+    std::ifstream in(sensitivity_file);
+    ContactSensitivity(scenario, ReadTrajectoryJson(nlohmann::json::parse(in), scenario->dof()), sensitivity_interval);
+    return 0;
+  }
   if (!optimize_file.empty()) {
     std::ifstream in(optimize_file);
     const nlohmann::json plan = nlohmann::json::parse(in);
@@ -337,6 +394,7 @@ int main(int argc, char** argv) {
       settings.whole.tracking_velocity_scale = 10.0 * tracking_scale;
     }
     if (goal_band >= 0) settings.whole.goal_band = goal_band;
+    if (contact_smoothing >= 0) settings.whole.contact_smoothing = contact_smoothing;
     if (goal_penalty > 0) settings.whole.goal_penalty = goal_penalty;
     const OptimizationResult r = OptimizeWholePlan(scenario, before, to, settings, StopCondition::AfterSeconds(3600)).result;
     fmt::print("optimize {} ({} intervals, effort {:.4f}): {} SCvx its ({} accepted, {:.1f} s): {} effort {:.4f} ({:+.1f} %), max |u|/u_lim {:.3f} | {}\n",

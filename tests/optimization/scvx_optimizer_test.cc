@@ -249,6 +249,38 @@ TEST_CASE("bracing discovered from nothing: the arm finds the board and rests on
   CHECK((r.trajectory.final_state().q - scenario->goal().q).cwiseAbs().maxCoeff() <= 0.02);
 }
 
+TEST_CASE("contact smoothing softens only SCvx's own rollouts: what it returns holds in the scenario's contacts", "[scvx][bracing]") {
+  auto scenario = Load("brace_arm");
+  ScvxOptions options = WithIntervals(40);
+  options.state_trust_position = 0.0;
+  options.state_trust_velocity = 0.0;
+  options.seed_gains_composed = false;
+  options.contact_smoothing = 0.1;
+  ScvxOptimizer dut(scenario, options);
+  const OptimizationResult r = dut.Optimize(scenario->start(), GoalOf(*scenario), StopCondition::AfterSeconds(120));
+  INFO(r.message);
+  // The optimizer's own dynamics (the judge's) keep the scenario's contacts.
+  for (int g = 0; g < scenario->model().ngeom; ++g) {
+    CHECK(dut.dynamics().model().geom_solimp[mjNIMP * g] == scenario->model().geom_solimp[mjNIMP * g]);
+  }
+  REQUIRE(r.feasible());
+  CHECK(r.stats.accepted > 0);
+  // A feasible result is a plain-MuJoCo replay in the scenario's contacts, bit for bit.
+  // (open loop, or in closed loop with its law where it carries one: its nominal replay applies no correction)
+  const ValidationReport replay = r.trajectory.feedback.empty()
+                                      ? ValidateTrajectory(dut.dynamics(), scenario->start(), r.trajectory.u, GoalOf(*scenario))
+                                      : ValidateTrajectory(dut.dynamics(), scenario->start(), r.trajectory, GoalOf(*scenario));
+  REQUIRE(replay.feasible);
+  CHECK(std::memcmp(replay.replay.x.back().data(), r.trajectory.x.back().data(), 4 * sizeof(double)) == 0);
+  CHECK(r.trajectory.contact_fraction() > 0.2);
+  ScvxOptions bad = options;
+  bad.contact_smoothing = 1.0;
+  CHECK_THROWS_WITH(ScvxOptimizer(scenario, bad), Catch::Contains("contact_smoothing"));
+  bad = options;
+  bad.contact_smoothing_restore = 1.0;
+  CHECK_THROWS_WITH(ScvxOptimizer(scenario, bad), Catch::Contains("contact_smoothing_restore"));
+}
+
 TEST_CASE("the same bracing problem without the board returns a non-feasible status, not a fake success", "[scvx][bracing]") {
   auto scenario = Load("brace_arm_free");
   ScvxOptimizer dut(scenario, WithIntervals(40));
