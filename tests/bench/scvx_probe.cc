@@ -155,6 +155,8 @@ int main(int argc, char** argv) {
   app.add_option("--seed-smoothing", seed_smoothing, "ScvxOptions::seed_smoothing [s] (default: the option's; the planner's under a torque-step bound: 0.1)");
   double goal_penalty = -1.0;
   app.add_option("--goal-penalty", goal_penalty, "ScvxOptions::goal_penalty (default: the option's)");
+  int plan_iterations = -1;
+  app.add_option("--plan-iterations", plan_iterations, "with --optimize-plan: InsatOptions::plan_iterations (default: the option's)");
   double contact_smoothing = -1.0;
   app.add_option("--contact-smoothing", contact_smoothing, "ScvxOptions::contact_smoothing, solimp d0 of SCvx's rollouts (default: the option's)");
   double goal_band = -1.0;
@@ -395,6 +397,7 @@ int main(int argc, char** argv) {
     }
     if (goal_band >= 0) settings.whole.goal_band = goal_band;
     if (contact_smoothing >= 0) settings.whole.contact_smoothing = contact_smoothing;
+    if (plan_iterations >= 0) settings.plan_iterations = plan_iterations;
     if (goal_penalty > 0) settings.whole.goal_penalty = goal_penalty;
     const OptimizationResult r = OptimizeWholePlan(scenario, before, to, settings, StopCondition::AfterSeconds(3600)).result;
     fmt::print("optimize {} ({} intervals, effort {:.4f}): {} SCvx its ({} accepted, {:.1f} s): {} effort {:.4f} ({:+.1f} %), max |u|/u_lim {:.3f} | {}\n",
