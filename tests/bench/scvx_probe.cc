@@ -106,9 +106,23 @@ void WriteReplacedPlan(const nlohmann::json& plan, const Trajectory& trajectory,
   fmt::print("wrote {}\n", path);
 }
 
+int Probe(int argc, char** argv);
+
 }  // namespace
 
+// Bad settings or files end with their message and exit code 1, not an abort.
 int main(int argc, char** argv) {
+  try {
+    return Probe(argc, argv);
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "insat-scvx-probe: {}\n", e.what());
+    return 1;
+  }
+}
+
+namespace {
+
+int Probe(int argc, char** argv) {
   CLI::App app{"One SCvx solve from the scenario's start (or --start) to its goal, with the settings given."};
   std::string file, backend = "ipopt", start_text;
   int intervals = 0, iterations = 50, hold = 5;
@@ -615,3 +629,5 @@ int main(int argc, char** argv) {
   }
   return r.feasible() ? 0 : 1;
 }
+
+}  // namespace
