@@ -91,14 +91,24 @@ struct MemberHandler<Method> {  // undecoded: the handler decodes (and answers m
 };
 }  // namespace internal
 
+/// Messages a subscription keeps while its handler is busy (LCM's default is 30, and one beyond
+/// them is dropped without a word): insat-server prepares each task on its LCM thread (its scenario
+/// loaded, milliseconds each), and of a burst of 80 tasks published at once the 31st and every later
+/// one were lost until a client resent them (service_test, "a burst of 80 tasks"). Bounded, so that a
+/// flood cannot take the server's memory: LCM keeps the datagrams themselves in its own buffers.
+inline constexpr int kSubscriptionQueue = 1000;
+
 /// Calls `handler->Method(rbuf, channel, message)` for every message on `channel` that decodes
 /// (DecodeMessage; one that does not is reported on stderr and dropped), or
 /// `handler->Method(rbuf, channel)` with the bytes undecoded, per Method's signature); the
-/// subscription lives as long as `lcm` (or until lcm.unsubscribe on the returned pointer).
+/// subscription queues up to kSubscriptionQueue messages and lives as long as `lcm` (or until
+/// lcm.unsubscribe on the returned pointer).
 template <auto Method>
 lcm::Subscription* Subscribe(lcm::LCM& lcm, const std::string& channel,
                              typename internal::MemberHandler<Method>::HandlerType* handler) {
-  return lcm.subscribeFunction(channel, &internal::MemberHandler<Method>::Call, handler);
+  lcm::Subscription* subscription = lcm.subscribeFunction(channel, &internal::MemberHandler<Method>::Call, handler);
+  if (subscription != nullptr) subscription->setQueueCapacity(kSubscriptionQueue);
+  return subscription;
 }
 
 }  // namespace insat::service

@@ -291,6 +291,32 @@ TEST_CASE("a queue of 20 tasks is answered exactly once each, in order") {
   CHECK(status->duplicates == 0);
 }
 
+TEST_CASE("a burst of 80 tasks is answered from the first datagram of each: no subscription queue drops one") {
+  // Each task's preparation (its scenario loaded and compiled on the server's LCM thread) takes
+  // milliseconds, and 80 datagrams arrive at once: a subscription queue of LCM's default 30 messages
+  // drops the rest. The client does not resend within the test, so every ack answers the only datagram.
+  Server server;
+  ClientOptions options = server.client_options();
+  options.resend_period = 600.0;
+  TaskClient client(options);
+  WaitForServer(client, server);
+  std::vector<std::string> ids;
+  for (int i = 0; i < 80; ++i) {
+    ids.push_back(fmt::format("flood-{:02d}", i));
+    client.Submit(TrivialTask(ids.back()));
+  }
+  INFO(server.process->log());
+  int accepted = 0, refused = 0;
+  for (const auto& id : ids) {
+    INFO(id);
+    REQUIRE(client.WaitForAck(id, test::Scaled(30.0)));
+    CHECK(client.tracked(id).submissions == 1);
+    (client.tracked(id).ack->accepted ? accepted : refused) += 1;
+  }
+  CHECK(accepted >= 32);  // the default queue's capacity (and the running task), the rest refused as full
+  CHECK(accepted + refused == 80);
+}
+
 TEST_CASE("cancel a queued and a running task") {
   Server server;
   TaskClient client(server.client_options());
