@@ -85,6 +85,26 @@ std::string LoadError(const char* what, const std::string& where, const char* me
   return fmt::format("{} '{}': {}", what, where, msg.empty() ? "unknown MuJoCo load error" : msg);
 }
 
+// mj_loadXML of `path` (through `vfs`, if given) within one compile's kModelCompileBudget: a failed
+// load throws a MujocoError "<what> '<where>': <reason>", the budget named when it stopped the compile,
+// and what MuJoCo left of it freed.
+MjModelPtr CompileWithinBudget(const char* what, const std::string& where, const std::string& path, const mjVFS* vfs) {
+  std::array<char, 1024> error{};
+  CompileBudget budget;
+  mjModel* model = nullptr;
+  try {
+    model = mj_loadXML(path.c_str(), vfs, error.data(), static_cast<int>(error.size()));
+  } catch (const MujocoError& e) {
+    budget.FreeLeftovers();
+    throw MujocoError(LoadError(what, where, budget.Explain(e.what()).c_str()));
+  }
+  if (model == nullptr) {
+    budget.FreeLeftovers();
+    throw MujocoError(LoadError(what, where, budget.Explain(error.data()).c_str()));
+  }
+  return MjModelPtr(model);
+}
+
 // An attribute value as XML reads it: character references and the five predefined entities decoded
 // (a reference this does not know stays as written).
 std::string DecodeXmlAttribute(std::string_view raw) {
@@ -211,20 +231,7 @@ MjDataPtr MakeData(const mjModel& model) {
 
 MjModelPtr LoadModelFromFile(const std::string& path) {
   InstallMujocoErrorHandlers();
-  std::array<char, 1024> error{};
-  CompileBudget budget;
-  MjModelPtr model;
-  try {
-    model.reset(mj_loadXML(path.c_str(), nullptr, error.data(), static_cast<int>(error.size())));
-  } catch (const MujocoError& e) {
-    budget.FreeLeftovers();
-    throw MujocoError(LoadError("cannot load MJCF file", path, budget.Explain(e.what()).c_str()));
-  }
-  if (!model) {
-    budget.FreeLeftovers();
-    throw MujocoError(LoadError("cannot load MJCF file", path, budget.Explain(error.data()).c_str()));
-  }
-  return model;
+  return CompileWithinBudget("cannot load MJCF file", path, path, nullptr);
 }
 
 MjModelPtr LoadModelFromString(std::string_view xml, std::string_view virtual_name,
@@ -258,20 +265,7 @@ MjModelPtr LoadModelFromString(std::string_view xml, std::string_view virtual_na
   } catch (const MujocoError& e) {
     throw MujocoError(LoadError("cannot load MJCF text", std::string(virtual_name), e.what()));
   }
-  std::array<char, 1024> error{};
-  CompileBudget budget;
-  mjModel* raw = nullptr;
-  try {
-    raw = mj_loadXML(path.c_str(), vfs, error.data(), static_cast<int>(error.size()));
-  } catch (const MujocoError& e) {
-    budget.FreeLeftovers();
-    throw MujocoError(LoadError("cannot load MJCF text", std::string(virtual_name), budget.Explain(e.what()).c_str()));
-  }
-  if (!raw) {
-    budget.FreeLeftovers();
-    throw MujocoError(LoadError("cannot load MJCF text", std::string(virtual_name), budget.Explain(error.data()).c_str()));
-  }
-  return MjModelPtr(raw);
+  return CompileWithinBudget("cannot load MJCF text", std::string(virtual_name), path, vfs);
 }
 
 std::string ObjectName(const mjModel& model, mjtObj type, int id) {

@@ -317,6 +317,7 @@ class ScvxOptimizer::Solve {
   void TraceStep(const Iterate& cand, const std::vector<Eigen::VectorXd>& x_ref, double predicted, double actual,
                  double rho, int qp_iterations) const;
   void TraceScaledSteps(const Layout& layout, const QpSolution& sol);
+  double GoalPenalty(const Iterate& it) const;
   // The homotopy on the virtual forces.
   void TightenHomotopy();
   void AdvanceHomotopy();
@@ -663,9 +664,10 @@ bool ScvxOptimizer::Solve::SeedLqrRounds() {
 bool ScvxOptimizer::Solve::Linearize() {
   const auto t0 = Clock::now();
   std::vector<char> in_range(P_, 0);
+  ContactDynamics& dynamics = o_.OptimizationDynamics(smoothing_level_);
   for (int i = 0; i < T_; ++i) {
     if (stop_.ShouldStop()) break;
-    LinearizeInterval(o_.OptimizationDynamics(smoothing_level_), cur_.rollout.x[i], cur_.u[i], cur_.theta[i], cur_.rollout.memory[i], opt_.linearization,
+    LinearizeInterval(dynamics, cur_.rollout.x[i], cur_.u[i], cur_.theta[i], cur_.rollout.memory[i], opt_.linearization,
                       jac_[i]);
     stats_.interval_rollouts += jac_[i].rollouts;
     ++stats_.linearized_intervals;
@@ -940,10 +942,7 @@ void ScvxOptimizer::Solve::TraceStep(const Iterate& cand, const std::vector<Eige
   fmt::print(stderr, "    candidate: eff {:.4g} virt {:.4g} goal {:.4g} viol {:.4g} max|u|/lim {:.3f} numerr {}\n", cand.cost.effort,
              cand.cost.virtual_penalty, cand.cost.goal_error, cand.cost.constraint_violation, cand.cost.max_torque_ratio,
              cand.rollout.numerical_error_interval);
-  // The merit's terms (Evaluate): what the goal penalty adds is the rest of the total.
-  const auto goal_term = [&](const Iterate& it) {
-    return it.cost.total - it.cost.effort - it.cost.virtual_penalty - opt_.limit_penalty * it.cost.constraint_violation;
-  };
+  const auto goal_term = [this](const Iterate& it) { return GoalPenalty(it); };
   fmt::print(stderr, "    merit terms, current → candidate: effort {:.4g} → {:.4g}, goal penalty {:.4g} → {:.4g}, limit penalty {:.4g} → {:.4g}\n",
              cur.cost.effort, cand.cost.effort, goal_term(cur), goal_term(cand), opt_.limit_penalty * cur.cost.constraint_violation,
              opt_.limit_penalty * cand.cost.constraint_violation);
@@ -959,6 +958,11 @@ void ScvxOptimizer::Solve::TraceStep(const Iterate& cand, const std::vector<Eige
   for (int i = 0; i < T; ++i) torque_step = std::max(torque_step, (cand.u[i] - cur.u[i]).cwiseAbs().maxCoeff());
   fmt::print(stderr, "    prediction: max |δq| {:.4g} rad, max |δu| {:.4g} N·m; the rollout leaves it by > 0.01 rad at state {} of {}, "
              "by {:.4g} rad at most\n", predicted_step, torque_step, first_gap, T, gap);
+}
+
+// The merit's goal penalty (Evaluate): the rest of the total after the effort, virtual and limit terms.
+double ScvxOptimizer::Solve::GoalPenalty(const Iterate& it) const {
+  return it.cost.total - it.cost.effort - it.cost.virtual_penalty - opt_.limit_penalty * it.cost.constraint_violation;
 }
 
 // Diagnostics (INSAT_SCVX_TRACE_SCALING): the QP's step times α for α = 1, 0.1, 0.01, 0.001, each rolled
@@ -990,9 +994,7 @@ void ScvxOptimizer::Solve::TraceScaledSteps(const Layout& layout, const QpSoluti
       for (int j = 0; j < n_; ++j) planned[j] = std::clamp(cur_.u[i][j] + scaled.z[layout.u(i, j)], -ulim_ff_[j], ulim_ff_[j]);
       du_tracking = std::max(du_tracking, (cand.u[i] - planned).cwiseAbs().maxCoeff());
     }
-    const auto goal_term = [&](const Iterate& it) {
-      return it.cost.total - it.cost.effort - it.cost.virtual_penalty - opt_.limit_penalty * it.cost.constraint_violation;
-    };
+    const auto goal_term = [this](const Iterate& it) { return GoalPenalty(it); };
     fmt::print(stderr, "    step × {:<6g}: gap to prediction {:.3g} rad (> 1e-4 from state {}; contacts differ from interval {}), {:.3g} rad/s; "
                "tracking adds up to {:.3g} N·m; Δmerit {:+.4g} (effort {:+.4g}, goal {:+.4g}, limits {:+.4g})\n", alpha, gap,
                first_gap, first_contact_change, gap_qd, du_tracking, cand.merit - cur_.merit,
