@@ -12,6 +12,11 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
 add_compile_options(-Wall -Wextra)
+# Install layout (docs/ARCHITECTURE.md, "Install"): bin/, lib/, include/insat/, share/insat/.
+include(GNUInstallDirs)
+set(INSAT_INSTALL_INCLUDEDIR ${CMAKE_INSTALL_INCLUDEDIR}/insat)
+set(INSAT_INSTALL_DATADIR ${CMAKE_INSTALL_DATADIR}/insat)
+set(INSAT_INSTALL_CMAKEDIR ${CMAKE_INSTALL_LIBDIR}/cmake/insat)
 
 option(INSAT_BUILD_TESTS "Build the Catch2 test suite" ON)
 # libFuzzer targets (tests/fuzz): clang only; scripts/fuzz configures a build with it.
@@ -91,6 +96,8 @@ add_subdirectory(core)
 add_subdirectory(workers)
 add_subdirectory(server)
 add_subdirectory(client)
+
+add_subdirectory(packaging)
 
 if(INSAT_BUILD_TESTS)
   enable_testing()

@@ -8,6 +8,7 @@ target_compile_definitions(insat-plan PRIVATE INSAT_SOURCE_DIR="${PROJECT_SOURCE
 # The service clients (issue 5): the task client library, insat-client.
 add_library(insat_task_client task_client.cc)
 target_link_libraries(insat_task_client PUBLIC insat_service)
+set_target_properties(insat_task_client PROPERTIES EXPORT_NAME task_client)
 # Robot bridge (client/robot/README.md): robot backends behind RobotInterface, insat-bridge over LCM.
 add_subdirectory(robot)
 add_executable(insat-client insat_client.cc execute_command.cc)

@@ -80,7 +80,7 @@ struct BridgeOptions {
   bool once = false;
   double tracking_error_limit = 0.2;
   double stale_timeout = 0.05;
-  std::string scenario_dir = (fs::path(INSAT_SOURCE_DIR) / "configs" / "scenarios").string();
+  std::string scenario_dir = DefaultScenarioDirectory().string();
   std::string scenario_override;  ///< --scenario FILE ("" = each plan's own scenario)
   bool feedback_law = true;       ///< execute the plan's feedback law (plan_t.K) when it has one
   bool servo_pd = false;          ///< the joint PD on top of the law while executing

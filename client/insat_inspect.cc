@@ -133,7 +133,9 @@ int main(int argc, char** argv) {
   std::string file;
   double duration = 1.0, payload = -1.0, k = 20.0;
   int substeps = 10;
-  app.add_option("scenario", file, "scenario MJCF file (configs/scenarios/*.xml)")->required()->check(CLI::ExistingFile);
+  app.add_option("scenario", file, "scenario MJCF file, or a name found in --scenario-dir (planar_ledge: DIR/planar_ledge.xml)")->required();
+  std::string scenario_dir = DefaultScenarioDirectory().string();
+  app.add_option("--scenario-dir", scenario_dir, "where a scenario name that is not a file is looked up")->capture_default_str();
   app.add_option("--duration", duration, "rollout duration [s]")->check(CLI::PositiveNumber)->capture_default_str();
   app.add_option("--payload", payload, "override the payload mass [kg]")->check(CLI::NonNegativeNumber);
   app.add_option("--substeps", substeps, "MuJoCo steps per control interval")->check(CLI::PositiveNumber)->capture_default_str();
@@ -157,7 +159,9 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
 
   try {
-    Scenario loaded = Scenario::Load(file);
+    const ScenarioLookup lookup = FindScenarioFile(file, {scenario_dir});
+    if (!lookup.file) throw std::invalid_argument(fmt::format("scenario '{}' not found (tried {})", file, lookup.Tried()));
+    Scenario loaded = Scenario::Load(*lookup.file);
     const std::size_t compile_bytes = LastModelCompileBytes();
     if (payload >= 0.0) loaded = loaded.WithPayloadMass(payload);
     auto scenario = std::make_shared<const Scenario>(std::move(loaded));

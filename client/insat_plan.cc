@@ -54,7 +54,7 @@ int main(int argc, char** argv) {
   bool quiet = false;
   app.add_option("scenario", file,
                  "scenario MJCF file, or a name found in --scenario-dir (planar_ledge: DIR/planar_ledge.xml)");
-  std::string scenario_dir = std::filesystem::path(INSAT_SOURCE_DIR) / "configs" / "scenarios";
+  std::string scenario_dir = DefaultScenarioDirectory().string();
   app.add_option("--scenario-dir", scenario_dir, "where a scenario name that is not a file is looked up")->capture_default_str();
   app.add_option("--threads", threads, "worker threads K (the plan does not depend on K)")->check(CLI::Range(1, 256))->capture_default_str();
   app.add_option("--settings", settings_file,

@@ -29,7 +29,12 @@ add_library(insat_core
   settings/planner_settings.cc
   settings/plan_json.cc
 )
-target_include_directories(insat_core PUBLIC ${PROJECT_SOURCE_DIR})
+target_include_directories(insat_core PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}> $<INSTALL_INTERFACE:${INSAT_INSTALL_INCLUDEDIR}>)
+set_target_properties(insat_core PROPERTIES EXPORT_NAME core)
+# DataDirectory() (core/dynamics/scenario.h): the installed share/insat relative to the programs, else this tree.
+file(RELATIVE_PATH _insat_data_relative ${CMAKE_INSTALL_FULL_BINDIR} ${CMAKE_INSTALL_FULL_DATADIR}/insat)
+target_compile_definitions(insat_core PRIVATE INSAT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                           INSAT_INSTALL_DATA_RELATIVE="${_insat_data_relative}")
 target_link_libraries(insat_core
   PUBLIC mujoco::mujoco Eigen3::Eigen nlohmann_json::nlohmann_json
   PRIVATE fmt::fmt PkgConfig::IPOPT)

@@ -20,7 +20,9 @@ add_custom_target(insat_lcmtypes_cpp DEPENDS ${_headers})
 
 add_library(insat_lcmtypes INTERFACE)
 add_dependencies(insat_lcmtypes insat_lcmtypes_cpp)
-target_include_directories(insat_lcmtypes INTERFACE ${_cpp_out})
+target_include_directories(insat_lcmtypes INTERFACE $<BUILD_INTERFACE:${_cpp_out}> $<INSTALL_INTERFACE:${INSAT_INSTALL_INCLUDEDIR}/lcmtypes>)
+set_target_properties(insat_lcmtypes PROPERTIES EXPORT_NAME lcmtypes)
+set(INSAT_LCMTYPES_HEADERS ${_headers} PARENT_SCOPE)
 target_link_libraries(insat_lcmtypes INTERFACE ${LCM_LIBRARIES})
 
 # Java types jar for lcm-spy (Debian's lcm-spy script fails on JDK 17; scripts/lcm-spy runs Spy itself).

@@ -4,7 +4,8 @@ find_package(SQLite3 REQUIRED)
 add_library(insat_service channels.cc messages.cc lcm_subscribe.cc)
 target_link_libraries(insat_service PUBLIC insat_core insat_workers insat_lcmtypes fmt::fmt nlohmann_json::nlohmann_json
                       PRIVATE SQLite::SQLite3)
-target_include_directories(insat_service PUBLIC ${PROJECT_SOURCE_DIR})
+target_include_directories(insat_service PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}> $<INSTALL_INTERFACE:${INSAT_INSTALL_INCLUDEDIR}>)
+set_target_properties(insat_service PROPERTIES EXPORT_NAME service)
 target_sources(insat_service PRIVATE planning_service.cc task_journal.cc)
 
 add_executable(insat-server insat_server.cc)

@@ -26,7 +26,7 @@ int main(int argc, char** argv) {
   CLI::App app{"insat-server: plan tasks received over LCM with multithreaded INSAT (docs/messages.md).\n"
                "Stops on SIGINT/SIGTERM within 2 s, answering every queued task with a cancelled plan."};
   ServiceOptions options;
-  options.defaults.scenario_dir = std::filesystem::path(INSAT_SOURCE_DIR) / "configs" / "scenarios";
+  options.defaults.scenario_dir = DefaultScenarioDirectory();
   std::string prefix;
   std::vector<std::string> overrides;
   int threads = 2;

@@ -136,3 +136,12 @@ foreach(entry IN LISTS _fuzz_libraries)
                    ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/regressions/${target})
 endforeach()
 target_link_libraries(fuzz_replay_bridge_plan PRIVATE insat_service)  # DecodeMessage, as insat-bridge
+
+# Issue 20: cmake --install into a temporary prefix; the installed headers, programs and scenarios;
+# examples/downstream built with find_package(insat) against it, planning the ledge's last phase.
+add_test(NAME install_downstream
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install/install_test.sh ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
+set_tests_properties(install_downstream PROPERTIES TIMEOUT 1200 COST 8000)
+# lcm-spy decoding a live session under Xvfb, with a screenshot (docs/messages.md, "lcm-spy").
+add_test(NAME lcm_spy_live COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/lcm_spy_test.sh ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
+set_tests_properties(lcm_spy_live PROPERTIES TIMEOUT 120)

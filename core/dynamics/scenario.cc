@@ -1,6 +1,7 @@
 #include "core/dynamics/scenario.h"
 
 #include <cmath>
+#include <cstdlib>
 #include <sstream>
 
 #include <fmt/format.h>
@@ -318,6 +319,22 @@ ScenarioLookup FindScenarioFile(const std::string& name, const std::vector<std::
   }
   return lookup;
 }
+
+std::filesystem::path DataDirectory() {
+  namespace fs = std::filesystem;
+  if (const char* dir = std::getenv("INSAT_DATA_DIR"); dir != nullptr && *dir != '\0') return fs::path(dir);
+  std::error_code ec;
+  // INSAT_INSTALL_DATA_RELATIVE: the data directory relative to the programs' (CMake's
+  // GNUInstallDirs: "../share/insat"); INSAT_SOURCE_DIR: the tree this library was built from.
+  const fs::path executable = fs::read_symlink("/proc/self/exe", ec);
+  if (!ec) {
+    const fs::path installed = (executable.parent_path() / INSAT_INSTALL_DATA_RELATIVE).lexically_normal();
+    if (fs::is_directory(installed / "scenarios", ec)) return installed;
+  }
+  return fs::path(INSAT_SOURCE_DIR) / "configs";
+}
+
+std::filesystem::path DefaultScenarioDirectory() { return DataDirectory() / "scenarios"; }
 
 std::string ScenarioLookup::Tried() const {
   std::string text;

@@ -155,4 +155,11 @@ struct ScenarioLookup {
 };
 ScenarioLookup FindScenarioFile(const std::string& name, const std::vector<std::filesystem::path>& directories);
 
+/// Where the robots/ and scenarios/ this program came with are: $INSAT_DATA_DIR if set; else the
+/// installation's share/insat, found from the running executable (<prefix>/bin/../share/insat, so an
+/// installed tree may be moved); else the source tree's configs/ (a program run from its build folder).
+std::filesystem::path DataDirectory();
+/// DataDirectory()/"scenarios": where a scenario name (planar_ledge) is looked up by default.
+std::filesystem::path DefaultScenarioDirectory();
+
 }  // namespace insat

@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <fstream>
 #include <regex>
 #include <sstream>
@@ -232,6 +233,24 @@ TEST_CASE("gen3_shelf_to_table start is statically infeasible with 4.7 kg, feasi
 
 TEST_CASE("planar_ledge goal is statically infeasible with its payload, feasible with 0 kg", "[scenario][configs]") {
   CheckNeedsSupport("planar_ledge", &Scenario::goal);
+}
+
+TEST_CASE("DataDirectory is $INSAT_DATA_DIR if set, else this tree's configs/ for a program in the build folder", "[scenario]") {
+  namespace fs = std::filesystem;
+  // An installed program finds PREFIX/share/insat beside its bin/ (tests/install/install_test.sh).
+  const char* given = std::getenv("INSAT_DATA_DIR");
+  const std::string saved = given != nullptr ? given : "";
+  unsetenv("INSAT_DATA_DIR");
+  CHECK(DataDirectory() == fs::path(INSAT_SOURCE_DIR) / "configs");
+  CHECK(fs::is_regular_file(DefaultScenarioDirectory() / "planar_ledge.xml"));
+  setenv("INSAT_DATA_DIR", "/opt/elsewhere/insat", 1);
+  CHECK(DataDirectory() == fs::path("/opt/elsewhere/insat"));
+  CHECK(DefaultScenarioDirectory() == fs::path("/opt/elsewhere/insat/scenarios"));
+  if (given != nullptr) {
+    setenv("INSAT_DATA_DIR", saved.c_str(), 1);
+  } else {
+    unsetenv("INSAT_DATA_DIR");
+  }
 }
 
 TEST_CASE("FindScenarioFile finds a file as given, then by name in the directories, and keeps it as found", "[scenario]") {
