@@ -1124,7 +1124,15 @@ OptimizationResult ScvxOptimizer::Solve::Run(int move_intervals, Seed* precomput
     const double rho = std::isfinite(cand.merit) ? actual / predicted : -1.0;
     if (kTrace) TraceStep(cand, x_ref, predicted, actual, rho, sol.iterations);
     if (kTraceScaling) TraceScaledSteps(layout, sol);
-    if (!UpdateTrustRegion(rho)) continue;
+    if (!UpdateTrustRegion(rho)) {
+      const bool lower = std::isfinite(cand.merit) && (!have_feasible_ || cand.cost.effort < best_validation_.replay.cost.effort);
+      if (opt_.judge_rejected_steps && lower) {
+        const bool kept = TryValidate(cand);
+        if (kept) ++stats_.rejected_kept;
+        if (kTrace) fmt::print(stderr, "    rejected step judged: {}\n", kept ? "kept (validated, lower effort)" : "not kept");
+      }
+      continue;
+    }
     cur_ = std::move(cand);
     ++stats_.accepted;
     need_linearization = true;

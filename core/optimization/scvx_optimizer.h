@@ -144,6 +144,12 @@ struct ScvxOptions {
   /// The smoothing is a homotopy: each accepted step keeps this fraction of what is left of it (d0 moves
   /// back towards the scenario's), and below 5 % the scenario's own contacts are used.
   double contact_smoothing_restore = 0.5;
+  /// A step the ratio test rejects is still judged as a plan when its effort is below the best validated
+  /// one's: its merit may have risen on the goal band or the motion headroom's penalty (half the goal
+  /// tolerance, 0.95 of a limit) while the validator, which checks the tolerance and the limits, accepts
+  /// it. The iterate SCvx continues from is unchanged (the step stays rejected). Off: only accepted
+  /// iterates are judged.
+  bool judge_rejected_steps = false;
 
   /// Solver of the convex subproblems. Ipopt (MUMPS) serializes on a process-wide lock; the
   /// interior-point solver of core/qp/interior_point_qp_solver.h is thread-safe (a QP it fails on is

@@ -13,6 +13,7 @@ OptimizerStats& OptimizerStats::operator+=(const OptimizerStats& other) {
   qp_iterations += other.qp_iterations;
   qp_fallbacks += other.qp_fallbacks;
   iterates_refused += other.iterates_refused;
+  rejected_kept += other.rejected_kept;
   rollout_seconds += other.rollout_seconds;
   linearize_seconds += other.linearize_seconds;
   qp_seconds += other.qp_seconds;

@@ -15,3 +15,8 @@ add_executable(plan_ledge_last_phase plan_ledge_last_phase.cc)
 target_link_libraries(plan_ledge_last_phase PRIVATE insat::core insat::workers)
 # The installed scenarios (insatConfig.cmake's insat_SCENARIO_DIR).
 target_compile_definitions(plan_ledge_last_phase PRIVATE INSAT_SCENARIO_DIR="${insat_SCENARIO_DIR}")
+
+# The service's side: a task_t encoded, decoded and checked as insat-server would (insat::service, insat::lcmtypes).
+add_executable(check_task check_task.cc)
+target_link_libraries(check_task PRIVATE insat::service)
+target_compile_definitions(check_task PRIVATE INSAT_SCENARIO_DIR="${insat_SCENARIO_DIR}")

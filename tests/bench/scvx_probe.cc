@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include <CLI/CLI.hpp>
+#include <Eigen/Eigenvalues>
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
@@ -96,6 +97,50 @@ void ContactSensitivity(const std::shared_ptr<const Scenario>& scenario, const T
   }
 }
 
+// The plan's feedback law in closed loop, interval by interval from `at` (`span` intervals): the
+// interval linearized by finite differences in the scenario's contacts and in free space
+// (MakeFreeSpaceDynamics, where the law's gains come from), and the eigenvalues of A + B K_i. A real
+// eigenvalue at or below −1 is a mode that flips sign every interval: the law's correction
+// overshoots (a light joint's response in contact); its eigenvector's largest joint is named.
+void ClosedLoopModes(const std::shared_ptr<const Scenario>& scenario, const Trajectory& plan, int at, int span) {
+  ContactDynamics dynamics(scenario);
+  auto free_space = MakeFreeSpaceDynamics(dynamics);
+  const int n = scenario->dof();
+  if (plan.feedback.size() != plan.u.size()) throw std::invalid_argument("--closed-loop: the plan has no feedback law");
+  if (at < 0 || at >= plan.intervals()) throw std::invalid_argument(fmt::format("--at-interval must be in [0, {})", plan.intervals()));
+  Eigen::VectorXd x = StackState(scenario->start()), next;
+  DynamicsMemory memory = dynamics.InitialMemory();
+  for (int i = 0; i < at; ++i) {
+    dynamics.Step(x, plan.u[static_cast<size_t>(i)], {}, memory, next);
+    x = next;
+  }
+  const auto describe = [&](const IntervalJacobians& J, const Eigen::MatrixXd& K) {
+    Eigen::EigenSolver<Eigen::MatrixXd> eig(J.A + J.B * K);
+    double radius = 0.0, most_negative = 0.0;
+    int joint = -1;
+    for (int k = 0; k < eig.eigenvalues().size(); ++k) {
+      const std::complex<double> l = eig.eigenvalues()[k];
+      radius = std::max(radius, std::abs(l));
+      if (std::abs(l.imag()) < 1e-9 && l.real() < most_negative) {
+        most_negative = l.real();
+        eig.eigenvectors().col(k).head(n).cwiseAbs().maxCoeff(&joint);
+      }
+    }
+    return fmt::format("radius {:.3f}, most negative real {:+.3f}{}", radius, most_negative,
+                       joint >= 0 ? fmt::format(" ({})", scenario->joint_names()[static_cast<size_t>(joint)]) : "");
+  };
+  for (int i = at; i < std::min(plan.intervals(), at + span); ++i) {
+    const auto k = static_cast<size_t>(i);
+    IntervalJacobians in_contact, in_free_space;
+    LinearizeInterval(dynamics, x, plan.u[k], {}, memory, LinearizationOptions{}, in_contact);
+    LinearizeInterval(*free_space, x, plan.u[k], {}, free_space->InitialMemory(), LinearizationOptions{}, in_free_space);
+    fmt::print("interval {:4d} (t {:.2f} s): in contact {} | free space {}\n", i, i * dynamics.control_interval(),
+               describe(in_contact, *plan.feedback[k]), describe(in_free_space, *plan.feedback[k]));
+    dynamics.Step(x, plan.u[k], {}, memory, next);
+    x = next;
+  }
+}
+
 // The input plan.json with its trajectory replaced by `trajectory`, written to `path` (nothing where
 // `path` is empty).
 void WriteReplacedPlan(const nlohmann::json& plan, const Trajectory& trajectory, const std::string& path) {
@@ -171,6 +216,8 @@ int Probe(int argc, char** argv) {
   app.add_option("--goal-penalty", goal_penalty, "ScvxOptions::goal_penalty (default: the option's)");
   int plan_iterations = -1;
   app.add_option("--plan-iterations", plan_iterations, "with --optimize-plan: InsatOptions::plan_iterations (default: the option's)");
+  bool judge_rejected = false;
+  app.add_flag("--judge-rejected", judge_rejected, "with --optimize-plan: ScvxOptions::judge_rejected_steps (a rejected step's candidate judged as a plan)");
   double contact_smoothing = -1.0;
   app.add_option("--contact-smoothing", contact_smoothing, "ScvxOptions::contact_smoothing, solimp d0 of SCvx's rollouts (default: the option's)");
   double goal_band = -1.0;
@@ -229,7 +276,13 @@ int Probe(int argc, char** argv) {
                  "instead of optimizing: one interval of plan.json (--at-interval) stepped with its torque changed by ε·u_lim "
                  "(ε = 1e-9 … 1e-2): the response per ε and MuJoCo's contacts (where SCvx's linear model breaks)")
       ->check(CLI::ExistingFile);
-  app.add_option("--at-interval", sensitivity_interval, "with --contact-sensitivity: the interval");
+  app.add_option("--at-interval", sensitivity_interval, "with --contact-sensitivity or --closed-loop: the (first) interval");
+  std::string closed_loop_file;
+  int closed_loop_span = 20;
+  app.add_option("--closed-loop", closed_loop_file,
+                 "instead of optimizing: the eigenvalues of plan.json's law in closed loop (A + B K per interval, linearized in "
+                 "contact and in free space) from --at-interval on, --span intervals");
+  app.add_option("--span", closed_loop_span, "with --closed-loop: how many intervals")->capture_default_str();
   std::string robustness_file;
   app.add_option("--robustness", robustness_file,
                  "instead of optimizing: plan.json's torques open loop, its feedback law (if it has one) and a TV-LQR law "
@@ -398,6 +451,11 @@ int Probe(int argc, char** argv) {
     ContactSensitivity(scenario, ReadTrajectoryJson(nlohmann::json::parse(in), scenario->dof()), sensitivity_interval);
     return 0;
   }
+  if (!closed_loop_file.empty()) {
+    std::ifstream in(closed_loop_file);
+    ClosedLoopModes(scenario, ReadTrajectoryJson(nlohmann::json::parse(in), scenario->dof()), sensitivity_interval, closed_loop_span);
+    return 0;
+  }
   if (!optimize_file.empty()) {
     std::ifstream in(optimize_file);
     const nlohmann::json plan = nlohmann::json::parse(in);
@@ -411,11 +469,13 @@ int Probe(int argc, char** argv) {
     }
     if (goal_band >= 0) settings.whole.goal_band = goal_band;
     if (contact_smoothing >= 0) settings.whole.contact_smoothing = contact_smoothing;
+    if (judge_rejected) settings.whole.judge_rejected_steps = true;
+    if (motion_headroom > 0) settings.plan_motion_headroom = motion_headroom;
     if (plan_iterations >= 0) settings.plan_iterations = plan_iterations;
     if (goal_penalty > 0) settings.whole.goal_penalty = goal_penalty;
     const OptimizationResult r = OptimizeWholePlan(scenario, before, to, settings, StopCondition::AfterSeconds(3600)).result;
-    fmt::print("optimize {} ({} intervals, effort {:.4f}): {} SCvx its ({} accepted, {:.1f} s): {} effort {:.4f} ({:+.1f} %), max |u|/u_lim {:.3f} | {}\n",
-               optimize_file, before.intervals(), before.cost.effort, r.stats.iterations, r.stats.accepted, r.stats.wall_seconds,
+    fmt::print("optimize {} ({} intervals, effort {:.4f}): {} SCvx its ({} accepted, {} rejected kept, {:.1f} s): {} effort {:.4f} ({:+.1f} %), max |u|/u_lim {:.3f} | {}\n",
+               optimize_file, before.intervals(), before.cost.effort, r.stats.iterations, r.stats.accepted, r.stats.rejected_kept, r.stats.wall_seconds,
                r.feasible() ? "validated" : "NOT validated", r.trajectory.cost.effort,
                100.0 * (r.trajectory.cost.effort / before.cost.effort - 1.0), r.validation.max_torque_ratio, r.message);
     if (r.feasible()) WriteReplacedPlan(plan, r.trajectory, out_file);

@@ -3,8 +3,9 @@
 #  1. every public header's #include "…" resolves inside PREFIX/include/insat (none needs this tree);
 #  2. the installed programs run, find the installed scenarios by name (not this tree's), and still
 #     do after the prefix is moved;
-#  3. examples/downstream configures with find_package(insat) against PREFIX, builds, and plans
-#     planar_ledge's last phase (a validated, robust plan: exit 0).
+#  3. examples/downstream configures with find_package(insat) against PREFIX, builds, checks a task
+#     as the service would (insat::service, insat::lcmtypes), and plans planar_ledge's last phase
+#     through insat::core (a validated, robust plan: exit 0).
 # Usage: install_test.sh SOURCE_DIR BUILD_DIR [--no-plan]
 set -euo pipefail
 src=${1:?usage: install_test.sh SOURCE_DIR BUILD_DIR [--no-plan]}
@@ -70,6 +71,8 @@ cmake -S "$src/examples/downstream" -B "$work/downstream" -DCMAKE_PREFIX_PATH="$
   { cat "$work/configure.log"; fail "examples/downstream does not configure against PREFIX"; }
 cmake --build "$work/downstream" -j"${JOBS:-2}" >"$work/build.log" || { cat "$work/build.log"; fail "examples/downstream does not build"; }
 echo "examples/downstream: configured with find_package(insat) against PREFIX and built"
+"$work/downstream/check_task" | tee "$work/task.log" || fail "check_task: the installed service library refused the task"
+grep -q "scenario $prefix/share/insat/scenarios/planar_ledge.xml, 5 joints" "$work/task.log" || fail "check_task did not resolve the installed scenario"
 if ((plan)); then
   "$work/downstream/plan_ledge_last_phase" | tee "$work/run.log" || fail "plan_ledge_last_phase found no robust plan"
   grep -q "$prefix/share/insat/scenarios/planar_ledge.xml: solved" "$work/run.log" || fail "not the installed scenario"

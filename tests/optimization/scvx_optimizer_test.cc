@@ -161,6 +161,49 @@ TEST_CASE("SCvx on a plan (a policy) keeps only the iterates its iterate test pa
   CHECK_THAT(none.message, Catch::Contains("refused by the test"));
 }
 
+TEST_CASE("judging rejected steps leaves SCvx's path as it was and never keeps a plan of higher effort", "[scvx]") {
+  auto scenario = Load("pendulum");
+  ScvxOptimizer solver(scenario, WithIntervals(150));
+  const OptimizationResult plan = solver.Optimize(scenario->start(), GoalOf(*scenario));
+  REQUIRE(plan.feasible());
+  WarmStart policy;
+  policy.u = plan.trajectory.u;
+  policy.theta = plan.trajectory.theta;
+  policy.x = plan.trajectory.x;
+  policy.feedback = plan.trajectory.feedback;
+  ScvxOptions polish = WithIntervals(150);
+  polish.max_iterations = 8;
+  polish.stop_at_first_feasible = false;
+  ScvxOptimizer plain(scenario, polish);
+  const OptimizationResult off = plain.OptimizeWarm(scenario->start(), policy, GoalOf(*scenario));
+  polish.judge_rejected_steps = true;
+  ScvxOptimizer judging(scenario, polish);
+  const OptimizationResult on = judging.OptimizeWarm(scenario->start(), policy, GoalOf(*scenario));
+  INFO("off: " << off.message << " | on: " << on.message);
+  REQUIRE(off.feasible());
+  REQUIRE(on.feasible());
+  // The same iterations and accepted steps: the iterate SCvx continues from does not change.
+  CHECK(on.stats.iterations == off.stats.iterations);
+  CHECK(on.stats.accepted == off.stats.accepted);
+  CHECK(off.stats.rejected_kept == 0);
+  CHECK(on.stats.rejected_kept <= on.stats.iterations - on.stats.accepted);
+  // The best plan over a superset of candidates.
+  CHECK(on.trajectory.cost.effort <= off.trajectory.cost.effort * (1 + 1e-12));
+  if (on.stats.rejected_kept == 0) CHECK(on.trajectory.cost.effort == off.trajectory.cost.effort);
+
+  // From a cold start the swing-up rejects steps (ratio test below 0 at iterations 4 and 6): each is
+  // judged, and the path is the same step for step.
+  ScvxOptions cold = WithIntervals(150);
+  cold.judge_rejected_steps = true;
+  ScvxOptimizer cold_judging(scenario, cold);
+  const OptimizationResult again = cold_judging.Optimize(scenario->start(), GoalOf(*scenario));
+  REQUIRE(again.feasible());
+  CHECK(plan.stats.iterations > plan.stats.accepted);  // it did reject steps
+  CHECK(again.stats.iterations == plan.stats.iterations);
+  CHECK(again.stats.accepted == plan.stats.accepted);
+  CHECK(again.trajectory.cost.effort <= plan.trajectory.cost.effort * (1 + 1e-12));
+}
+
 TEST_CASE("a goal out of reach returns a non-feasible status within its time limit", "[scvx]") {
   auto scenario = Load("pendulum");
   SECTION("upright in 0.3 s with 1.5 N·m is impossible") {
