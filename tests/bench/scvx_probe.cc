@@ -57,18 +57,24 @@ ValidationReport ComputedTorqueDescent(const std::shared_ptr<const Scenario>& sc
 // How one control interval of a plan responds to a torque change of ε·u_lim (alternating signs per
 // joint) for ε from 1e-9 to 1e-2: |Δx_next|∞/ε is constant where the dynamics are smooth; a jump marks
 // a discontinuity (MuJoCo's contact set or forces switching). Prints MuJoCo's contacts after each step.
-void ContactSensitivity(const std::shared_ptr<const Scenario>& scenario, const Trajectory& plan, int at) {
-  ContactDynamics dynamics(scenario);
-  const mjModel& m = dynamics.model();
-  const int n = scenario->dof();
+// The plan's nominal replay (its torques open loop, as its nominal closed-loop replay) from the
+// scenario's start up to interval `at`: the state there, `memory` the solver's memory there.
+Eigen::VectorXd ReplayTo(ContactDynamics& dynamics, const Scenario& scenario, const Trajectory& plan, int at, DynamicsMemory& memory) {
   if (at < 0 || at >= plan.intervals()) throw std::invalid_argument(fmt::format("--at-interval must be in [0, {})", plan.intervals()));
-  // The plan's nominal replay (its torques open loop, as its nominal closed-loop replay) up to `at`.
-  Eigen::VectorXd x = StackState(scenario->start()), next;
-  DynamicsMemory memory = dynamics.InitialMemory();
+  Eigen::VectorXd x = StackState(scenario.start()), next;
   for (int i = 0; i < at; ++i) {
     dynamics.Step(x, plan.u[static_cast<size_t>(i)], {}, memory, next);
     x = next;
   }
+  return x;
+}
+
+void ContactSensitivity(const std::shared_ptr<const Scenario>& scenario, const Trajectory& plan, int at) {
+  ContactDynamics dynamics(scenario);
+  const mjModel& m = dynamics.model();
+  const int n = scenario->dof();
+  DynamicsMemory memory = dynamics.InitialMemory();
+  Eigen::VectorXd x = ReplayTo(dynamics, *scenario, plan, at, memory), next;
   fmt::print("interval {} of {} (t = {:.3f} s), x drifted {:.3g} rad from the plan's state there\n", at, plan.intervals(),
              at * dynamics.control_interval(), (x - plan.x[static_cast<size_t>(at)]).head(n).cwiseAbs().maxCoeff());
   Eigen::VectorXd pattern(n);
@@ -107,13 +113,8 @@ void ClosedLoopModes(const std::shared_ptr<const Scenario>& scenario, const Traj
   auto free_space = MakeFreeSpaceDynamics(dynamics);
   const int n = scenario->dof();
   if (plan.feedback.size() != plan.u.size()) throw std::invalid_argument("--closed-loop: the plan has no feedback law");
-  if (at < 0 || at >= plan.intervals()) throw std::invalid_argument(fmt::format("--at-interval must be in [0, {})", plan.intervals()));
-  Eigen::VectorXd x = StackState(scenario->start()), next;
   DynamicsMemory memory = dynamics.InitialMemory();
-  for (int i = 0; i < at; ++i) {
-    dynamics.Step(x, plan.u[static_cast<size_t>(i)], {}, memory, next);
-    x = next;
-  }
+  Eigen::VectorXd x = ReplayTo(dynamics, *scenario, plan, at, memory), next;
   const auto describe = [&](const IntervalJacobians& J, const Eigen::MatrixXd& K) {
     Eigen::EigenSolver<Eigen::MatrixXd> eig(J.A + J.B * K);
     double radius = 0.0, most_negative = 0.0;

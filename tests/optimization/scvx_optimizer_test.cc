@@ -22,6 +22,22 @@ ScvxOptions WithIntervals(int intervals) {
   o.intervals = intervals;
   return o;
 }
+// A plan with its law as a warm start, as the planner's last step starts from it.
+WarmStart PolicyOf(const Trajectory& plan) {
+  WarmStart policy;
+  policy.u = plan.u;
+  policy.theta = plan.theta;
+  policy.x = plan.x;
+  policy.feedback = plan.feedback;
+  return policy;
+}
+// SCvx on a 150-interval pendulum plan for `iterations`, not stopping at the first feasible iterate.
+ScvxOptions PolishOptions(int iterations) {
+  ScvxOptions polish = WithIntervals(150);
+  polish.max_iterations = iterations;
+  polish.stop_at_first_feasible = false;
+  return polish;
+}
 }  // namespace
 
 TEST_CASE("torque-limited pendulum swing-up: pumps energy, validated upright", "[scvx]") {
@@ -129,14 +145,8 @@ TEST_CASE("SCvx on a plan (a policy) keeps only the iterates its iterate test pa
   INFO("plan: " << plan.message);
   REQUIRE(plan.feasible());
   REQUIRE(plan.trajectory.has_feedback());
-  WarmStart policy;  // the plan with its law, as the planner's last step starts from it
-  policy.u = plan.trajectory.u;
-  policy.theta = plan.trajectory.theta;
-  policy.x = plan.trajectory.x;
-  policy.feedback = plan.trajectory.feedback;
-  ScvxOptions polish = WithIntervals(150);
-  polish.max_iterations = 4;
-  polish.stop_at_first_feasible = false;
+  const WarmStart policy = PolicyOf(plan.trajectory);
+  const ScvxOptions polish = PolishOptions(4);
 
   // No test: the policy itself validates, so SCvx returns a plan no higher in effort.
   ScvxOptimizer free(scenario, polish);
@@ -166,14 +176,8 @@ TEST_CASE("judging rejected steps leaves SCvx's path as it was and never keeps a
   ScvxOptimizer solver(scenario, WithIntervals(150));
   const OptimizationResult plan = solver.Optimize(scenario->start(), GoalOf(*scenario));
   REQUIRE(plan.feasible());
-  WarmStart policy;
-  policy.u = plan.trajectory.u;
-  policy.theta = plan.trajectory.theta;
-  policy.x = plan.trajectory.x;
-  policy.feedback = plan.trajectory.feedback;
-  ScvxOptions polish = WithIntervals(150);
-  polish.max_iterations = 8;
-  polish.stop_at_first_feasible = false;
+  const WarmStart policy = PolicyOf(plan.trajectory);
+  ScvxOptions polish = PolishOptions(8);
   ScvxOptimizer plain(scenario, polish);
   const OptimizationResult off = plain.OptimizeWarm(scenario->start(), policy, GoalOf(*scenario));
   polish.judge_rejected_steps = true;
