@@ -55,7 +55,7 @@ void PrintSummary(const plan_t& p) {
   fmt::print(stderr, "  planned in {:.2f} s on {} thread(s) after {:.2f} s in the queue; {} expansions, {} optimizations ({} succeeded)\n",
              p.planning_time, p.threads, p.queue_time, p.expansions, p.optimizations, p.optimizations_succeeded);
   if (p.status == plan_t::SOLVED) {
-    fmt::print(stderr, "  plan: {:.2f} s, {} intervals, max |u|/u_lim {:.3f}, goal error {:.4f} rad, in contact {:.0f}% of the time\n",
+    fmt::print(stderr, "  plan: {:.2f} s, {} intervals, max |u|/u_lim {:.3f}, goal error {:.4f} rad, within 2 mm of a surface {:.0f}% of the intervals\n",
                p.dt * p.num_intervals, p.num_intervals, p.max_torque_ratio, p.goal_error, 100.0 * p.contact_fraction);
   }
 }

@@ -201,9 +201,12 @@ int main(int argc, char** argv) {
     }
   }
   if (result.solved()) {
-    fmt::print(stderr, "  plan: {:.2f} s, {} intervals, max |u|/u_lim {:.3f}, goal error {:.4f} rad, in contact {:.0f}% of the time\n",
+    fmt::print(stderr,
+               "  plan: {:.2f} s, {} intervals, max |u|/u_lim {:.3f}, goal error {:.4f} rad, in contact {:.0f}% of the intervals "
+               "(distance <= 0; within 2 mm {:.0f}%)\n",
                result.trajectory.duration(), result.trajectory.intervals(), result.validation.max_torque_ratio,
-               result.validation.goal_error, 100.0 * result.trajectory.contact_fraction());
+               result.validation.goal_error, 100.0 * result.validation.in_contact_fraction,
+               100.0 * result.trajectory.contact_fraction());
     if (result.robustness.checked) {
       fmt::print(stderr, "  feedback law ({}): {}; feed-forward within {:.3f} of the limits (headroom setting {:.2f})\n",
                  result.feedback_source, result.robustness.message, result.validation.max_torque_ratio, options.torque_headroom);

@@ -21,7 +21,12 @@ u, dt = p["u"], p["dt"]
 rms = math.sqrt(sum(dt * sum(x * x for x in ui) for ui in u) / (len(u) * dt))
 assert abs(r["tau_c"]["rms"] - rms) < 1e-9, (r["tau_c"]["rms"], rms)
 assert r["trr"]["rms"] == 0.0 and r["trr"]["l2"] == 0.0
+# The contact fractions are the plan's own: really in contact (distance <= 0) and within 2 mm.
+assert r["tau_c"]["in_contact_fraction"] == p["in_contact_fraction"]
+assert r["tau_c"]["contact_fraction"] == p["contact_fraction"]
 PY
+expected_contact=$(python3 -c "import json,sys; p=json.load(open(sys.argv[1])); print(f\"in contact {100*p['in_contact_fraction']:.0f} % of the intervals at distance ≤ 0, within 2 mm {100*p['contact_fraction']:.0f} %\")" "$tmp/plan.json")
+grep -qF "$expected_contact" <<<"$out" || fail "trr does not name the real contact fraction ($expected_contact): $out"
 
 # A plan whose torques are scaled by 1.5 has TRR 0.5 against the original (the norm is linear).
 python3 - "$tmp/plan.json" "$tmp/scaled.json" "$tmp/shifted.json" <<'PY'
