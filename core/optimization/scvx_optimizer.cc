@@ -1,5 +1,6 @@
 #include "core/optimization/scvx_optimizer.h"
 
+#include "core/dynamics/mujoco_support.h"
 #include "core/dynamics/static_torque.h"
 
 #include <algorithm>
@@ -64,6 +65,20 @@ struct Iterate {
 };
 
 }  // namespace
+
+Eigen::VectorXd AccelerationTrustScale(const mjModel& m, const Eigen::VectorXd& q, const JointLimits& lim) {
+  const int n = static_cast<int>(q.size());
+  MjDataPtr d = MakeData(m);
+  std::copy_n(q.data(), n, d->qpos);
+  mj_kinematics(&m, d.get());
+  mj_comPos(&m, d.get());
+  mj_crb(&m, d.get());
+  std::vector<mjtNum> mass(static_cast<size_t>(m.nv) * m.nv);
+  mj_fullM(&m, mass.data(), d->qM);
+  Eigen::VectorXd share(n);
+  for (int j = 0; j < n; ++j) share[j] = mass[static_cast<size_t>(j) * m.nv + j] * lim.acceleration[j] / lim.torque[j];
+  return (share / share.maxCoeff()).cwiseMin(1.0);
+}
 
 void ScvxOptions::Validate() const {
   auto require = [](bool ok, const char* what) {
@@ -343,6 +358,7 @@ class ScvxOptimizer::Solve {
   // (ValidationOptions::torque_headroom): the rest of each limit is the plan's feedback law's.
   Eigen::VectorXd ulim_ff_;
   Eigen::VectorXd max_step_;  // the largest step a tracked torque takes between intervals (empty: unbounded)
+  Eigen::VectorXd trust_scale_;  // each joint's share s_j of the trust region (ScvxOptions::acceleration_scaled_trust_region)
   int goal_dims_ = 0, goal_states_ = 0;
   Eigen::VectorXd target_x_;
   Eigen::VectorXd goal_band_;  // the goal penalty's dead band per state dimension (ScvxOptions::goal_band)
@@ -395,6 +411,8 @@ ScvxOptimizer::Solve::Solve(ScvxOptimizer& optimizer, const State& from, const W
   ulim_ff_ = opt_.validation.torque_headroom * lim_.torque;
   smoothing_level_ = opt_.contact_smoothing > 0.0 ? 1.0 : 0.0;
   max_step_ = opt_.validation.TorqueStepBound(lim_.torque);
+  trust_scale_ = opt_.acceleration_scaled_trust_region ? AccelerationTrustScale(optimizer.dynamics_.model(), from.q, lim_)
+                                                       : Eigen::VectorXd::Ones(n_);
 }
 
 void ScvxOptimizer::Solve::InitialIterate(int move_intervals, Seed* precomputed) {
@@ -718,8 +736,8 @@ ConvexQp ScvxOptimizer::Solve::Subproblem(const Layout& L) const {
       qp.hessian_diagonal[L.u(i, j)] = 2.0 * w;
       qp.gradient[L.u(i, j)] = 2.0 * w * u;
       constant += w * u * u;
-      qp.lower[L.u(i, j)] = std::max(-ulim_ff_[j] - u, -radius * lim.torque[j]);
-      qp.upper[L.u(i, j)] = std::min(ulim_ff_[j] - u, radius * lim.torque[j]);
+      qp.lower[L.u(i, j)] = std::max(-ulim_ff_[j] - u, -radius * trust_scale_[j] * lim.torque[j]);
+      qp.upper[L.u(i, j)] = std::min(ulim_ff_[j] - u, radius * trust_scale_[j] * lim.torque[j]);
     }
     for (int p = 0; p < P; ++p) constant += dt_ * weight_ * Weighted(opt.virtual_weight, cur.theta[i][p]);
     for (int a = 0; a < Pa; ++a) {

@@ -67,6 +67,12 @@ struct ScvxOptions {
   /// iteration above ~1.5 N·m was rejected (docs/BENCHMARKS.md, "SCvx that accepts its steps").
   double trust_region_initial = 0.08;
   double trust_region_min = 1e-5;
+  /// Each joint's share of the trust region in proportion to the torque that reaches its acceleration
+  /// limit, M_jj(q_0) q̈_lim,j / u_lim,j, normalized to 1 for the joint with the largest such share
+  /// (and at most 1): |δu_j| ≤ r·s_j·u_lim,j. A light joint (the Gen3's wrist: 0.28 of its 9 N·m reach
+  /// its 8 rad/s² at gen3_cabinets' start, the shoulder 11 of 39 N·m) then takes steps its acceleration
+  /// limit allows, and does not collapse r for the joints that carry the load. Off: s_j = 1.
+  bool acceleration_scaled_trust_region = false;
   double rho0 = 0.0, rho1 = 0.25, rho2 = 0.9;
   double trust_expand = 3.2, trust_shrink = 2.0;
   double convergence_tolerance = 1e-4;    ///< stop when the predicted decrease < tol · (1 + J)
@@ -219,5 +225,9 @@ class ScvxOptimizer final : public TrajectoryOptimizer {
   std::unique_ptr<ConvexQpSolver> fallback_qp_solver_;  // Ipopt, created on the first interior-point failure
   MjDataPtr scratch_;
 };
+
+/// ScvxOptions::acceleration_scaled_trust_region's shares at configuration q: s_j ∝ M_jj(q) q̈_lim,j / u_lim,j
+/// (the torque that reaches joint j's acceleration limit, in units of its torque limit), the largest 1.
+Eigen::VectorXd AccelerationTrustScale(const mjModel& model, const Eigen::VectorXd& q, const JointLimits& limits);
 
 }  // namespace insat

@@ -217,6 +217,9 @@ int Probe(int argc, char** argv) {
   app.add_option("--goal-penalty", goal_penalty, "ScvxOptions::goal_penalty (default: the option's)");
   int plan_iterations = -1;
   app.add_option("--plan-iterations", plan_iterations, "with --optimize-plan: InsatOptions::plan_iterations (default: the option's)");
+  bool acceleration_trust = false;
+  app.add_flag("--acceleration-trust", acceleration_trust,
+               "with --optimize-plan: ScvxOptions::acceleration_scaled_trust_region (each joint's trust region by the torque that reaches its acceleration limit)");
   bool judge_rejected = false;
   app.add_flag("--judge-rejected", judge_rejected, "with --optimize-plan: ScvxOptions::judge_rejected_steps (a rejected step's candidate judged as a plan)");
   double contact_smoothing = -1.0;
@@ -471,6 +474,7 @@ int Probe(int argc, char** argv) {
     if (goal_band >= 0) settings.whole.goal_band = goal_band;
     if (contact_smoothing >= 0) settings.whole.contact_smoothing = contact_smoothing;
     if (judge_rejected) settings.whole.judge_rejected_steps = true;
+    if (acceleration_trust) settings.whole.acceleration_scaled_trust_region = true;
     if (motion_headroom > 0) settings.plan_motion_headroom = motion_headroom;
     if (plan_iterations >= 0) settings.plan_iterations = plan_iterations;
     if (goal_penalty > 0) settings.whole.goal_penalty = goal_penalty;

@@ -208,6 +208,23 @@ TEST_CASE("judging rejected steps leaves SCvx's path as it was and never keeps a
   CHECK(again.trajectory.cost.effort <= plan.trajectory.cost.effort * (1 + 1e-12));
 }
 
+TEST_CASE("the acceleration-scaled trust region gives a light distal joint a smaller share than the proximal one", "[scvx]") {
+  auto scenario = Load("two_link_table");  // equal acceleration limits; the elbow moves only the forearm
+  const JointLimits& lim = scenario->limits();
+  const Eigen::VectorXd s = AccelerationTrustScale(scenario->model(), scenario->start().q, lim);
+  REQUIRE(s.size() == 2);
+  CHECK(s.maxCoeff() == 1.0);
+  CHECK(s[0] == 1.0);
+  CHECK(s[1] > 0.0);
+  CHECK(s[1] < 0.5);  // M_11 (forearm alone) is well below M_00 (both links about the shoulder)
+  // Folding the elbow brings the forearm nearer the shoulder: the shoulder's inertia, and so the
+  // elbow's relative share, changes with the configuration.
+  Eigen::VectorXd folded = scenario->start().q;
+  folded[1] = 2.0;
+  const Eigen::VectorXd f = AccelerationTrustScale(scenario->model(), folded, lim);
+  CHECK(f[1] > s[1]);
+}
+
 TEST_CASE("a goal out of reach returns a non-feasible status within its time limit", "[scvx]") {
   auto scenario = Load("pendulum");
   SECTION("upright in 0.3 s with 1.5 N·m is impossible") {
