@@ -28,6 +28,8 @@ const bool kTrace = std::getenv("INSAT_SCVX_TRACE") != nullptr;  // diagnostics,
 // ... and the same step scaled down (TraceScaledSteps): how the rollout's gap to the prediction and
 // the merit's terms shrink with the step, i.e. whether the linear model holds for small steps.
 const bool kTraceScaling = std::getenv("INSAT_SCVX_TRACE_SCALING") != nullptr;
+// Diagnostics, read once: every step's multiple-shooting defects (Solve::TraceDefects).
+const bool kTraceDefects = std::getenv("INSAT_SCVX_TRACE_DEFECTS") != nullptr;
 
 // Seconds an Ipopt solver has waited for the process-wide lock since it was made (0 for others).
 double LockWait(const ConvexQpSolver* solver) {
@@ -332,6 +334,7 @@ class ScvxOptimizer::Solve {
   void TraceStep(const Iterate& cand, const std::vector<Eigen::VectorXd>& x_ref, double predicted, double actual,
                  double rho, int qp_iterations) const;
   void TraceScaledSteps(const Layout& layout, const QpSolution& sol);
+  void TraceDefects(const Iterate& planned, const std::vector<Eigen::VectorXd>& x_ref);
   double GoalPenalty(const Iterate& it) const;
   // The homotopy on the virtual forces.
   void TightenHomotopy();
@@ -936,6 +939,40 @@ Iterate ScvxOptimizer::Solve::Candidate(const Layout& L, const QpSolution& sol,
   return cand;
 }
 
+// What a multiple-shooting merit would see of a step: each interval stepped on its own from the
+// predicted state x̂_i with the QP's torques and virtual forces (SCvx's own model, the nominal
+// rollout's solver memory of that interval), and its defect d_i = f(x̂_i, û_i, θ̂_i) − x̂_{i+1}: the
+// linear model's error of one interval, not propagated through the tracking law as the single-
+// shooting candidate's rollout propagates it.
+void ScvxOptimizer::Solve::TraceDefects(const Iterate& planned, const std::vector<Eigen::VectorXd>& x_ref) {
+  ContactDynamics& dynamics = o_.OptimizationDynamics(smoothing_level_);
+  const int n = n_;
+  double max_q = 0.0, max_qd = 0.0, sum_q = 0.0;
+  int worst = -1, over_1e4 = 0, over_1e3 = 0;
+  Eigen::VectorXd next;
+  for (int i = 0; i < T_; ++i) {
+    const auto k = static_cast<size_t>(i);
+    DynamicsMemory memory = k < cur_.rollout.memory.size() ? cur_.rollout.memory[k] : dynamics.InitialMemory();
+    dynamics.Step(x_ref[k], planned.u[k], planned.theta[k], memory, next);
+    const Eigen::VectorXd d = next - x_ref[k + 1];
+    const double dq = d.head(n).cwiseAbs().maxCoeff();
+    sum_q += d.head(n).cwiseAbs().sum();
+    if (dq > max_q) {
+      max_q = dq;
+      worst = i;
+    }
+    max_qd = std::max(max_qd, d.tail(n).cwiseAbs().maxCoeff());
+    over_1e4 += dq > 1e-4 ? 1 : 0;
+    over_1e3 += dq > 1e-3 ? 1 : 0;
+  }
+  double planned_effort = 0.0;
+  for (int i = 0; i < T_; ++i) planned_effort += dt_ * planned.u[static_cast<size_t>(i)].cwiseQuotient(lim_.torque).squaredNorm();
+  fmt::print(stderr,
+             "    defects (multiple shooting): max |d_q| {:.3g} rad at interval {} (t {:.2f} s), max |d_qd| {:.3g} rad/s, "
+             "Σ|d_q| {:.3g} rad; intervals over 1e-4 rad {}, over 1e-3 rad {} of {}; the QP's torques' effort {:.5g} (current {:.5g})\n",
+             max_q, worst, worst * dt_, max_qd, sum_q, over_1e4, over_1e3, T_, planned_effort, cur_.cost.effort);
+}
+
 // CITO's ratio test: reject at ρ < ρ0 (and shrink), shrink below ρ1, grow from ρ2.
 bool ScvxOptimizer::Solve::UpdateTrustRegion(double rho) {
   if (rho < opt_.rho0) {
@@ -1137,6 +1174,7 @@ OptimizationResult ScvxOptimizer::Solve::Run(int move_intervals, Seed* precomput
     // 4. the candidate: apply the step, roll out, and compare the actual with the predicted decrease
     std::vector<Eigen::VectorXd> x_ref;
     Iterate cand = Candidate(layout, sol, x_ref);
+    if (kTraceDefects) TraceDefects(cand, x_ref);
     Evaluate(cand, &x_ref, &gains_);
     const double actual = cur_.merit - cand.merit;
     const double rho = std::isfinite(cand.merit) ? actual / predicted : -1.0;

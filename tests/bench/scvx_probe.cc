@@ -217,6 +217,10 @@ int Probe(int argc, char** argv) {
   app.add_option("--goal-penalty", goal_penalty, "ScvxOptions::goal_penalty (default: the option's)");
   int plan_iterations = -1;
   app.add_option("--plan-iterations", plan_iterations, "with --optimize-plan: InsatOptions::plan_iterations (default: the option's)");
+  double fd_epsilon = -1.0;
+  app.add_option("--fd-epsilon", fd_epsilon,
+                 "with --optimize-plan: SCvx's finite-difference step (ScvxOptions::linearization.epsilon, default 1e-6), "
+                 "central differences when given: a secant across MuJoCo's contact switching at the trust region's scale");
   bool acceleration_trust = false;
   app.add_flag("--acceleration-trust", acceleration_trust,
                "with --optimize-plan: ScvxOptions::acceleration_scaled_trust_region (each joint's trust region by the torque that reaches its acceleration limit)");
@@ -475,6 +479,10 @@ int Probe(int argc, char** argv) {
     if (contact_smoothing >= 0) settings.whole.contact_smoothing = contact_smoothing;
     if (judge_rejected) settings.whole.judge_rejected_steps = true;
     if (acceleration_trust) settings.whole.acceleration_scaled_trust_region = true;
+    if (fd_epsilon > 0) {
+      settings.whole.linearization.epsilon = fd_epsilon;
+      settings.whole.linearization.centered = true;
+    }
     if (motion_headroom > 0) settings.plan_motion_headroom = motion_headroom;
     if (plan_iterations >= 0) settings.plan_iterations = plan_iterations;
     if (goal_penalty > 0) settings.whole.goal_penalty = goal_penalty;
