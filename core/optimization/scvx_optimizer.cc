@@ -71,10 +71,8 @@ struct Iterate {
 Eigen::VectorXd AccelerationTrustScale(const mjModel& m, const Eigen::VectorXd& q, const JointLimits& lim) {
   const int n = static_cast<int>(q.size());
   MjDataPtr d = MakeData(m);
-  std::copy_n(q.data(), n, d->qpos);
-  mj_kinematics(&m, d.get());
-  mj_comPos(&m, d.get());
-  mj_crb(&m, d.get());
+  const Eigen::VectorXd rest = Eigen::VectorXd::Zero(m.nv);
+  InverseDynamics(m, *d, q, rest, rest);  // leaves M(q) in d->qM
   std::vector<mjtNum> mass(static_cast<size_t>(m.nv) * m.nv);
   mj_fullM(&m, mass.data(), d->qM);
   Eigen::VectorXd share(n);
@@ -1181,8 +1179,8 @@ OptimizationResult ScvxOptimizer::Solve::Run(int move_intervals, Seed* precomput
     if (kTrace) TraceStep(cand, x_ref, predicted, actual, rho, sol.iterations);
     if (kTraceScaling) TraceScaledSteps(layout, sol);
     if (!UpdateTrustRegion(rho)) {
-      const bool lower = std::isfinite(cand.merit) && (!have_feasible_ || cand.cost.effort < best_validation_.replay.cost.effort);
-      if (opt_.judge_rejected_steps && lower) {
+      if (opt_.judge_rejected_steps && std::isfinite(cand.merit) &&
+          (!have_feasible_ || cand.cost.effort < best_validation_.replay.cost.effort)) {
         const bool kept = TryValidate(cand);
         if (kept) ++stats_.rejected_kept;
         if (kTrace) fmt::print(stderr, "    rejected step judged: {}\n", kept ? "kept (validated, lower effort)" : "not kept");

@@ -153,8 +153,10 @@ struct ScvxOptions {
   /// A step the ratio test rejects is still judged as a plan when its effort is below the best validated
   /// one's: its merit may have risen on the goal band or the motion headroom's penalty (half the goal
   /// tolerance, 0.95 of a limit) while the validator, which checks the tolerance and the limits, accepts
-  /// it. The iterate SCvx continues from is unchanged (the step stays rejected). Off: only accepted
-  /// iterates are judged.
+  /// it. The iterate SCvx continues from is unchanged (the step stays rejected); a candidate kept before
+  /// any iterate validated counts as the feasible plan found, so a cold start may then stop at
+  /// stationarity instead of tightening the homotopy (a warm start that validates has one already).
+  /// Off: only accepted iterates are judged.
   bool judge_rejected_steps = false;
 
   /// Solver of the convex subproblems. Ipopt (MUMPS) serializes on a process-wide lock; the

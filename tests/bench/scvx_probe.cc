@@ -268,7 +268,8 @@ int Probe(int argc, char** argv) {
                  "ValidationOptions::acceleration_window [s] (one control interval or 0: Eq. 8c per interval; default: the option's)");
   double torque_headroom = -1.0, motion_headroom = -1.0;
   app.add_option("--torque-headroom", torque_headroom, "ValidationOptions::torque_headroom (default: the option's, 1; the planner's is 0.95)");
-  app.add_option("--motion-headroom", motion_headroom, "ValidationOptions::motion_headroom (default: the option's, 1; the planner's SCvx on the plan: 0.95)");
+  app.add_option("--motion-headroom", motion_headroom, "ValidationOptions::motion_headroom (default: the option's, 1); with --optimize-plan: InsatOptions::plan_motion_headroom "
+                 "(default 0.95)");
   app.add_option("--torque-step-limit", torque_step_limit, "ValidationOptions::torque_step_limit (default: the option's)");
   app.add_option("--refine-passes", refine_passes, "with --refine-bracing: BracingRefinementOptions::passes (default: the option's)");
   std::string out_file;

@@ -196,7 +196,8 @@ TEST_CASE("judging rejected steps leaves SCvx's path as it was and never keeps a
   if (on.stats.rejected_kept == 0) CHECK(on.trajectory.cost.effort == off.trajectory.cost.effort);
 
   // From a cold start the swing-up rejects steps (ratio test below 0 at iterations 4 and 6): each is
-  // judged, and the path is the same step for step.
+  // judged; none validates (the pendulum is still far from upright there), so the path is the same step
+  // for step and the plan no higher in effort.
   ScvxOptions cold = WithIntervals(150);
   cold.judge_rejected_steps = true;
   ScvxOptimizer cold_judging(scenario, cold);
