@@ -3,11 +3,111 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
+#include <random>
 #include <vector>
 
 #include <Eigen/Cholesky>
 
 namespace insat {
+
+namespace {
+
+// One interval's rollouts about a nominal point, each from the nominal DynamicsMemory.
+struct IntervalProbe {
+  ContactDynamics& dynamics;
+  std::span<const VirtualContactParameters> theta;
+  const DynamicsMemory& memory;
+  DynamicsMemory scratch;
+  int rollouts = 0;
+
+  void Step(const Eigen::VectorXd& x, const Eigen::VectorXd& u, std::span<const VirtualContactParameters> th,
+            Eigen::VectorXd& f) {
+    scratch = memory;
+    dynamics.Step(x, u, th, scratch, f);
+    ++rollouts;
+  }
+  void Step(const Eigen::VectorXd& x, const Eigen::VectorXd& u, Eigen::VectorXd& f) { Step(x, u, theta, f); }
+};
+
+// A difference quotient of `evaluate(h, f)` (f = x' at the parameter moved by h): one-sided against
+// the nominal x_next, or central.
+template <class Evaluate>
+Eigen::VectorXd Difference(Evaluate&& evaluate, double h, bool centered, const Eigen::VectorXd& x_next) {
+  Eigen::VectorXd f_plus(x_next.size());
+  evaluate(+h, f_plus);
+  if (!centered) return (f_plus - x_next) / h;
+  Eigen::VectorXd f_minus(x_next.size());
+  evaluate(-h, f_minus);
+  return (f_plus - f_minus) / (2.0 * h);
+}
+
+// A and B by finite differences of size options.epsilon, one column a rollout (two if centered).
+void FiniteDifferenceJacobians(IntervalProbe& probe, const Eigen::VectorXd& x, const Eigen::VectorXd& u,
+                               const LinearizationOptions& options, IntervalJacobians& out) {
+  const int nx = static_cast<int>(x.size()), nu = static_cast<int>(u.size());
+  const double eps = options.epsilon;
+  Eigen::VectorXd xp = x;
+  for (int j = 0; j < nx; ++j) {
+    out.A.col(j) = Difference(
+        [&](double h, Eigen::VectorXd& f) {
+          xp[j] = x[j] + h;
+          probe.Step(xp, u, f);
+        },
+        eps, options.centered, out.x_next);
+    xp[j] = x[j];
+  }
+  // MuJoCo clamps ctrl to ctrlrange, so a perturbation past the limit sees no effect: at a
+  // saturated torque, difference inwards (one-sided) instead.
+  const mjModel& m = probe.dynamics.model();
+  Eigen::VectorXd up = u;
+  for (int j = 0; j < nu; ++j) {
+    const bool limited = m.actuator_ctrllimited[j];
+    const double lo = m.actuator_ctrlrange[2 * j], hi = m.actuator_ctrlrange[2 * j + 1];
+    const bool room_up = !limited || u[j] + eps <= hi, room_down = !limited || u[j] - eps >= lo;
+    const bool inwards = !(options.centered ? (room_up && room_down) : room_up);
+    out.B.col(j) = Difference(
+        [&](double h, Eigen::VectorXd& f) {
+          up[j] = u[j] + h;
+          probe.Step(x, up, f);
+        },
+        inwards && !room_up ? -eps : eps, options.centered && !inwards, out.x_next);
+    up[j] = u[j];
+  }
+}
+
+// A and B of the interval smoothed over N(0, diag(bundle_scale²)) perturbations of (x, u)
+// (LinearizationOptions::bundle_samples): with z = S w, w ~ N(0, I), and the antithetic differences
+// d_s = (f(z̄ + z_s) − f(z̄ − z_s))/2 (their even part, the curvature, cancels), [A B] = D Wᵀ (W Wᵀ)⁻¹ S⁻¹
+// over the samples' columns D = [d_s], W = [w_s]: the least-squares linear map of the perturbations.
+void BundledJacobians(IntervalProbe& probe, const Eigen::VectorXd& x, const Eigen::VectorXd& u,
+                      const LinearizationOptions& options, IntervalJacobians& out) {
+  const int nx = static_cast<int>(x.size()), nu = static_cast<int>(u.size()), nz = nx + nu;
+  const int M = options.bundle_samples;
+  if (options.bundle_scale.size() != nz || !(options.bundle_scale.array() > 0).all())
+    throw std::invalid_argument("LinearizeInterval: bundle_scale needs one positive entry per state and torque");
+  if (M < nz) throw std::invalid_argument("LinearizeInterval: bundle_samples must be at least the states + torques");
+  std::mt19937_64 rng(options.bundle_seed);
+  std::normal_distribution<double> normal;
+  Eigen::MatrixXd W(nz, M), D(nx, M);
+  Eigen::VectorXd xp(nx), up(nu), f_plus(nx), f_minus(nx);
+  for (int s = 0; s < M; ++s) {
+    for (int k = 0; k < nz; ++k) W(k, s) = normal(rng);
+    const Eigen::VectorXd z = options.bundle_scale.cwiseProduct(W.col(s));
+    xp = x + z.head(nx);
+    up = u + z.tail(nu);
+    probe.Step(xp, up, f_plus);
+    xp = x - z.head(nx);
+    up = u - z.tail(nu);
+    probe.Step(xp, up, f_minus);
+    D.col(s) = 0.5 * (f_plus - f_minus);
+  }
+  const Eigen::MatrixXd J =
+      (W * W.transpose()).ldlt().solve(W * D.transpose()).transpose() * options.bundle_scale.cwiseInverse().asDiagonal();
+  out.A = J.leftCols(nx);
+  out.B = J.rightCols(nu);
+}
+
+}  // namespace
 
 void LinearizeInterval(ContactDynamics& dynamics, const Eigen::VectorXd& x, const Eigen::VectorXd& u,
                        std::span<const VirtualContactParameters> theta, const DynamicsMemory& memory,
@@ -17,63 +117,16 @@ void LinearizeInterval(ContactDynamics& dynamics, const Eigen::VectorXd& x, cons
   out.A.resize(nx, nx);
   out.B.resize(nx, nu);
   out.C.setZero(nx, kVirtualParametersPerPair * np);
-  out.rollouts = 0;
 
+  IntervalProbe probe{dynamics, theta, memory, memory};
   IntervalReport report;
-  DynamicsMemory scratch = memory;
-  dynamics.Step(x, u, theta, scratch, out.x_next, &report);
-  ++out.rollouts;
+  dynamics.Step(x, u, theta, probe.scratch, out.x_next, &report);
+  ++probe.rollouts;
 
-  Eigen::VectorXd f_plus(nx), f_minus(nx);
-  auto difference = [&](auto&& evaluate, double h) -> Eigen::VectorXd {
-    evaluate(+h, f_plus);
-    if (options.centered) {
-      evaluate(-h, f_minus);
-      return (f_plus - f_minus) / (2.0 * h);
-    }
-    return (f_plus - out.x_next) / h;
-  };
-  const double eps = options.epsilon;
-
-  Eigen::VectorXd xp = x;
-  for (int j = 0; j < nx; ++j) {
-    out.A.col(j) = difference(
-        [&](double h, Eigen::VectorXd& f) {
-          xp[j] = x[j] + h;
-          scratch = memory;
-          dynamics.Step(xp, u, theta, scratch, f);
-          ++out.rollouts;
-        },
-        eps);
-    xp[j] = x[j];
-  }
-  // MuJoCo clamps ctrl to ctrlrange, so a perturbation past the limit sees no effect: at a
-  // saturated torque, difference inwards (one-sided) instead.
-  const mjModel& m = dynamics.model();
-  Eigen::VectorXd up = u;
-  for (int j = 0; j < nu; ++j) {
-    const bool limited = m.actuator_ctrllimited[j];
-    const double lo = m.actuator_ctrlrange[2 * j], hi = m.actuator_ctrlrange[2 * j + 1];
-    const bool room_up = !limited || u[j] + eps <= hi, room_down = !limited || u[j] - eps >= lo;
-    if (!(options.centered ? (room_up && room_down) : room_up)) {
-      const double h = room_up ? eps : -eps;
-      up[j] = u[j] + h;
-      scratch = memory;
-      dynamics.Step(x, up, theta, scratch, f_plus);
-      ++out.rollouts;
-      out.B.col(j) = (f_plus - out.x_next) / h;
-      up[j] = u[j];
-      continue;
-    }
-    out.B.col(j) = difference(
-        [&](double h, Eigen::VectorXd& f) {
-          up[j] = u[j] + h;
-          scratch = memory;
-          dynamics.Step(x, up, theta, scratch, f);
-          ++out.rollouts;
-        },
-        eps);
-    up[j] = u[j];
+  if (options.bundle_samples > 0) {
+    BundledJacobians(probe, x, u, options, out);
+  } else {
+    FiniteDifferenceJacobians(probe, x, u, options, out);
   }
   if (np > 0) {
     std::vector<VirtualContactParameters> tp(theta.begin(), theta.end());
@@ -85,19 +138,17 @@ void LinearizeInterval(ContactDynamics& dynamics, const Eigen::VectorXd& x, cons
                                                   : k == 1 ? &VirtualContactParameters::b
                                                            : &VirtualContactParameters::mu;
         const double nominal = tp[p].*field;
-        const double h = eps * std::max(1.0, std::abs(nominal));
-        out.C.col(kVirtualParametersPerPair * p + k) = difference(
-            [&](double hh, Eigen::VectorXd& f) {
-              tp[p].*field = nominal + hh;
-              scratch = memory;
-              dynamics.Step(x, u, tp, scratch, f);
-              ++out.rollouts;
+        out.C.col(kVirtualParametersPerPair * p + k) = Difference(
+            [&](double h, Eigen::VectorXd& f) {
+              tp[p].*field = nominal + h;
+              probe.Step(x, u, tp, f);
             },
-            h);
+            options.epsilon * std::max(1.0, std::abs(nominal)), options.centered, out.x_next);
         tp[p].*field = nominal;
       }
     }
   }
+  out.rollouts = probe.rollouts;
   if (nominal_report) *nominal_report = std::move(report);
 }
 

@@ -30,6 +30,18 @@ struct LinearizationOptions {
   /// plan's law from it is fragile where the whole-interval one is robust (docs/BENCHMARKS.md,
   /// "Nineteenth session").
   bool composed_substep = false;
+  /// Randomized smoothing ("bundled" Jacobians, Suh, Pang & Tedrake 2022): [A B] fitted by least
+  /// squares to this many antithetic pairs of rollouts at (x ± δx, u ± δu), δ ~ N(0, diag(bundle_scale²)),
+  /// instead of finite differences of size `epsilon`: the Jacobian of the interval averaged over
+  /// perturbations of that size, not at one side of a kink of MuJoCo's contact dynamics (the
+  /// one-interval defects of SCvx's steps, docs/BENCHMARKS.md "Twenty-fourth session"). 0: finite
+  /// differences (the default). C stays a finite difference. 2·bundle_samples + 1 rollouts; with
+  /// fewer pairs than 2N + N the fit is under-determined, so LinearizeInterval requires at least that.
+  int bundle_samples = 0;
+  /// σ of each perturbation: 2N state entries then N torques (required with bundle_samples > 0).
+  Eigen::VectorXd bundle_scale;
+  /// Seed of the perturbations (the same seed, the same Jacobians: a plan never depends on threads).
+  unsigned long long bundle_seed = 0;
 };
 
 struct IntervalJacobians {

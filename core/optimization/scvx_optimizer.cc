@@ -64,6 +64,7 @@ struct Iterate {
   RolloutResult rollout;
   double merit = std::numeric_limits<double>::infinity();
   CostBreakdown cost;
+  std::vector<double> state_penalty;  // the merit's goal and limit penalties at each state 0..T
 };
 
 }  // namespace
@@ -103,6 +104,12 @@ void ScvxOptions::Validate() const {
   require(state_trust_position >= 0 && state_trust_velocity >= 0, "state trust regions must be >= 0");
   require(tracking_position_scale > 0 && tracking_velocity_scale > 0, "tracking scales must be > 0");
   require(limit_screen >= 0 && limit_screen < 1, "limit_screen must be in [0, 1)");
+  require(linearization_smoothing >= 0, "linearization_smoothing must be >= 0");
+  require(pin_window >= 0, "pin_window must be >= 0");
+  require(pin_departure > 0 && pin_shrink > 0 && pin_shrink < 1 && pin_floor > 0 && pin_floor < 1,
+          "need pin_departure > 0 and pin_shrink, pin_floor in (0, 1)");
+  require(linearization_smoothing == 0 || (state_trust_position > 0 && state_trust_velocity > 0),
+          "linearization_smoothing needs the state trust regions (its scale on the states)");
 }
 
 ScvxOptimizer::ScvxOptimizer(std::shared_ptr<const Scenario> scenario, const ScvxOptions& options,
@@ -322,6 +329,8 @@ class ScvxOptimizer::Solve {
   bool SeedLqrRounds();
   void FreeSpaceTrackingGains(const Iterate& it, std::vector<Eigen::MatrixXd>& K, bool composed = false);
   // 2. linearize every interval around the nominal rollout; false: stopped on the way.
+  // ScvxOptions::linearization, smoothed at the trust region's scale when linearization_smoothing > 0.
+  LinearizationOptions LinearizationAtStep() const;
   bool Linearize();
   // 3. the convex subproblem in the deltas.
   ConvexQp Subproblem(const Layout& layout) const;
@@ -329,6 +338,12 @@ class ScvxOptimizer::Solve {
   // 4. the step applied (the candidate and the predicted states it tracks), and the ratio test.
   Iterate Candidate(const Layout& layout, const QpSolution& sol, std::vector<Eigen::VectorXd>& x_ref) const;
   bool UpdateTrustRegion(double rho);  // false: the step is rejected
+  // ScvxOptions::pin_window: pins the place where `cand`'s rollout leaves the predicted states x_ref;
+  // false: no place to pin (none departs, or it is pinned down to the floor already).
+  bool PinDeparture(const Iterate& cand, const std::vector<Eigen::VectorXd>& x_ref);
+  // Scales the trust region of state `at` and the pin_window intervals before it by pin_shrink;
+  // false: pinned down to the floor there already (nothing changed).
+  bool Pin(int at);
   void TraceStep(const Iterate& cand, const std::vector<Eigen::VectorXd>& x_ref, double predicted, double actual,
                  double rho, int qp_iterations) const;
   void TraceScaledSteps(const Layout& layout, const QpSolution& sol);
@@ -367,6 +382,10 @@ class ScvxOptimizer::Solve {
   Iterate cur_;
   Seed cold_seed_;
   double weight_ = 0.0, radius_ = 0.0;
+  // Each state's (1..T) and interval's (0..T−1) share of the trust region (ScvxOptions::pin_window):
+  // 1 but where a rejected step's rollout left its prediction.
+  std::vector<double> pin_;
+  int last_failed_interval_ = -1;  // where the last candidate not kept broke (ValidationReport::failed_interval)
 
   bool have_feasible_ = false;
   ValidationReport best_validation_;
@@ -447,6 +466,7 @@ void ScvxOptimizer::Solve::InitialIterate(int move_intervals, Seed* precomputed)
       Eigen::VectorXd::Constant(n_, opt_.goal_band * opt_.validation.goal_velocity_tolerance);
   weight_ = seed_ ? opt_.virtual_weight_max : opt_.virtual_weight_initial;
   radius_ = seed_ ? opt_.trust_region_initial / 10.0 : opt_.trust_region_initial;
+  pin_.assign(static_cast<size_t>(T_) + 1, 1.0);
   jac_.resize(T_);
   gains_.resize(T_);
   seed_gains_.resize(T_);
@@ -502,10 +522,13 @@ void ScvxOptimizer::Solve::Evaluate(Iterate& it, const std::vector<Eigen::Vector
     c.max_virtual_force = std::max(c.max_virtual_force, it.rollout.reports[i].max_virtual_force);
     c.max_penetration = std::max(c.max_penetration, it.rollout.reports[i].max_surface_penetration);
   }
+  it.state_penalty.assign(static_cast<size_t>(T) + 1, 0.0);
   double goal_l1 = 0.0;
   for (int i = first_goal_state_; i <= T; ++i) {
     const Eigen::VectorXd e = (it.rollout.x[i] - target_x_).head(goal_dims_).cwiseAbs();
-    goal_l1 += (e - goal_band_.head(goal_dims_)).cwiseMax(0.0).sum();
+    const double excess = (e - goal_band_.head(goal_dims_)).cwiseMax(0.0).sum();
+    goal_l1 += excess;
+    it.state_penalty[i] += opt_.goal_penalty * excess;
     c.goal_error = std::max(c.goal_error, e.head(n).maxCoeff());
   }
   double violation = 0.0;
@@ -513,6 +536,7 @@ void ScvxOptimizer::Solve::Evaluate(Iterate& it, const std::vector<Eigen::Vector
   // acceleration outside onset windows (Eq. 8c) and its torque step.
   const double step_limit = opt_.validation.torque_step_limit;
   for (int i = 1; i <= T; ++i) {
+    const double violation_before = violation;
     const auto q = it.rollout.x[i].head(n), qd = it.rollout.x[i].tail(n);
     violation += (qd.cwiseAbs().cwiseQuotient(lim_.velocity).array() - opt_.validation.motion_headroom).max(0.0).sum();
     if (!InOnsetWindow(it.rollout.reports, i - 1, onset_window_)) {
@@ -524,6 +548,7 @@ void ScvxOptimizer::Solve::Evaluate(Iterate& it, const std::vector<Eigen::Vector
       violation += ((it.u[i - 1] - *before).cwiseAbs().cwiseQuotient(step_limit * lim_.torque).array() - 1.0).max(0.0).sum();
     }
     violation += (q - lim_.q_max).array().max(0.0).sum() + (lim_.q_min - q).array().max(0.0).sum();
+    it.state_penalty[i] += opt_.limit_penalty * (violation - violation_before);
   }
   c.constraint_violation = violation;
   c.total = c.effort + c.virtual_penalty + opt_.goal_penalty * goal_l1 + opt_.limit_penalty * violation;
@@ -562,6 +587,7 @@ bool ScvxOptimizer::Solve::KeepIfBetter(ValidationReport v) {
     have_feasible_ = true;
     return true;
   }
+  if (!v.feasible) last_failed_interval_ = v.failed_interval;
   if (!have_feasible_) best_validation_ = std::move(v);  // keep the latest reason for failure
   return false;
 }
@@ -680,13 +706,26 @@ bool ScvxOptimizer::Solve::SeedLqrRounds() {
   return false;
 }
 
+LinearizationOptions ScvxOptimizer::Solve::LinearizationAtStep() const {
+  LinearizationOptions linearization = opt_.linearization;
+  if (opt_.linearization_smoothing <= 0) return linearization;
+  const double sigma = opt_.linearization_smoothing * radius_;
+  linearization.bundle_scale.resize(nx_ + n_);
+  linearization.bundle_scale << Eigen::VectorXd::Constant(n_, sigma * opt_.state_trust_position),
+      Eigen::VectorXd::Constant(n_, sigma * opt_.state_trust_velocity), sigma * lim_.torque;
+  if (linearization.bundle_samples == 0) linearization.bundle_samples = nx_ + n_;
+  return linearization;
+}
+
 bool ScvxOptimizer::Solve::Linearize() {
   const auto t0 = Clock::now();
   std::vector<char> in_range(P_, 0);
   ContactDynamics& dynamics = o_.OptimizationDynamics(smoothing_level_);
+  LinearizationOptions linearization = LinearizationAtStep();
   for (int i = 0; i < T_; ++i) {
     if (stop_.ShouldStop()) break;
-    LinearizeInterval(dynamics, cur_.rollout.x[i], cur_.u[i], cur_.theta[i], cur_.rollout.memory[i], opt_.linearization,
+    linearization.bundle_seed = (static_cast<unsigned long long>(stats_.iterations) << 32) + static_cast<unsigned long long>(i);
+    LinearizeInterval(dynamics, cur_.rollout.x[i], cur_.u[i], cur_.theta[i], cur_.rollout.memory[i], linearization,
                       jac_[i]);
     stats_.interval_rollouts += jac_[i].rollouts;
     ++stats_.linearized_intervals;
@@ -737,8 +776,9 @@ ConvexQp ScvxOptimizer::Solve::Subproblem(const Layout& L) const {
       qp.hessian_diagonal[L.u(i, j)] = 2.0 * w;
       qp.gradient[L.u(i, j)] = 2.0 * w * u;
       constant += w * u * u;
-      qp.lower[L.u(i, j)] = std::max(-ulim_ff_[j] - u, -radius * trust_scale_[j] * lim.torque[j]);
-      qp.upper[L.u(i, j)] = std::min(ulim_ff_[j] - u, radius * trust_scale_[j] * lim.torque[j]);
+      const double box = radius * pin_[i] * trust_scale_[j] * lim.torque[j];
+      qp.lower[L.u(i, j)] = std::max(-ulim_ff_[j] - u, -box);
+      qp.upper[L.u(i, j)] = std::min(ulim_ff_[j] - u, box);
     }
     for (int p = 0; p < P; ++p) constant += dt_ * weight_ * Weighted(opt.virtual_weight, cur.theta[i][p]);
     for (int a = 0; a < Pa; ++a) {
@@ -762,9 +802,10 @@ ConvexQp ScvxOptimizer::Solve::Subproblem(const Layout& L) const {
       const std::vector<char>& near = cur.rollout.reports[i].pair_in_range;
       if (std::find(near.begin(), near.end(), char{1}) != near.end()) first_near_contact = i + 1;
     }
-    for (int i = first_near_contact; i <= T; ++i) {
+    for (int i = 1; i <= T; ++i) {
+      if (i < first_near_contact && pin_[i] == 1.0) continue;  // a pinned state has its box in free space too
       for (int r = 0; r < nx; ++r) {
-        const double box = radius * (r < n ? opt.state_trust_position : opt.state_trust_velocity);
+        const double box = radius * pin_[i] * (r < n ? opt.state_trust_position : opt.state_trust_velocity);
         qp.lower[L.state(i, r)] = -box;
         qp.upper[L.state(i, r)] = box;
       }
@@ -969,6 +1010,35 @@ void ScvxOptimizer::Solve::TraceDefects(const Iterate& planned, const std::vecto
              "    defects (multiple shooting): max |d_q| {:.3g} rad at interval {} (t {:.2f} s), max |d_qd| {:.3g} rad/s, "
              "Σ|d_q| {:.3g} rad; intervals over 1e-4 rad {}, over 1e-3 rad {} of {}; the QP's torques' effort {:.5g} (current {:.5g})\n",
              max_q, worst, worst * dt_, max_qd, sum_q, over_1e4, over_1e3, T_, planned_effort, cur_.cost.effort);
+}
+
+bool ScvxOptimizer::Solve::PinDeparture(const Iterate& cand, const std::vector<Eigen::VectorXd>& x_ref) {
+  // The first state where the rollout leaves the prediction, or where the penalties rose by a tenth
+  // of what they rose in all (a limit crossed, the goal band left), whichever comes first.
+  const auto states = static_cast<size_t>(T_) + 1;
+  if (cand.state_penalty.size() != states || cur_.state_penalty.size() != states || x_ref.size() < states) return false;
+  double rise = 0.0;
+  for (int i = 0; i <= T_; ++i) rise += std::max(0.0, cand.state_penalty[i] - cur_.state_penalty[i]);
+  int departure = -1;
+  for (int i = 1; i <= T_ && departure < 0; ++i) {
+    const bool left = (cand.rollout.x[i] - x_ref[i]).head(n_).cwiseAbs().maxCoeff() > opt_.pin_departure;
+    const bool penalized = rise > 0 && cand.state_penalty[i] - cur_.state_penalty[i] > 0.1 * rise;
+    if (left || penalized) departure = i;
+  }
+  return departure >= 0 && Pin(departure);
+}
+
+bool ScvxOptimizer::Solve::Pin(int at) {
+  at = std::clamp(at, 0, T_);
+  if (pin_[at] * opt_.pin_shrink < opt_.pin_floor) return false;
+  const int first = std::max(0, at - opt_.pin_window);
+  for (int i = first; i <= at; ++i) pin_[i] *= opt_.pin_shrink;  // state i, and interval i (i < T)
+  ++stats_.pinned_places;
+  if (kTrace) {
+    fmt::print(stderr, "    pinned: states and intervals {}..{} ({:.2f}..{:.2f} s) at {:.3g} of the trust region\n", first, at,
+               first * dt_, at * dt_, pin_[at]);
+  }
+  return true;
 }
 
 // CITO's ratio test: reject at ρ < ρ0 (and shrink), shrink below ρ1, grow from ρ2.
@@ -1178,13 +1248,32 @@ OptimizationResult ScvxOptimizer::Solve::Run(int move_intervals, Seed* precomput
     const double rho = std::isfinite(cand.merit) ? actual / predicted : -1.0;
     if (kTrace) TraceStep(cand, x_ref, predicted, actual, rho, sol.iterations);
     if (kTraceScaling) TraceScaledSteps(layout, sol);
-    if (!UpdateTrustRegion(rho)) {
+    const double radius_before = radius_;
+    const bool pinned = rho < opt_.rho0 && opt_.pin_window > 0 && std::isfinite(cand.merit) && PinDeparture(cand, x_ref);
+    if (pinned ? true : !UpdateTrustRegion(rho)) {
       if (opt_.judge_rejected_steps && std::isfinite(cand.merit) &&
           (!have_feasible_ || cand.cost.effort < best_validation_.replay.cost.effort)) {
         const bool kept = TryValidate(cand);
         if (kept) ++stats_.rejected_kept;
         if (kTrace) fmt::print(stderr, "    rejected step judged: {}\n", kept ? "kept (validated, lower effort)" : "not kept");
       }
+      continue;
+    }
+    if (opt_.feasible_path && have_feasible_) {
+      // Only a step to a kept plan is taken (ScvxOptions::feasible_path).
+      last_failed_interval_ = -1;
+      if (!TryValidate(cand)) {
+        radius_ = radius_before;
+        const bool pinned_failure = opt_.pin_window > 0 && last_failed_interval_ >= 0 && Pin(last_failed_interval_);
+        if (!pinned_failure) radius_ /= opt_.trust_shrink;
+        if (kTrace) fmt::print(stderr, "    step refused: its candidate is not kept ({})\n", pinned_failure ? "pinned" : "r shrunk");
+        continue;
+      }
+      cur_ = std::move(cand);
+      ++stats_.accepted;
+      need_linearization = true;
+      if (opt_.stop_at_first_feasible) return Finish(OptimizerStatus::kConverged, "");
+      AdvanceHomotopy();
       continue;
     }
     cur_ = std::move(cand);

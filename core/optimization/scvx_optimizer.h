@@ -167,6 +167,30 @@ struct ScvxOptions {
 
   bool stop_at_first_feasible = false;    ///< return the first validated iterate (planner speed)
   LinearizationOptions linearization;
+  /// SCvx's linearization smoothed at the step's scale (LinearizationOptions::bundle_samples, randomized
+  /// smoothing): σ = this fraction of the trust region, per coordinate r·u_lim,j on the torques and
+  /// r·state_trust_position / r·state_trust_velocity on the states, with linearization.bundle_samples
+  /// antithetic pairs an interval (0 there: one per state and torque), seeded by the interval and the
+  /// step. 0: finite differences (the default).
+  double linearization_smoothing = 0.0;
+  /// A rejected step pins the place where it went wrong: the first state at which its rollout leaves the
+  /// QP's predicted states by more than `pin_departure` [rad] or at which its goal and limit penalties
+  /// rise by a tenth of their whole rise (a limit crossed, the goal band left). That state and the
+  /// `pin_window` intervals before it get their trust region (states and torques) scaled by `pin_shrink`
+  /// (again at each rejection there), and r itself is kept. SCvx's steps on the plans are bounded by
+  /// whichever contact transition lies nearest its margin (docs/BENCHMARKS.md, "Twenty-fourth
+  /// session"), and a global r shrinks every interval's step for one place's sake. A place pinned below
+  /// `pin_floor`, or a rejection with no such place, shrinks r as before. 0 intervals: off (the default).
+  /// From a validated iterate on (a warm start that is a plan), a step the ratio test accepts is taken
+  /// only if its candidate is kept — validated, lower in effort, and passed by the iterate test (the
+  /// planner's perturbed replays) — so that SCvx descends from plan to plan. A step refused so pins the
+  /// place where its candidate broke (ValidationReport::failed_interval) as a rejected step does, or
+  /// shrinks r without pin_window. Off: SCvx continues from accepted steps whatever they validate to.
+  bool feasible_path = false;
+  int pin_window = 0;
+  double pin_departure = 0.01;
+  double pin_shrink = 0.25;
+  double pin_floor = 1e-3;
   ValidationOptions validation;
   void Validate() const;
 };

@@ -14,6 +14,7 @@ OptimizerStats& OptimizerStats::operator+=(const OptimizerStats& other) {
   qp_fallbacks += other.qp_fallbacks;
   iterates_refused += other.iterates_refused;
   rejected_kept += other.rejected_kept;
+  pinned_places += other.pinned_places;
   rollout_seconds += other.rollout_seconds;
   linearize_seconds += other.linearize_seconds;
   qp_seconds += other.qp_seconds;

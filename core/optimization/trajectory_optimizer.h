@@ -34,6 +34,7 @@ struct OptimizerStats {
   int qp_iterations = 0;       ///< QP solver iterations, summed
   int qp_fallbacks = 0;        ///< QPs the interior-point backend failed on, solved again by Ipopt
   int rejected_kept = 0;       ///< steps the ratio test rejected whose candidate was kept as the best plan so far (ScvxOptions::judge_rejected_steps)
+  int pinned_places = 0;       ///< rejected steps that pinned the place their rollout left the prediction (ScvxOptions::pin_window)
   int iterates_refused = 0;    ///< SCvx's validated iterates, lowest in effort so far, that the iterate test refused (not the warm start)
   double rollout_seconds = 0, linearize_seconds = 0, qp_seconds = 0, wall_seconds = 0;
   double seed_seconds = 0;          ///< building cold seeds (ScvxOptimizer::ColdSeed, the horizon choice's included)

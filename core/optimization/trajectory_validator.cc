@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 
 #include <fmt/format.h>
@@ -88,6 +89,14 @@ bool ExceedsTorqueStep(double ratio, const ValidationOptions& options) {
   return options.torque_step_limit > 0 && ratio > options.torque_step_limit * (1.0 + options.limit_tolerance);
 }
 
+// Whether interval c breaks a limit checked along the way: the velocity (at every substep), the checked
+// acceleration outside onset windows, the torque step, the joint range.
+bool BreaksMotionLimit(const IntervalLimits& c, const ValidationOptions& options) {
+  const double bound = options.motion_headroom * (1.0 + options.limit_tolerance);
+  return c.velocity_ratio > bound || (!c.in_onset_window && c.acceleration_ratio > bound) ||
+         ExceedsTorqueStep(c.torque_step_ratio, options) || c.out_of_range;
+}
+
 }  // namespace
 
 bool RunningViolation(const ContactDynamics& dynamics, const RolloutResult& rollout, int i, const ValidationOptions& options,
@@ -97,9 +106,7 @@ bool RunningViolation(const ContactDynamics& dynamics, const RolloutResult& roll
   const double dt = dynamics.control_interval();
   const IntervalLimits c = CheckInterval(dynamics.scenario().limits(), rollout, i, options.AccelerationWindowIntervals(dt),
                                          options.OnsetWindowIntervals(dt), dt, torque_before);
-  const double bound = options.motion_headroom * (1.0 + options.limit_tolerance);
-  return c.velocity_ratio > bound || (!c.in_onset_window && c.acceleration_ratio > bound) ||
-         ExceedsTorqueStep(c.torque_step_ratio, options) || c.out_of_range;
+  return BreaksMotionLimit(c, options);
 }
 
 namespace {
@@ -148,6 +155,7 @@ ValidationReport CheckReplay(const ContactDynamics& dynamics, const RolloutResul
   if (replay.intervals == 0) problems.push_back("the trajectory has no control intervals");
 
   std::pair<int, int> worst_torque{0, 0};  // (interval, joint)
+  int first_torque = -1;                   // the first interval over the torque headroom
   for (size_t i = 0; i < u.size(); ++i) {
     if (!u[i].allFinite()) {
       problems.push_back(fmt::format("u[{}] is not finite", i));
@@ -160,6 +168,7 @@ ValidationReport CheckReplay(const ContactDynamics& dynamics, const RolloutResul
       worst_torque = {static_cast<int>(i), static_cast<int>(joint)};
     }
     if (ratio >= 1.0 - 1e-12) ++r.saturated_intervals;
+    if (ratio > options.torque_headroom * slack && first_torque < 0) first_torque = static_cast<int>(i);
   }
   r.replay.dt = dt;
   r.replay.u = u;
@@ -169,8 +178,11 @@ ValidationReport CheckReplay(const ContactDynamics& dynamics, const RolloutResul
     r.max_surface_penetration = std::max(r.max_surface_penetration, rep.max_surface_penetration);
     r.collision |= rep.collision;
   }
+  int failed = std::numeric_limits<int>::max();  // ValidationReport::failed_interval
+  auto fail_at = [&failed](int at) { failed = std::min(failed, at); };
   if (replay.numerical_error_interval >= 0) {
     r.numerical_error = true;
+    fail_at(replay.numerical_error_interval);
     problems.push_back(fmt::format("MuJoCo numerical error at interval {}: {}", replay.numerical_error_interval,
                                    replay.reports[replay.numerical_error_interval].warning));
   }
@@ -179,9 +191,12 @@ ValidationReport CheckReplay(const ContactDynamics& dynamics, const RolloutResul
   int in_contact = 0;
   // (state or interval, joint) where each limit is broken worst
   std::pair<int, int> worst_velocity{0, 0}, worst_acceleration{0, 0}, worst_step{0, 0};
+  const double motion_bound = options.motion_headroom * slack;
+  int first_motion = -1;  // the first interval that breaks a limit checked along the way (BreaksMotionLimit)
   for (size_t k = 0; k + 1 < r.replay.x.size(); ++k) {
     const IntervalLimits c = CheckInterval(lim, replay, static_cast<int>(k), window, onset_window, dt, torque_before);
     const int at = static_cast<int>(k);
+    if (first_motion < 0 && BreaksMotionLimit(c, options)) first_motion = at;
     if (c.velocity_ratio > r.max_velocity_ratio) {
       r.max_velocity_ratio = c.velocity_ratio;
       worst_velocity = {at + 1, static_cast<int>(c.velocity_joint)};
@@ -209,30 +224,37 @@ ValidationReport CheckReplay(const ContactDynamics& dynamics, const RolloutResul
     return fmt::format("{} at {:.2f} s", scenario.joint_names()[static_cast<size_t>(at.second)], at.first * dt);
   };
   if (r.max_torque_ratio > options.torque_headroom * slack) {
+    fail_at(first_torque);
     problems.push_back(options.torque_headroom < 1.0
                            ? fmt::format("torque {:.3f}x its limit ({}; headroom: at most {:.3f}x)", r.max_torque_ratio,
                                          where(worst_torque), options.torque_headroom)
                            : fmt::format("torque {:.3f}x its limit ({})", r.max_torque_ratio, where(worst_torque)));
   }
-  const double motion_bound = options.motion_headroom * slack;
   const std::string motion_note =
       options.motion_headroom < 1.0 ? fmt::format("; headroom: at most {:.3f}x", options.motion_headroom) : std::string();
   if (r.max_velocity_ratio > motion_bound) {
+    fail_at(first_motion);
     problems.push_back(fmt::format("velocity {:.3f}x its limit ({}{})", r.max_velocity_ratio, where(worst_velocity), motion_note));
   }
   if (r.max_acceleration_ratio > motion_bound) {
+    fail_at(first_motion);
     problems.push_back(
         fmt::format("acceleration {:.3f}x its limit ({}{})", r.max_acceleration_ratio, where(worst_acceleration), motion_note));
   }
   if (ExceedsTorqueStep(r.max_torque_step_ratio, options)) {
+    fail_at(first_motion);
     problems.push_back(fmt::format("torque step {:.3f}x its limit between intervals ({}; at most {:.3f}x)", r.max_torque_step_ratio,
                                    where(worst_step), options.torque_step_limit));
   }
-  if (range_violated) problems.push_back("a joint left its range");
+  if (range_violated) {
+    problems.push_back("a joint left its range");
+    fail_at(first_motion);
+  }
   if (r.collision) {
     // Name the first collision.
     for (const auto& rep : replay.reports) {
       if (rep.collision) {
+        fail_at(static_cast<int>(&rep - replay.reports.data()));
         problems.push_back(fmt::format("collision: {} penetrated {} (not a contact surface)",
                                        ObjectName(scenario.model(), mjOBJ_GEOM, rep.collision_robot_geom),
                                        ObjectName(scenario.model(), mjOBJ_GEOM, rep.collision_other_geom)));
@@ -242,12 +264,19 @@ ValidationReport CheckReplay(const ContactDynamics& dynamics, const RolloutResul
   }
   const double beta = dynamics.options().surface_band;
   if (r.max_surface_penetration > beta) {
+    for (size_t k = 0; k < replay.reports.size(); ++k) {
+      if (replay.reports[k].max_surface_penetration > beta) {
+        fail_at(static_cast<int>(k));
+        break;
+      }
+    }
     problems.push_back(fmt::format("penetrates a contact surface by {:.4f} m (> beta = {} m)", r.max_surface_penetration, beta));
   }
 
   if (replay.stopped_interval >= 0) {
     // Ended at the first violation (ValidationOptions::stop_at_first_violation): the target is not checked.
     problems.push_back(fmt::format("replay stopped after interval {} of {}", replay.stopped_interval + 1, replay.intervals));
+    fail_at(replay.stopped_interval);
   } else {
     // The target on the final hold states.
     const int last = static_cast<int>(r.replay.x.size()) - 1;
@@ -260,9 +289,11 @@ ValidationReport CheckReplay(const ContactDynamics& dynamics, const RolloutResul
     }
     const double tolerance = target.Tolerance(options.goal_tolerance);
     if (!(r.goal_error <= tolerance)) {
+      fail_at(last);
       problems.push_back(fmt::format("misses the target by {:.4f} rad (tolerance {})", r.goal_error, tolerance));
     }
     if (target.qd && !(r.goal_velocity_error <= options.goal_velocity_tolerance)) {
+      fail_at(last);
       problems.push_back(fmt::format("target velocity off by {:.4f} rad/s (tolerance {})", r.goal_velocity_error,
                                      options.goal_velocity_tolerance));
     }
@@ -277,6 +308,7 @@ ValidationReport CheckReplay(const ContactDynamics& dynamics, const RolloutResul
   }
   r.replay.cost.total = r.replay.cost.effort;
   r.feasible = problems.empty();
+  if (!r.feasible) r.failed_interval = failed == std::numeric_limits<int>::max() ? 0 : failed;
   if (r.feasible) {
     r.message = "feasible";
   } else {

@@ -105,6 +105,10 @@ struct ValidationReport {
   double max_surface_penetration = 0.0;  ///< [m]
   bool collision = false;
   bool numerical_error = false;
+  /// Where an infeasible replay broke first: the first interval that breaks a limit the validator checks
+  /// along the way (RunningViolation's), or the first that penetrates, collides or fails numerically, the
+  /// interval a stopped replay ended at, the last state for a missed target; −1 when feasible. For an optimizer that keeps its steps away from that place (ScvxOptions::pin_window).
+  int failed_interval = -1;
   Trajectory replay;                     ///< plain-MuJoCo states and applied torques, θ all zero, the plan's feedback law
 };
 

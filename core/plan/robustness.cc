@@ -41,6 +41,7 @@ PerturbedReplay Replay(std::string name, const std::shared_ptr<const Scenario>& 
   r.max_torque_ratio = v.max_torque_ratio;
   r.saturated_intervals = v.saturated_intervals;
   r.max_torque_step_ratio = v.max_torque_step_ratio;
+  r.failed_interval = v.failed_interval;
   return r;
 }
 

@@ -49,6 +49,7 @@ struct PerturbedReplay {
   double max_torque_ratio = 0.0; ///< max |u|/u_lim applied
   int saturated_intervals = 0;   ///< intervals where the law's torque was clamped at a limit
   double max_torque_step_ratio = 0.0;  ///< max |u_{k+1} − u_k|/u_lim applied (reported, not bounded here)
+  int failed_interval = -1;      ///< ValidationReport::failed_interval: where it broke first (−1: feasible)
 };
 
 struct RobustnessReport {

@@ -422,6 +422,12 @@ WholePlanOptimization OptimizeWholePlan(std::shared_ptr<const Scenario> scenario
       } else {
         v.feasible = false;
         v.message = verdict.report.message;
+        for (const PerturbedReplay& replay : verdict.report.replays) {
+          if (!replay.feasible) {
+            v.failed_interval = replay.failed_interval;  // where the first broken replay broke
+            break;
+          }
+        }
       }
     });
   }

@@ -221,6 +221,21 @@ int Probe(int argc, char** argv) {
   app.add_option("--fd-epsilon", fd_epsilon,
                  "with --optimize-plan: SCvx's finite-difference step (ScvxOptions::linearization.epsilon, default 1e-6), "
                  "central differences when given: a secant across MuJoCo's contact switching at the trust region's scale");
+  double linearization_smoothing = -1.0;
+  app.add_option("--linearization-smoothing", linearization_smoothing,
+                 "with --optimize-plan: ScvxOptions::linearization_smoothing, σ of the bundled (randomized-smoothing) "
+                 "linearization as a fraction of the trust region (default 0: finite differences)");
+  int pin_window = -1;
+  app.add_option("--pin-window", pin_window,
+                 "with --optimize-plan: ScvxOptions::pin_window, intervals a rejected step pins before where its rollout "
+                 "left the prediction (default 0: off)");
+  bool feasible_path = false;
+  app.add_flag("--feasible-path", feasible_path,
+               "with --optimize-plan: ScvxOptions::feasible_path (a step is taken only to a kept plan; refused ones pin where they broke)");
+  int bundle_samples = 0;
+  app.add_option("--bundle-samples", bundle_samples,
+                 "with --linearization-smoothing: antithetic pairs an interval (LinearizationOptions::bundle_samples; "
+                 "default: one per state and torque)");
   bool acceleration_trust = false;
   app.add_flag("--acceleration-trust", acceleration_trust,
                "with --optimize-plan: ScvxOptions::acceleration_scaled_trust_region (each joint's trust region by the torque that reaches its acceleration limit)");
@@ -484,12 +499,16 @@ int Probe(int argc, char** argv) {
       settings.whole.linearization.epsilon = fd_epsilon;
       settings.whole.linearization.centered = true;
     }
+    if (linearization_smoothing >= 0) settings.whole.linearization_smoothing = linearization_smoothing;
+    settings.whole.linearization.bundle_samples = bundle_samples;
+    if (pin_window >= 0) settings.whole.pin_window = pin_window;
+    if (feasible_path) settings.whole.feasible_path = true;
     if (motion_headroom > 0) settings.plan_motion_headroom = motion_headroom;
     if (plan_iterations >= 0) settings.plan_iterations = plan_iterations;
     if (goal_penalty > 0) settings.whole.goal_penalty = goal_penalty;
     const OptimizationResult r = OptimizeWholePlan(scenario, before, to, settings, StopCondition::AfterSeconds(3600)).result;
-    fmt::print("optimize {} ({} intervals, effort {:.4f}): {} SCvx its ({} accepted, {} rejected kept, {:.1f} s): {} effort {:.4f} ({:+.1f} %), max |u|/u_lim {:.3f} | {}\n",
-               optimize_file, before.intervals(), before.cost.effort, r.stats.iterations, r.stats.accepted, r.stats.rejected_kept, r.stats.wall_seconds,
+    fmt::print("optimize {} ({} intervals, effort {:.4f}): {} SCvx its ({} accepted, {} rejected kept, {} pinned, {:.1f} s): {} effort {:.4f} ({:+.1f} %), max |u|/u_lim {:.3f} | {}\n",
+               optimize_file, before.intervals(), before.cost.effort, r.stats.iterations, r.stats.accepted, r.stats.rejected_kept, r.stats.pinned_places, r.stats.wall_seconds,
                r.feasible() ? "validated" : "NOT validated", r.trajectory.cost.effort,
                100.0 * (r.trajectory.cost.effort / before.cost.effort - 1.0), r.validation.max_torque_ratio, r.message);
     if (r.feasible()) WriteReplacedPlan(plan, r.trajectory, out_file);

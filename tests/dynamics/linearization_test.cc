@@ -26,6 +26,12 @@ struct Fixture {
     return next;
   }
 };
+LinearizationOptions Differences(double epsilon, bool centered) {
+  LinearizationOptions options;
+  options.epsilon = epsilon;
+  options.centered = centered;
+  return options;
+}
 }  // namespace
 
 TEST_CASE("interval linearization predicts rollout differences", "[linearization]") {
@@ -72,17 +78,65 @@ TEST_CASE("forward and central differences agree and memory is left untouched", 
   memory.qacc_warmstart << 0.1, -0.2;
   const DynamicsMemory before = memory;
   IntervalJacobians forward, central;
-  LinearizeInterval(f.dynamics, f.x, f.u, f.theta, memory, {1e-6, false}, forward);
-  LinearizeInterval(f.dynamics, f.x, f.u, f.theta, memory, {1e-5, true}, central);
+  LinearizeInterval(f.dynamics, f.x, f.u, f.theta, memory, Differences(1e-6, false), forward);
+  LinearizeInterval(f.dynamics, f.x, f.u, f.theta, memory, Differences(1e-5, true), central);
   CHECK(memory.qacc_warmstart == before.qacc_warmstart);
   CHECK((forward.A - central.A).norm() <= 1e-4 * central.A.norm());
   CHECK((forward.B - central.B).norm() <= 1e-4 * central.B.norm());
   IntervalReport report;
-  LinearizeInterval(f.dynamics, f.x, f.u, f.theta, memory, {1e-5, true}, central, &report);
+  LinearizeInterval(f.dynamics, f.x, f.u, f.theta, memory, Differences(1e-5, true), central, &report);
   const int in_range = static_cast<int>(std::count(report.pair_in_range.begin(), report.pair_in_range.end(), 1));
   REQUIRE(in_range > 0);
   CHECK(in_range < f.dynamics.num_pairs());  // the columns of far pairs were skipped
   CHECK(central.rollouts == 1 + 2 * (4 + 2 + 3 * in_range));
+}
+
+TEST_CASE("bundled Jacobians: the finite differences where smooth, repeatable by their seed", "[linearization]") {
+  Fixture f;
+  const DynamicsMemory memory = f.dynamics.InitialMemory();
+  IntervalJacobians central, bundled, again, other;
+  IntervalReport report;
+  LinearizeInterval(f.dynamics, f.x, f.u, f.theta, memory, Differences(1e-5, true), central, &report);
+  const int in_range = static_cast<int>(std::count(report.pair_in_range.begin(), report.pair_in_range.end(), 1));
+  LinearizationOptions smoothed = Differences(1e-5, true);
+  smoothed.bundle_samples = 12;
+  smoothed.bundle_scale = (Eigen::VectorXd(6) << 1e-5, 1e-5, 1e-4, 1e-4, 1e-4, 1e-4).finished();
+  smoothed.bundle_seed = 7;
+  LinearizeInterval(f.dynamics, f.x, f.u, f.theta, memory, smoothed, bundled);
+  // At perturbations this small the interval is linear: the least-squares fit is the Jacobian.
+  CHECK((bundled.A - central.A).norm() <= 1e-3 * central.A.norm());
+  CHECK((bundled.B - central.B).norm() <= 1e-3 * central.B.norm());
+  CHECK(bundled.C == central.C);  // θ's columns stay finite differences
+  CHECK(bundled.rollouts == 1 + 2 * 12 + 2 * 3 * in_range);
+  LinearizeInterval(f.dynamics, f.x, f.u, f.theta, memory, smoothed, again);
+  CHECK(again.A == bundled.A);
+  CHECK(again.B == bundled.B);
+  smoothed.bundle_seed = 8;
+  LinearizeInterval(f.dynamics, f.x, f.u, f.theta, memory, smoothed, other);
+  CHECK(other.A != bundled.A);
+
+  // At a step's scale (200× larger) the fit is the interval's average slope there; where the interval is
+  // smooth, as here, it still predicts a step of that scale to 1 % (the finite differences do better here;
+  // across MuJoCo's contact kinks they are one side's slope: docs/BENCHMARKS.md, "Twenty-fifth session").
+  smoothed.bundle_scale *= 200.0;
+  smoothed.bundle_samples = 48;
+  LinearizeInterval(f.dynamics, f.x, f.u, f.theta, memory, smoothed, bundled);
+  const Eigen::VectorXd dx = (Eigen::VectorXd(4) << 2e-3, -1e-3, 2e-2, -2e-2).finished();
+  const Eigen::VectorXd du = (Eigen::VectorXd(2) << 2e-2, -1e-2).finished();
+  const Eigen::VectorXd actual = f.F(f.x + dx, f.u + du, f.theta) - f.F(f.x - dx, f.u - du, f.theta);
+  const double fd_error = (2.0 * (central.A * dx + central.B * du) - actual).norm();
+  const double bundled_error = (2.0 * (bundled.A * dx + bundled.B * du) - actual).norm();
+  INFO("fd " << fd_error << " bundled " << bundled_error << " of " << actual.norm());
+  CHECK(bundled_error <= 0.01 * actual.norm());
+  CHECK(fd_error <= 0.01 * actual.norm());
+
+  smoothed.bundle_samples = 5;  // fewer pairs than states + torques: under-determined
+  CHECK_THROWS_WITH(LinearizeInterval(f.dynamics, f.x, f.u, f.theta, memory, smoothed, other),
+                    Catch::Contains("bundle_samples"));
+  smoothed.bundle_samples = 12;
+  smoothed.bundle_scale.resize(4);
+  CHECK_THROWS_WITH(LinearizeInterval(f.dynamics, f.x, f.u, f.theta, memory, smoothed, other),
+                    Catch::Contains("bundle_scale"));
 }
 
 TEST_CASE("pairs out of the detection range get exactly zero columns and cost no rollouts", "[linearization]") {

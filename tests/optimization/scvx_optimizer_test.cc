@@ -209,6 +209,57 @@ TEST_CASE("judging rejected steps leaves SCvx's path as it was and never keeps a
   CHECK(again.trajectory.cost.effort <= plan.trajectory.cost.effort * (1 + 1e-12));
 }
 
+TEST_CASE("pinned places and the feasible path: SCvx on a plan descends from plan to plan", "[scvx]") {
+  auto scenario = Load("pendulum");
+  ScvxOptions first = WithIntervals(150);
+  first.stop_at_first_feasible = true;  // a plan with room left to lower its effort
+  ScvxOptimizer solver(scenario, first);
+  const OptimizationResult plan = solver.Optimize(scenario->start(), GoalOf(*scenario));
+  REQUIRE(plan.feasible());
+  const WarmStart policy = PolicyOf(plan.trajectory);
+  ScvxOptions polish = PolishOptions(8);
+  polish.pin_window = 5;
+  polish.feasible_path = true;
+  // The iterate test refuses every plan that moves the swing's middle state (q at interval 75) by more
+  // than 2 mrad from the warm start's, and says where: SCvx must keep away from there, and every step it
+  // takes is to a plan the test passed.
+  const size_t middle = 75;
+  const double q_middle = plan.trajectory.x[middle][0];
+  int tested = 0, refused = 0;
+  auto test = [&](ValidationReport& v) {
+    ++tested;
+    if (std::abs(v.replay.x[middle][0] - q_middle) > 2e-3) {
+      v.feasible = false;
+      v.message = "moved the middle";
+      v.failed_interval = static_cast<int>(middle);
+      ++refused;
+    }
+  };
+  ScvxOptimizer descending(scenario, polish);
+  descending.set_iterate_test(test);
+  const OptimizationResult r = descending.OptimizeWarm(scenario->start(), policy, GoalOf(*scenario));
+  INFO(r.message << ": " << r.stats.accepted << " accepted, " << r.stats.pinned_places << " pinned, " << refused << " of " << tested
+                 << " refused");
+  REQUIRE(r.feasible());
+  CHECK(r.trajectory.cost.effort <= plan.trajectory.cost.effort * (1 + 1e-12));
+  CHECK(std::abs(r.trajectory.x[middle][0] - q_middle) <= 2e-3);
+  CHECK(refused >= 1);
+  // Each step taken was to a kept plan: the test passed it (the warm start is tested too).
+  CHECK(tested - refused >= r.stats.accepted + 1);
+  CHECK(r.stats.accepted >= 1);
+  CHECK(r.stats.pinned_places >= 1);  // the refused steps pinned the middle
+  CHECK(r.trajectory.cost.effort < plan.trajectory.cost.effort);
+  // The same problem again: the same plan (the pins are the solve's own, not the optimizer's).
+  const OptimizationResult again = descending.OptimizeWarm(scenario->start(), policy, GoalOf(*scenario));
+  REQUIRE(again.feasible());
+  CHECK(again.trajectory.u == r.trajectory.u);
+  CHECK(again.stats.pinned_places == r.stats.pinned_places);
+
+  ScvxOptions bad = polish;
+  bad.pin_shrink = 1.0;
+  CHECK_THROWS_WITH(bad.Validate(), Catch::Contains("pin_shrink"));
+}
+
 TEST_CASE("the acceleration-scaled trust region gives a light distal joint a smaller share than the proximal one", "[scvx]") {
   auto scenario = Load("two_link_table");  // equal acceleration limits; the elbow moves only the forearm
   const JointLimits& lim = scenario->limits();
@@ -522,6 +573,9 @@ TEST_CASE("a replay stopped at its first violation keeps the verdict; a feasible
                                   !Catch::Contains("misses the target"));
   REQUIRE(stopped.replay.x.size() == 2);
   CHECK(stopped.replay.x[1] == whole.replay.x[1]);
+  // Where each broke first (ValidationReport::failed_interval): interval 0, which ends over the velocity limit.
+  CHECK(whole.failed_interval == 0);
+  CHECK(stopped.failed_interval == 0);
   RolloutResult first;  // the first interval of the replay, as the rollout reports it
   first.x = {whole.replay.x[0], whole.replay.x[1]};
   first.u = {whole.replay.u[0]};
@@ -536,6 +590,7 @@ TEST_CASE("a replay stopped at its first violation keeps the verdict; a feasible
   INFO(a.message);
   CHECK(a.feasible);
   CHECK(b.feasible);
+  CHECK(a.failed_interval == -1);
   CHECK(a.message == b.message);
   REQUIRE(b.replay.x.size() == 31);
   for (size_t i = 0; i < a.replay.x.size(); ++i) CHECK(a.replay.x[i] == b.replay.x[i]);
