@@ -344,6 +344,9 @@ class ScvxOptimizer::Solve {
   // Scales the trust region of state `at` and the pin_window intervals before it by pin_shrink;
   // false: pinned down to the floor there already (nothing changed).
   bool Pin(int at);
+  // ScvxOptions::feasible_path: the goal band widened to `plan`'s own goal errors, so that a validated
+  // warm start's merit charges no goal penalty and a step only what it adds; true if it widened.
+  bool WidenGoalBandTo(const Iterate& plan);
   void TraceStep(const Iterate& cand, const std::vector<Eigen::VectorXd>& x_ref, double predicted, double actual,
                  double rho, int qp_iterations) const;
   void TraceScaledSteps(const Layout& layout, const QpSolution& sol);
@@ -1028,6 +1031,21 @@ bool ScvxOptimizer::Solve::PinDeparture(const Iterate& cand, const std::vector<E
   return departure >= 0 && Pin(departure);
 }
 
+bool ScvxOptimizer::Solve::WidenGoalBandTo(const Iterate& plan) {
+  bool widened = false;
+  for (int i = first_goal_state_; i <= T_; ++i) {
+    const Eigen::VectorXd e = (plan.rollout.x[i] - target_x_).head(goal_dims_).cwiseAbs();
+    for (int d = 0; d < goal_dims_; ++d) {
+      if (e[d] > goal_band_[d]) {
+        goal_band_[d] = e[d];
+        widened = true;
+      }
+    }
+  }
+  if (widened && kTrace) fmt::print(stderr, "    goal band widened to the plan's own goal errors (max {:.4g})\n", goal_band_.head(n_).maxCoeff());
+  return widened;
+}
+
 bool ScvxOptimizer::Solve::Pin(int at) {
   at = std::clamp(at, 0, T_);
   if (pin_[at] * opt_.pin_shrink < opt_.pin_floor) return false;
@@ -1182,6 +1200,7 @@ OptimizationResult ScvxOptimizer::Solve::Run(int move_intervals, Seed* precomput
     // unstable arm's plan ends radians off its goal (gen3_cabinets' plan: 6 rad, merit 3e6), and no
     // step of the linearization around it lowers the merit (docs/BENCHMARKS.md, "Eighteenth session").
     Evaluate(cur_, &seed_->x, &seed_law_gains_);
+    if (opt_.feasible_path && have_feasible_ && WidenGoalBandTo(cur_)) Evaluate(cur_, &seed_->x, &seed_law_gains_);
   } else {
     Evaluate(cur_);
   }

@@ -185,7 +185,10 @@ struct ScvxOptions {
   /// only if its candidate is kept — validated, lower in effort, and passed by the iterate test (the
   /// planner's perturbed replays) — so that SCvx descends from plan to plan. A step refused so pins the
   /// place where its candidate broke (ValidationReport::failed_interval) as a rejected step does, or
-  /// shrinks r without pin_window. Off: SCvx continues from accepted steps whatever they validate to.
+  /// shrinks r without pin_window. The goal band is widened to the warm start's own goal errors where
+  /// they exceed it: the plan meets the validator's tolerance, and its merit would otherwise be mostly a
+  /// goal penalty the steps spend themselves on (gen3_cabinets' plan: 12.4 of 14.7). Off: SCvx continues
+  /// from accepted steps whatever they validate to.
   bool feasible_path = false;
   int pin_window = 0;
   double pin_departure = 0.01;

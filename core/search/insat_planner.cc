@@ -83,6 +83,12 @@ InsatOptions InsatOptions::Defaults() {
   o.segment.max_iterations = 0;
   o.segment.horizon_retries = 0;
   o.whole.max_iterations = 0;
+  // SCvx on the plan (plan_iterations) descends from plan to plan and keeps its steps away from the
+  // places where a step broke the rollout or a candidate its replays: on the four committed default
+  // plans −2.4 %, ±0, −0.6 %, −2.7 % of effort against −0.4 %, ±0, ±0, ±0 without (docs/BENCHMARKS.md,
+  // "Twenty-fifth session").
+  o.whole.feasible_path = true;
+  o.whole.pin_window = 5;
   return o;
 }
 
