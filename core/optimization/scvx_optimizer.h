@@ -180,7 +180,8 @@ struct ScvxOptions {
   /// (again at each rejection there), and r itself is kept. SCvx's steps on the plans are bounded by
   /// whichever contact transition lies nearest its margin (docs/BENCHMARKS.md, "Twenty-fourth
   /// session"), and a global r shrinks every interval's step for one place's sake. A place pinned below
-  /// `pin_floor`, or a rejection with no such place, shrinks r as before. 0 intervals: off (the default).
+  /// `pin_floor`, or a rejection with no such place, shrinks r as before. 0 intervals: off (the default;
+  /// the planner's second pass on the plan sets it, InsatOptions::plan_pinned_iterations).
   /// From a validated iterate on (a warm start that is a plan), a step the ratio test accepts is taken
   /// only if its candidate is kept — validated, lower in effort, and passed by the iterate test (the
   /// planner's perturbed replays) — so that SCvx descends from plan to plan. A step refused so pins the

@@ -83,12 +83,6 @@ InsatOptions InsatOptions::Defaults() {
   o.segment.max_iterations = 0;
   o.segment.horizon_retries = 0;
   o.whole.max_iterations = 0;
-  // SCvx on the plan (plan_iterations) descends from plan to plan and keeps its steps away from the
-  // places where a step broke the rollout or a candidate its replays: on the four committed default
-  // plans −2.4 %, ±0, −0.6 %, −2.7 % of effort against −0.4 %, ±0, ±0, ±0 without (docs/BENCHMARKS.md,
-  // "Twenty-fifth session").
-  o.whole.feasible_path = true;
-  o.whole.pin_window = 5;
   return o;
 }
 
@@ -437,12 +431,28 @@ WholePlanOptimization OptimizeWholePlan(std::shared_ptr<const Scenario> scenario
       }
     });
   }
-  WarmStart warm;
-  warm.u = plan.u;
-  warm.theta = plan.theta;
-  warm.x = plan.x;
-  warm.feedback = plan.feedback;
-  out.result = optimizer.OptimizeWarm(scenario->start(), warm, goal, stop);
+  auto warm_start = [](const Trajectory& p) {
+    WarmStart warm;
+    warm.u = p.u;
+    warm.theta = p.theta;
+    warm.x = p.x;
+    warm.feedback = p.feedback;
+    return warm;
+  };
+  out.result = optimizer.OptimizeWarm(scenario->start(), warm_start(plan), goal, stop);
+  if (out.result.feasible() && options.plan_pinned_iterations > 0 && !stop.ShouldStop()) {
+    // The pinned pass (InsatOptions::plan_pinned_iterations), from the first pass's plan with its law.
+    ScvxOptions pinned = polish;
+    pinned.max_iterations = options.plan_pinned_iterations;
+    pinned.pin_window = options.plan_pin_window;
+    pinned.feasible_path = true;
+    optimizer.set_options(pinned);
+    OptimizationResult second = optimizer.OptimizeWarm(scenario->start(), warm_start(out.result.trajectory), goal, stop);
+    OptimizerStats both = out.result.stats;
+    both += second.stats;
+    if (second.feasible() && second.trajectory.cost.effort <= out.result.trajectory.cost.effort) out.result = std::move(second);
+    out.result.stats = both;
+  }
   if (!out.result.feasible()) out.verdict.reset();
   return out;
 }

@@ -155,6 +155,13 @@ struct InsatOptions {
   /// (ValidationOptions::motion_headroom of that run): minimizing effort drives a plan onto its
   /// acceleration limits, where a 0.001 rad start offset breaks them (planar_ledge: 1.001× at joint2).
   double plan_motion_headroom = 0.95;
+  /// Then SCvx once more from that plan for this many iterations, its trust region pinned where a step
+  /// goes wrong (ScvxOptions::pin_window = plan_pin_window) and its steps only to kept plans
+  /// (ScvxOptions::feasible_path): where the first pass's global trust region has shrunk to nothing
+  /// on one contact transition, the second keeps stepping elsewhere (docs/BENCHMARKS.md, "Twenty-fifth
+  /// session"). 0: one pass.
+  int plan_pinned_iterations = 8;
+  int plan_pin_window = 5;
   /// The feed-forward of every trajectory the planner makes stays within this fraction of each torque
   /// limit (ValidationOptions::torque_headroom of O, O_w and the refinement, and the lattice nodes'
   /// static check, LatticeOptions::torque_fraction, set from here): the rest is the feedback law's,

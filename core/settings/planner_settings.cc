@@ -102,6 +102,14 @@ std::vector<PlannerSetting> MakeTable() {
                      "SCvx on the plan: its iterates' velocities and accelerations within this fraction of the limits (margin "
                      "for the perturbed replays)",
                      [](auto& c) -> auto& { return c.options.plan_motion_headroom; }));
+  t.push_back(Int("plan_pinned_iterations", "", 0, 1000,
+                  "then SCvx again from that plan for this many iterations, its trust region shrunk only where a step went "
+                  "wrong (plan_pin_window) and its steps only to kept plans (0: one pass)",
+                  [](auto& c) -> auto& { return c.options.plan_pinned_iterations; }));
+  t.push_back(Int("plan_pin_window", "", 1, 1000,
+                  "the pinned pass: a rejected or refused step shrinks the trust region at the state where it went wrong and "
+                  "this many intervals before it",
+                  [](auto& c) -> auto& { return c.options.plan_pin_window; }));
   // The heuristic and the static path.
   t.push_back(Choice<InsatOptions::Heuristic>(
       "heuristic", {"euclidean", "static-path"}, {InsatOptions::Heuristic::kEuclidean, InsatOptions::Heuristic::kStaticPath},

@@ -215,6 +215,9 @@ int Probe(int argc, char** argv) {
   app.add_option("--seed-smoothing", seed_smoothing, "ScvxOptions::seed_smoothing [s] (default: the option's; the planner's under a torque-step bound: 0.1)");
   double goal_penalty = -1.0;
   app.add_option("--goal-penalty", goal_penalty, "ScvxOptions::goal_penalty (default: the option's)");
+  int plan_pinned_iterations = -1;
+  app.add_option("--plan-pinned-iterations", plan_pinned_iterations,
+                 "with --optimize-plan: InsatOptions::plan_pinned_iterations, the pinned pass after the first (default: the option's)");
   int plan_iterations = -1;
   app.add_option("--plan-iterations", plan_iterations, "with --optimize-plan: InsatOptions::plan_iterations (default: the option's)");
   double fd_epsilon = -1.0;
@@ -229,9 +232,10 @@ int Probe(int argc, char** argv) {
   app.add_option("--pin-window", pin_window,
                  "with --optimize-plan: ScvxOptions::pin_window, intervals a rejected step pins before where its rollout "
                  "left the prediction (default 0: off)");
-  bool feasible_path = false;
-  app.add_flag("--feasible-path", feasible_path,
-               "with --optimize-plan: ScvxOptions::feasible_path (a step is taken only to a kept plan; refused ones pin where they broke)");
+  int feasible_path = -1;
+  app.add_option("--feasible-path", feasible_path,
+                 "with --optimize-plan: ScvxOptions::feasible_path, 0 or 1 (a step is taken only to a kept plan; refused ones "
+                 "pin where they broke; default: the planner's)");
   int bundle_samples = 0;
   app.add_option("--bundle-samples", bundle_samples,
                  "with --linearization-smoothing: antithetic pairs an interval (LinearizationOptions::bundle_samples; "
@@ -502,9 +506,10 @@ int Probe(int argc, char** argv) {
     if (linearization_smoothing >= 0) settings.whole.linearization_smoothing = linearization_smoothing;
     settings.whole.linearization.bundle_samples = bundle_samples;
     if (pin_window >= 0) settings.whole.pin_window = pin_window;
-    if (feasible_path) settings.whole.feasible_path = true;
+    if (feasible_path >= 0) settings.whole.feasible_path = feasible_path != 0;
     if (motion_headroom > 0) settings.plan_motion_headroom = motion_headroom;
     if (plan_iterations >= 0) settings.plan_iterations = plan_iterations;
+    if (plan_pinned_iterations >= 0) settings.plan_pinned_iterations = plan_pinned_iterations;
     if (goal_penalty > 0) settings.whole.goal_penalty = goal_penalty;
     const OptimizationResult r = OptimizeWholePlan(scenario, before, to, settings, StopCondition::AfterSeconds(3600)).result;
     fmt::print("optimize {} ({} intervals, effort {:.4f}): {} SCvx its ({} accepted, {} rejected kept, {} pinned, {:.1f} s): {} effort {:.4f} ({:+.1f} %), max |u|/u_lim {:.3f} | {}\n",

@@ -156,7 +156,10 @@ TEST_CASE("SCvx on the found plan lowers its effort, and plan_iterations 0 keeps
   // The same search and refinement, then SCvx's iterations on the whole plan.
   CHECK(optimized.stats.expansions == refined.stats.expansions);
   CHECK(optimized.stats.plan_optimization_effort_before == refined.trajectory.cost.effort);
-  CHECK(optimized.stats.plan_optimization_iterations == InsatOptions::Defaults().plan_iterations);
+  // Both passes (plan_iterations, then the pinned pass), the first one run to its budget here.
+  CHECK(optimized.stats.plan_optimization_iterations >= InsatOptions::Defaults().plan_iterations);
+  CHECK(optimized.stats.plan_optimization_iterations <=
+        InsatOptions::Defaults().plan_iterations + InsatOptions::Defaults().plan_pinned_iterations);
   CHECK(optimized.stats.plan_optimization_accepted >= 1);
   CHECK(optimized.stats.plan_optimization_effort_after < optimized.stats.plan_optimization_effort_before);
   // Kept (robust): the plan is SCvx's iterate, validated in plain MuJoCo, with the refined one behind it.
@@ -167,6 +170,17 @@ TEST_CASE("SCvx on the found plan lowers its effort, and plan_iterations 0 keeps
   CHECK(optimized.trajectory.virtual_forces_off());
   CHECK(optimized.robustness.robust);
   CHECK(optimized.validation.max_acceleration_ratio <= InsatOptions::Defaults().plan_motion_headroom * (1 + 1e-9));
+
+  // One pass (plan_pinned_iterations 0): the same search and refinement, a plan no lower in effort (the
+  // pinned pass starts from the first pass's plan and returns it unless it finds a lower robust one).
+  InsatOptions one = InsatOptions::Defaults();
+  one.plan_pinned_iterations = 0;
+  const PlanResult single = InsatPlanner(scenario, one).Plan(StopCondition::AfterSeconds(120));
+  REQUIRE(single.solved());
+  CHECK(single.stats.expansions == optimized.stats.expansions);
+  CHECK(single.stats.plan_optimization_iterations <= one.plan_iterations);
+  CHECK(optimized.trajectory.cost.effort <= single.trajectory.cost.effort);
+  CHECK(single.robustness.robust);
 }
 
 // planar_ledge from hanging (the whole scenario) is solved through the insat-plan command in
