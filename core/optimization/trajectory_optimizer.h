@@ -63,6 +63,8 @@ struct WarmStart {
   std::vector<Eigen::VectorXd> x;         ///< T+1 reference states, or empty
   FeedbackLaw feedback;                  ///< T gains, or empty
   bool has_policy() const { return !feedback.empty(); }
+  /// A plan as a warm start: its torques, virtual parameters, states and feedback law (a policy).
+  static WarmStart Of(const Trajectory& plan) { return {plan.u, plan.theta, plan.x, plan.feedback}; }
 };
 
 class TrajectoryOptimizer {

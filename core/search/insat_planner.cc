@@ -431,15 +431,7 @@ WholePlanOptimization OptimizeWholePlan(std::shared_ptr<const Scenario> scenario
       }
     });
   }
-  auto warm_start = [](const Trajectory& p) {
-    WarmStart warm;
-    warm.u = p.u;
-    warm.theta = p.theta;
-    warm.x = p.x;
-    warm.feedback = p.feedback;
-    return warm;
-  };
-  out.result = optimizer.OptimizeWarm(scenario->start(), warm_start(plan), goal, stop);
+  out.result = optimizer.OptimizeWarm(scenario->start(), WarmStart::Of(plan), goal, stop);
   if (out.result.feasible() && options.plan_pinned_iterations > 0 && !stop.ShouldStop()) {
     // The pinned pass (InsatOptions::plan_pinned_iterations), from the first pass's plan with its law.
     ScvxOptions pinned = polish;
@@ -447,7 +439,7 @@ WholePlanOptimization OptimizeWholePlan(std::shared_ptr<const Scenario> scenario
     pinned.pin_window = options.plan_pin_window;
     pinned.feasible_path = true;
     optimizer.set_options(pinned);
-    OptimizationResult second = optimizer.OptimizeWarm(scenario->start(), warm_start(out.result.trajectory), goal, stop);
+    OptimizationResult second = optimizer.OptimizeWarm(scenario->start(), WarmStart::Of(out.result.trajectory), goal, stop);
     OptimizerStats both = out.result.stats;
     both += second.stats;
     if (second.feasible() && second.trajectory.cost.effort <= out.result.trajectory.cost.effort) out.result = std::move(second);

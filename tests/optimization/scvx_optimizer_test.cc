@@ -23,14 +23,7 @@ ScvxOptions WithIntervals(int intervals) {
   return o;
 }
 // A plan with its law as a warm start, as the planner's last step starts from it.
-WarmStart PolicyOf(const Trajectory& plan) {
-  WarmStart policy;
-  policy.u = plan.u;
-  policy.theta = plan.theta;
-  policy.x = plan.x;
-  policy.feedback = plan.feedback;
-  return policy;
-}
+WarmStart PolicyOf(const Trajectory& plan) { return WarmStart::Of(plan); }
 // SCvx on a 150-interval pendulum plan for `iterations`, not stopping at the first feasible iterate.
 ScvxOptions PolishOptions(int iterations) {
   ScvxOptions polish = WithIntervals(150);
