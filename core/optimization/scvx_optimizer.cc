@@ -1269,7 +1269,7 @@ OptimizationResult ScvxOptimizer::Solve::Run(int move_intervals, Seed* precomput
     if (kTraceScaling) TraceScaledSteps(layout, sol);
     const double radius_before = radius_;
     const bool pinned = rho < opt_.rho0 && opt_.pin_window > 0 && std::isfinite(cand.merit) && PinDeparture(cand, x_ref);
-    if (pinned ? true : !UpdateTrustRegion(rho)) {
+    if (pinned || !UpdateTrustRegion(rho)) {  // a pinned step is rejected with r kept
       if (opt_.judge_rejected_steps && std::isfinite(cand.merit) &&
           (!have_feasible_ || cand.cost.effort < best_validation_.replay.cost.effort)) {
         const bool kept = TryValidate(cand);
