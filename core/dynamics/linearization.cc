@@ -19,6 +19,7 @@ struct IntervalProbe {
   const DynamicsMemory& memory;
   DynamicsMemory scratch;
   int rollouts = 0;
+  Eigen::VectorXd f_plus, f_minus;  // Difference's buffers
 
   void Step(const Eigen::VectorXd& x, const Eigen::VectorXd& u, std::span<const VirtualContactParameters> th,
             Eigen::VectorXd& f) {
@@ -29,16 +30,19 @@ struct IntervalProbe {
   void Step(const Eigen::VectorXd& x, const Eigen::VectorXd& u, Eigen::VectorXd& f) { Step(x, u, theta, f); }
 };
 
-// A difference quotient of `evaluate(h, f)` (f = x' at the parameter moved by h): one-sided against
-// the nominal x_next, or central.
+// The difference quotient of `evaluate(h, f)` (f = x' at the parameter moved by h) into `column`:
+// one-sided against the nominal x_next, or central; f_plus, f_minus: the caller's buffers (no
+// allocation per column).
 template <class Evaluate>
-Eigen::VectorXd Difference(Evaluate&& evaluate, double h, bool centered, const Eigen::VectorXd& x_next) {
-  Eigen::VectorXd f_plus(x_next.size());
+void Difference(Evaluate&& evaluate, double h, bool centered, const Eigen::VectorXd& x_next, Eigen::VectorXd& f_plus,
+                Eigen::VectorXd& f_minus, Eigen::Ref<Eigen::VectorXd> column) {
   evaluate(+h, f_plus);
-  if (!centered) return (f_plus - x_next) / h;
-  Eigen::VectorXd f_minus(x_next.size());
+  if (!centered) {
+    column = (f_plus - x_next) / h;
+    return;
+  }
   evaluate(-h, f_minus);
-  return (f_plus - f_minus) / (2.0 * h);
+  column = (f_plus - f_minus) / (2.0 * h);
 }
 
 // A and B by finite differences of size options.epsilon, one column a rollout (two if centered).
@@ -48,12 +52,12 @@ void FiniteDifferenceJacobians(IntervalProbe& probe, const Eigen::VectorXd& x, c
   const double eps = options.epsilon;
   Eigen::VectorXd xp = x;
   for (int j = 0; j < nx; ++j) {
-    out.A.col(j) = Difference(
+    Difference(
         [&](double h, Eigen::VectorXd& f) {
           xp[j] = x[j] + h;
           probe.Step(xp, u, f);
         },
-        eps, options.centered, out.x_next);
+        eps, options.centered, out.x_next, probe.f_plus, probe.f_minus, out.A.col(j));
     xp[j] = x[j];
   }
   // MuJoCo clamps ctrl to ctrlrange, so a perturbation past the limit sees no effect: at a
@@ -65,12 +69,12 @@ void FiniteDifferenceJacobians(IntervalProbe& probe, const Eigen::VectorXd& x, c
     const double lo = m.actuator_ctrlrange[2 * j], hi = m.actuator_ctrlrange[2 * j + 1];
     const bool room_up = !limited || u[j] + eps <= hi, room_down = !limited || u[j] - eps >= lo;
     const bool inwards = !(options.centered ? (room_up && room_down) : room_up);
-    out.B.col(j) = Difference(
+    Difference(
         [&](double h, Eigen::VectorXd& f) {
           up[j] = u[j] + h;
           probe.Step(x, up, f);
         },
-        inwards && !room_up ? -eps : eps, options.centered && !inwards, out.x_next);
+        inwards && !room_up ? -eps : eps, options.centered && !inwards, out.x_next, probe.f_plus, probe.f_minus, out.B.col(j));
     up[j] = u[j];
   }
 }
@@ -118,7 +122,7 @@ void LinearizeInterval(ContactDynamics& dynamics, const Eigen::VectorXd& x, cons
   out.B.resize(nx, nu);
   out.C.setZero(nx, kVirtualParametersPerPair * np);
 
-  IntervalProbe probe{dynamics, theta, memory, memory};
+  IntervalProbe probe{dynamics, theta, memory, memory, 0, Eigen::VectorXd(nx), Eigen::VectorXd(nx)};
   IntervalReport report;
   dynamics.Step(x, u, theta, probe.scratch, out.x_next, &report);
   ++probe.rollouts;
@@ -138,12 +142,13 @@ void LinearizeInterval(ContactDynamics& dynamics, const Eigen::VectorXd& x, cons
                                                   : k == 1 ? &VirtualContactParameters::b
                                                            : &VirtualContactParameters::mu;
         const double nominal = tp[p].*field;
-        out.C.col(kVirtualParametersPerPair * p + k) = Difference(
+        Difference(
             [&](double h, Eigen::VectorXd& f) {
               tp[p].*field = nominal + h;
               probe.Step(x, u, tp, f);
             },
-            options.epsilon * std::max(1.0, std::abs(nominal)), options.centered, out.x_next);
+            options.epsilon * std::max(1.0, std::abs(nominal)), options.centered, out.x_next, probe.f_plus, probe.f_minus,
+            out.C.col(kVirtualParametersPerPair * p + k));
         tp[p].*field = nominal;
       }
     }
