@@ -16,6 +16,7 @@ add_library(insat_core
   optimization/trajectory_validator.cc
   optimization/trajectory_optimizer.cc
   optimization/scvx_optimizer.cc
+  optimization/inverse_dynamics_optimizer.cc
   # plan/: the planner-neutral vocabulary of a plan, its robustness check, its trajectory as JSON
   plan/trajectory_json.cc
   plan/robustness.cc

@@ -18,6 +18,7 @@
 #include "core/plan/robustness.h"
 #include "core/search/insat_planner.h"
 #include "core/plan/trajectory_json.h"
+#include "core/optimization/inverse_dynamics_optimizer.h"
 #include "core/optimization/scvx_optimizer.h"
 #include "core/dynamics/static_torque.h"
 #include "core/optimization/trajectory_validator.h"
@@ -150,6 +151,75 @@ void WriteReplacedPlan(const nlohmann::json& plan, const Trajectory& trajectory,
   WriteTrajectoryJson(trajectory, out);
   std::ofstream(path) << out.dump() << "\n";
   fmt::print("wrote {}\n", path);
+}
+
+// The inverse-dynamics optimizer on the timestep grid from a plan: the plan with its states and torques
+// replaced by the optimized reference's (its law kept).
+Trajectory InverseDynamicsOptimized(const std::shared_ptr<const Scenario>& scenario, const Trajectory& plan, int hold,
+                                    const InverseDynamicsOptions& options, int restore_iterations) {
+  InverseDynamicsOptimizer optimizer(scenario);
+  InverseDynamicsResult r = optimizer.Optimize(plan, hold, options);
+  auto report = [&] {
+    fmt::print("inverse-dynamics optimizer (tube {} rad, w {}, {} iterations, {:.1f} s, Ipopt: {}): effort {:.4f} -> {:.4f} ({:+.1f} %), "
+             "max |ID - u|/u_lim {:.3g} -> {:.3g}\n",
+             options.tube, options.consistency_weight, r.iterations, r.seconds, r.ipopt_status, r.effort_before, r.effort_after,
+             100.0 * (r.effort_after / r.effort_before - 1.0), r.consistency_before, r.consistency_after);
+  };
+  report();
+  if (restore_iterations > 0) {  // a second pass in the scenario's own contacts
+    InverseDynamicsOptions real = options;
+    real.contact_smoothing = 0.0;
+    real.max_iterations = restore_iterations;
+    r = optimizer.Optimize(r.reference, r.q, hold, real);
+    report();
+  }
+  return r.reference;
+}
+
+// How well the contact-implicit inverse dynamics reproduces a plan's own torques: the plan's torques
+// replayed open loop in plain MuJoCo, substep by substep, and ID(q, v, a) (InverseDynamicsOptimizer::InverseDynamics)
+// evaluated on its positions with the transcription's differences, once on MuJoCo's timestep grid (v_s =
+// (q_s − q_{s−1})/h, a_s = (v_{s+1} − v_s)/h: its Euler step exactly) and once on the control grid.
+void InverseDynamicsCheck(const std::shared_ptr<const Scenario>& scenario, const Trajectory& plan, int substeps) {
+  const mjModel& m = scenario->model();
+  const int n = scenario->dof();
+  const JointLimits& lim = scenario->limits();
+  MjDataPtr d = MakeData(m);
+  std::copy_n(scenario->start().q.data(), n, d->qpos);
+  std::copy_n(scenario->start().qd.data(), n, d->qvel);
+  mj_forward(&m, d.get());
+  std::vector<Eigen::VectorXd> q{scenario->start().q}, v{scenario->start().qd};
+  for (const Eigen::VectorXd& u : plan.u) {
+    std::copy_n(u.data(), n, d->ctrl);
+    for (int s = 0; s < substeps; ++s) {
+      mj_step(&m, d.get());
+      q.emplace_back(Eigen::Map<const Eigen::VectorXd>(d->qpos, n));
+      v.emplace_back(Eigen::Map<const Eigen::VectorXd>(d->qvel, n));
+    }
+  }
+  InverseDynamicsOptimizer contact(scenario);
+  const double h = m.opt.timestep;
+  for (const int stride : {1, substeps}) {
+    const double dt = h * stride;
+    double worst = 0.0, sum = 0.0, id_effort = 0.0, velocity_gap = 0.0;
+    int worst_at = -1, count = 0;
+    for (size_t s = stride; s + stride < q.size(); s += stride) {
+      const Eigen::VectorXd vs = (q[s] - q[s - stride]) / dt;
+      const Eigen::VectorXd a = ((q[s + stride] - q[s]) / dt - vs) / dt;
+      const Eigen::VectorXd& u = plan.u[s / substeps];
+      const Eigen::VectorXd id = contact.InverseDynamics(q[s], vs, a);
+      const double e = (id - u).cwiseQuotient(lim.torque).cwiseAbs().maxCoeff();
+      if (e > worst) worst = e, worst_at = static_cast<int>(s);
+      sum += e;
+      ++count;
+      id_effort += dt * id.cwiseQuotient(lim.torque).squaredNorm();
+      velocity_gap = std::max(velocity_gap, (vs - v[s]).cwiseAbs().maxCoeff());
+    }
+    fmt::print("inverse dynamics on the {} grid ({:.3f} s, {} points): |ID − u|/u_lim mean {:.3g}, max {:.3g} at t = {:.3f} s; "
+               "effort of the ID torques {:.4f} (the plan's {:.4f}); max |v_s − q̇_s| {:.3g} rad/s\n",
+               stride == 1 ? "MuJoCo timestep" : "control", dt, count, sum / std::max(1, count), worst, worst_at * h, id_effort,
+               EffortCost(plan, lim), velocity_gap);
+  }
 }
 
 int Probe(int argc, char** argv);
@@ -298,6 +368,23 @@ int Probe(int argc, char** argv) {
                  "SCvx on a whole plan.json exactly as the planner's last step runs it (OptimizeWholePlan with the default "
                  "settings: its states, law and virtual parameters as the warm start, each lower iterate kept only if robust "
                  "under the perturbed replays); with --out, write the optimized plan");
+  double id_tube = -1.0;
+  InverseDynamicsOptions id_options;
+  app.add_option("--inverse-dynamics", id_tube,
+                 "with --optimize-plan: first the inverse-dynamics optimizer on MuJoCo's timestep grid (InverseDynamicsOptimizer) "
+                 "from the plan, within this tube [rad]; its reference (states, torques) with the plan's law is SCvx's warm start "
+                 "(--plan-iterations 0 --plan-pinned-iterations 0: only validated and judged)");
+  app.add_option("--id-iterations", id_options.max_iterations, "with --inverse-dynamics: Ipopt's iteration limit")->capture_default_str();
+  app.add_option("--id-weight", id_options.consistency_weight, "with --inverse-dynamics: the dynamics' penalty weight w")->capture_default_str();
+  app.add_option("--id-smoothing", id_options.contact_smoothing, "with --inverse-dynamics: solimp d0 of its model (0: the scenario's)")->capture_default_str();
+  int id_restore = 0;
+  app.add_option("--id-restore-iterations", id_restore, "with --inverse-dynamics: a second pass of this many iterations in the scenario's own contacts")->capture_default_str();
+  app.add_option("--id-window", id_options.acceleration_window, "with --inverse-dynamics: the q̈ rows' window [control intervals]")->capture_default_str();
+  std::string id_check_file;
+  app.add_option("--inverse-dynamics-check", id_check_file,
+                 "instead of optimizing: how well the contact-implicit inverse dynamics (mj_inverse with the scenario's contacts) "
+                 "reproduces plan.json's own torques, on MuJoCo's timestep grid and on the control grid")
+      ->check(CLI::ExistingFile);
   std::string sensitivity_file;
   int sensitivity_interval = 0;
   app.add_option("--contact-sensitivity", sensitivity_file,
@@ -479,6 +566,12 @@ int Probe(int argc, char** argv) {
     ContactSensitivity(scenario, ReadTrajectoryJson(nlohmann::json::parse(in), scenario->dof()), sensitivity_interval);
     return 0;
   }
+  if (!id_check_file.empty()) {
+    std::ifstream in(id_check_file);
+    const Trajectory plan = ReadTrajectoryJson(nlohmann::json::parse(in), scenario->dof());
+    InverseDynamicsCheck(scenario, plan, static_cast<int>(std::lround(plan.dt / scenario->model().opt.timestep)));
+    return 0;
+  }
   if (!closed_loop_file.empty()) {
     std::ifstream in(closed_loop_file);
     ClosedLoopModes(scenario, ReadTrajectoryJson(nlohmann::json::parse(in), scenario->dof()), sensitivity_interval, closed_loop_span);
@@ -511,7 +604,12 @@ int Probe(int argc, char** argv) {
     if (plan_iterations >= 0) settings.plan_iterations = plan_iterations;
     if (plan_pinned_iterations >= 0) settings.plan_pinned_iterations = plan_pinned_iterations;
     if (goal_penalty > 0) settings.whole.goal_penalty = goal_penalty;
-    const OptimizationResult r = OptimizeWholePlan(scenario, before, to, settings, StopCondition::AfterSeconds(3600)).result;
+    Trajectory start_plan = before;
+    if (id_tube > 0) {
+      id_options.tube = id_tube;
+      start_plan = InverseDynamicsOptimized(scenario, before, hold, id_options, id_restore);
+    }
+    const OptimizationResult r = OptimizeWholePlan(scenario, start_plan, to, settings, StopCondition::AfterSeconds(3600)).result;
     fmt::print("optimize {} ({} intervals, effort {:.4f}): {} SCvx its ({} accepted, {} rejected kept, {} pinned, {:.1f} s): {} effort {:.4f} ({:+.1f} %), max |u|/u_lim {:.3f} | {}\n",
                optimize_file, before.intervals(), before.cost.effort, r.stats.iterations, r.stats.accepted, r.stats.rejected_kept, r.stats.pinned_places, r.stats.wall_seconds,
                r.feasible() ? "validated" : "NOT validated", r.trajectory.cost.effort,
