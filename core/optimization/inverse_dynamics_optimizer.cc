@@ -25,6 +25,8 @@ void InverseDynamicsOptions::Validate() const {
   if (!(velocity_fraction > 0.0 && velocity_fraction <= 1.0)) fail("velocity_fraction must be in (0, 1]");
   if (!(acceleration_fraction > 0.0 && acceleration_fraction <= 1.0)) fail("acceleration_fraction must be in (0, 1]");
   if (acceleration_window < 1) fail("acceleration_window must be >= 1");
+  if (!(freeze_mismatch >= 0.0)) fail("freeze_mismatch must be >= 0 (0: none frozen)");
+  if (freeze_window < 0) fail("freeze_window must be >= 0");
   if (max_iterations < 0) fail("max_iterations must be >= 0");
   if (!(max_seconds > 0.0)) fail("max_seconds must be > 0");
   if (!(finite_difference_step > 0.0)) fail("finite_difference_step must be > 0");
@@ -50,6 +52,14 @@ class InverseDynamicsTnlp final : public Ipopt::TNLP {
     dt_ = h_ * S_;
     best_q_ = knots_;
     best_u_ = u_;
+    plan_u_ = plan.u;
+    // The hold is the plan's: its knots are fixed, its torques are the plan's (the scenario's contacts
+    // validated them; a smoothed model's would not hold it there), its dynamics terms dropped.
+    frozen_step_.assign(N_, 0);
+    frozen_interval_.assign(T_, 0);
+    frozen_knot_.assign(N_ + 1, 0);
+    for (int s = F_ + 1; s < N_; ++s) frozen_step_[s] = 1;
+    for (int k = T_ - hold; k < T_; ++k) frozen_interval_[k] = 1;
   }
 
   int Q(int s) const { return (s >= 1 && s <= F_) ? (s - 1) * n_ : -1; }
@@ -71,7 +81,8 @@ class InverseDynamicsTnlp final : public Ipopt::TNLP {
                        Ipopt::Number* g_u) override {
     for (int s = 1; s <= F_; ++s) {
       for (int j = 0; j < n_; ++j) {
-        double lo = std::max(lim_.q_min[j], initial_[s][j] - opt_.tube), hi = std::min(lim_.q_max[j], initial_[s][j] + opt_.tube);
+        const double tube = frozen_knot_[s] ? 0.0 : opt_.tube;
+        double lo = std::max(lim_.q_min[j], initial_[s][j] - tube), hi = std::min(lim_.q_max[j], initial_[s][j] + tube);
         if (lo > hi) lo = hi = std::clamp(initial_[s][j], lim_.q_min[j], lim_.q_max[j]);
         x_l[Q(s) + j] = lo;
         x_u[Q(s) + j] = hi;
@@ -81,6 +92,9 @@ class InverseDynamicsTnlp final : public Ipopt::TNLP {
       for (int j = 0; j < n_; ++j) {
         x_l[U(k) + j] = -opt_.torque_fraction * lim_.torque[j];
         x_u[U(k) + j] = opt_.torque_fraction * lim_.torque[j];
+        if (frozen_interval_[k]) {
+          x_l[U(k) + j] = x_u[U(k) + j] = std::clamp(plan_u_[k][j], x_l[U(k) + j], x_u[U(k) + j]);
+        }
       }
     }
     for (int r = 0; r < m; ++r) g_l[r] = row_lo_[r], g_u[r] = row_hi_[r];
@@ -119,6 +133,7 @@ class InverseDynamicsTnlp final : public Ipopt::TNLP {
     }
     const double c = 2.0 * opt_.consistency_weight * h_;
     for (int s = 0; s < N_; ++s) {
+      if (frozen_step_[s]) continue;
       const int k = Interval(s);
       const Eigen::VectorXd e = c * (id_[s] - u_[k]).cwiseProduct(w2);
       for (int j = 0; j < n_; ++j) grad[U(k) + j] -= e[j];
@@ -167,12 +182,15 @@ class InverseDynamicsTnlp final : public Ipopt::TNLP {
     std::fill_n(values, nele, 0.0);
     const Eigen::VectorXd w2 = lim_.torque.cwiseProduct(lim_.torque).cwiseInverse();
     const double c = 2.0 * opt_.consistency_weight * h_ * obj_factor;
-    for (int k = 0; k < T_; ++k) {  // ū_k ū_k: diagonal
+    for (int k = 0; k < T_; ++k) {  // ū_k ū_k: the effort's diagonal
       const int e = h_u_offset_[k];
-      for (int j = 0; j < n_; ++j) values[e + j] += (2.0 * dt_ * obj_factor + c * S_) * w2[j];
+      for (int j = 0; j < n_; ++j) values[e + j] += 2.0 * dt_ * obj_factor * w2[j];
     }
     for (int s = 0; s < N_; ++s) {
+      if (frozen_step_[s]) continue;
       const int k = Interval(s);
+      const int e = h_u_offset_[k];  // ū_k ū_k: diagonal
+      for (int j = 0; j < n_; ++j) values[e + j] += c * w2[j];
       for (int d1 = 0; d1 < 3; ++d1) {
         const int a = s - 1 + d1;
         if (Q(a) < 0) continue;
@@ -254,8 +272,29 @@ class InverseDynamicsTnlp final : public Ipopt::TNLP {
   std::pair<double, double> Figures() const {
     double effort = 0.0, worst = 0.0;
     for (int k = 0; k < T_; ++k) effort += dt_ * u_[k].cwiseQuotient(lim_.torque).squaredNorm();
-    for (int s = 0; s < N_; ++s) worst = std::max(worst, (id_[s] - u_[Interval(s)]).cwiseQuotient(lim_.torque).cwiseAbs().maxCoeff());
+    for (int s = 0; s < N_; ++s) {
+      if (!frozen_step_[s]) worst = std::max(worst, Mismatch(s));
+    }
     return {effort, worst};
+  }
+  double Mismatch(int s) const { return (id_[s] - u_[Interval(s)]).cwiseQuotient(lim_.torque).cwiseAbs().maxCoeff(); }
+  /// Freezes, at the current values, every step whose inverse dynamics misses its torque by more than
+  /// `mismatch` of a limit, and `window` steps on each side: their knots and their intervals' torques
+  /// are fixed, their dynamics terms dropped. Returns the number of steps frozen.
+  int FreezeMismatched(double mismatch, int window) {
+    std::vector<char> bad(N_, 0);
+    for (int s = 0; s < N_; ++s) bad[s] = Mismatch(s) > mismatch;
+    int count = 0;
+    for (int s = 0; s < N_; ++s) {
+      bool near = false;
+      for (int t = std::max(0, s - window); t <= std::min(N_ - 1, s + window) && !near; ++t) near = bad[t];
+      if (!near) continue;
+      frozen_step_[s] = 1;
+      frozen_interval_[Interval(s)] = 1;
+      for (int a = std::max(0, s - 1); a <= std::min(N_, s + 1); ++a) frozen_knot_[a] = 1;
+      ++count;
+    }
+    return count;
   }
   void EvaluateAt(const std::vector<Eigen::VectorXd>& q, const std::vector<Eigen::VectorXd>& u) {
     knots_ = q;
@@ -275,7 +314,9 @@ class InverseDynamicsTnlp final : public Ipopt::TNLP {
     double f = 0.0;
     for (int k = 0; k < T_; ++k) f += dt_ * u_[k].cwiseQuotient(lim_.torque).squaredNorm();
     double c = 0.0;
-    for (int s = 0; s < N_; ++s) c += (id_[s] - u_[Interval(s)]).cwiseQuotient(lim_.torque).squaredNorm();
+    for (int s = 0; s < N_; ++s) {
+      if (!frozen_step_[s]) c += (id_[s] - u_[Interval(s)]).cwiseQuotient(lim_.torque).squaredNorm();
+    }
     return f + opt_.consistency_weight * h_ * c;
   }
 
@@ -437,7 +478,8 @@ class InverseDynamicsTnlp final : public Ipopt::TNLP {
   const StopCondition& stop_;
   const JointLimits& lim_;
   const std::vector<Eigen::VectorXd> initial_;
-  std::vector<Eigen::VectorXd> knots_, u_, id_, best_q_, best_u_;
+  std::vector<Eigen::VectorXd> knots_, u_, id_, best_q_, best_u_, plan_u_;
+  std::vector<char> frozen_step_, frozen_interval_, frozen_knot_;  // FreezeMismatched
   Eigen::VectorXd v0_;
   int n_ = 0, S_ = 1, T_ = 0, N_ = 0, F_ = 0;
   double h_ = 0.0, dt_ = 0.0;
@@ -471,12 +513,9 @@ InverseDynamicsOptimizer::InverseDynamicsOptimizer(std::shared_ptr<const Scenari
 
 void InverseDynamicsOptimizer::SmoothContacts(double d0) {
   const mjModel& real = scenario_->model();
-  for (int g = 0; g < model_->ngeom; ++g) {
-    model_->geom_solimp[mjNIMP * g] = d0 > 0.0 ? d0 : real.geom_solimp[mjNIMP * g];
-  }
-  for (int p = 0; p < model_->npair; ++p) {
-    model_->pair_solimp[mjNIMP * p] = d0 > 0.0 ? d0 : real.pair_solimp[mjNIMP * p];
-  }
+  auto smooth = [d0](mjtNum* solimp, const mjtNum* scenario) { solimp[0] = d0 > 0.0 ? d0 : scenario[0]; };
+  for (int g = 0; g < model_->ngeom; ++g) smooth(model_->geom_solimp + mjNIMP * g, real.geom_solimp + mjNIMP * g);
+  for (int p = 0; p < model_->npair; ++p) smooth(model_->pair_solimp + mjNIMP * p, real.pair_solimp + mjNIMP * p);
 }
 
 InverseDynamicsOptimizer::~InverseDynamicsOptimizer() = default;
@@ -536,6 +575,7 @@ InverseDynamicsResult InverseDynamicsOptimizer::Optimize(const Trajectory& plan,
   Ipopt::SmartPtr<InverseDynamicsTnlp> tnlp = new InverseDynamicsTnlp(*this, positions, plan, S, hold, opt, stop);
   InverseDynamicsResult r;
   tnlp->EvaluateAt(positions, plan.u);
+  if (opt.freeze_mismatch > 0.0) r.frozen_steps = tnlp->FreezeMismatched(opt.freeze_mismatch, opt.freeze_window);
   std::tie(r.effort_before, r.consistency_before) = tnlp->Figures();
   if (std::getenv("INSAT_ID_GRADIENT_CHECK") != nullptr) {
     Ipopt::Index nv, m, nj, nh;

@@ -55,6 +55,13 @@ struct InverseDynamicsOptions {
   /// default), which makes the objective discontinuous at 1e-11 rad; a small d0 lets a new contact
   /// start at zero force.
   double contact_smoothing = 0.0;
+  /// Steps where the (smoothed) inverse dynamics misses the plan's own torques by more than this
+  /// fraction of a limit at the start — where the smoothing changes the contact forces, at contact
+  /// onsets — are frozen with freeze_window steps on each side: their positions and their intervals'
+  /// torques stay the plan's (which the scenario's contacts validated), their dynamics terms are
+  /// dropped. 0: none frozen.
+  double freeze_mismatch = 0.0;
+  int freeze_window = 10;
   void Validate() const;
 };
 
@@ -65,7 +72,8 @@ struct InverseDynamicsResult {
   std::vector<Eigen::VectorXd> q;      ///< N + 1 positions on the timestep grid (N = T·substeps)
   Trajectory reference;                ///< the control grid: x_k = (q_{kS}, v_{kS}), u_k = ū_k, the input plan's law
   double effort_before = 0.0, effort_after = 0.0;            ///< Σ dt ‖ū/u_lim‖²
-  double consistency_before = 0.0, consistency_after = 0.0;  ///< max_s |ID_s − ū_k(s)|/u_lim
+  double consistency_before = 0.0, consistency_after = 0.0;  ///< max_s |ID_s − ū_k(s)|/u_lim over the steps not frozen
+  int frozen_steps = 0;                                      ///< InverseDynamicsOptions::freeze_mismatch's
 };
 
 class InverseDynamicsOptimizer {
@@ -76,7 +84,7 @@ class InverseDynamicsOptimizer {
   InverseDynamicsOptimizer& operator=(const InverseDynamicsOptimizer&) = delete;
 
   /// Optimizes `plan` (from the scenario's start; its torques replayed open loop in plain MuJoCo give
-  /// the initial positions), its last `hold` intervals (≥ 1) fixed.
+  /// the initial positions), its last `hold` intervals (≥ 1) fixed: their positions and torques are the plan's.
   InverseDynamicsResult Optimize(const Trajectory& plan, int hold, const InverseDynamicsOptions& options,
                                  const StopCondition& stop = {});
   /// The same from given positions on the timestep grid (N + 1; a previous result's q) and the

@@ -145,10 +145,31 @@ void ClosedLoopModes(const std::shared_ptr<const Scenario>& scenario, const Traj
 
 // The input plan.json with its trajectory replaced by `trajectory`, written to `path` (nothing where
 // `path` is empty).
-void WriteReplacedPlan(const nlohmann::json& plan, const Trajectory& trajectory, const std::string& path) {
+// Writes `plan` (plan.json) with its trajectory replaced by `trajectory` and every figure of the
+// trajectory (effort, limits, contacts, headroom, robustness) written again from `validation` and
+// `verdict`, so that none is the input plan's; its statistics and options stay the input's, and its
+// message says what replaced it.
+void WriteReplacedPlan(const Scenario& scenario, const nlohmann::json& plan, const Trajectory& trajectory,
+                       const ValidationReport& validation, const PlanVerdict* verdict, const std::string& what,
+                       const std::string& path) {
   if (path.empty()) return;
+  PlanResult result;
+  result.trajectory = trajectory;
+  result.validation = validation;
+  if (verdict != nullptr) {
+    result.robustness = verdict->report;
+    result.feedback_source = verdict->source;
+  }
+  const nlohmann::json figures = PlanToJson(result, scenario, InsatOptions::Defaults());
   nlohmann::json out = plan;
-  WriteTrajectoryJson(trajectory, out);
+  out.erase("robustness");
+  for (const char* key : {"dt", "t", "q", "qd", "u", "feedback", "contact", "max_torque_ratio", "goal_error", "contact_fraction",
+                          "in_contact_fraction", "max_velocity_ratio", "max_acceleration_ratio", "max_interval_acceleration_ratio",
+                          "max_onset_acceleration_ratio", "onset_intervals", "max_torque_step_ratio", "effort", "torque_headroom_kept",
+                          "feedback_source", "robustness"}) {
+    if (figures.contains(key)) out[key] = figures.at(key);
+  }
+  out["message"] = what + " (insat-scvx-probe; the statistics and options are the input plan's): " + plan.value("message", std::string());
   std::ofstream(path) << out.dump() << "\n";
   fmt::print("wrote {}\n", path);
 }
@@ -160,9 +181,9 @@ Trajectory InverseDynamicsOptimized(const std::shared_ptr<const Scenario>& scena
   InverseDynamicsOptimizer optimizer(scenario);
   InverseDynamicsResult r = optimizer.Optimize(plan, hold, options);
   auto report = [&] {
-    fmt::print("inverse-dynamics optimizer (tube {} rad, w {}, {} iterations, {:.1f} s, Ipopt: {}): effort {:.4f} -> {:.4f} ({:+.1f} %), "
+    fmt::print("inverse-dynamics optimizer ({} steps frozen, tube {} rad, w {}, {} iterations, {:.1f} s, Ipopt: {}): effort {:.4f} -> {:.4f} ({:+.1f} %), "
              "max |ID - u|/u_lim {:.3g} -> {:.3g}\n",
-             options.tube, options.consistency_weight, r.iterations, r.seconds, r.ipopt_status, r.effort_before, r.effort_after,
+             r.frozen_steps, options.tube, options.consistency_weight, r.iterations, r.seconds, r.ipopt_status, r.effort_before, r.effort_after,
              100.0 * (r.effort_after / r.effort_before - 1.0), r.consistency_before, r.consistency_after);
   };
   report();
@@ -377,6 +398,11 @@ int Probe(int argc, char** argv) {
   app.add_option("--id-iterations", id_options.max_iterations, "with --inverse-dynamics: Ipopt's iteration limit")->capture_default_str();
   app.add_option("--id-weight", id_options.consistency_weight, "with --inverse-dynamics: the dynamics' penalty weight w")->capture_default_str();
   app.add_option("--id-smoothing", id_options.contact_smoothing, "with --inverse-dynamics: solimp d0 of its model (0: the scenario's)")->capture_default_str();
+  app.add_option("--id-freeze", id_options.freeze_mismatch, "with --inverse-dynamics: InverseDynamicsOptions::freeze_mismatch")->capture_default_str();
+  app.add_option("--id-freeze-window", id_options.freeze_window, "with --inverse-dynamics: InverseDynamicsOptions::freeze_window [steps]")->capture_default_str();
+  int id_tail = 0;
+  app.add_option("--id-fixed-tail", id_tail, "with --inverse-dynamics: the plan's last intervals kept as they are (0: its goal hold; -1: from 0.2 s "
+                 "before the onset of its last contact phase, where the plan ends in contact)")->capture_default_str();
   int id_restore = 0;
   app.add_option("--id-restore-iterations", id_restore, "with --inverse-dynamics: a second pass of this many iterations in the scenario's own contacts")->capture_default_str();
   app.add_option("--id-window", id_options.acceleration_window, "with --inverse-dynamics: the q̈ rows' window [control intervals]")->capture_default_str();
@@ -607,14 +633,27 @@ int Probe(int argc, char** argv) {
     Trajectory start_plan = before;
     if (id_tube > 0) {
       id_options.tube = id_tube;
-      start_plan = InverseDynamicsOptimized(scenario, before, hold, id_options, id_restore);
+      int tail = id_tail > 0 ? id_tail : hold;
+      std::vector<bool> touching;  // plan.json's "contact": the surfaces each interval touches
+      for (const auto& surfaces : plan.at("contact")) touching.push_back(!surfaces.empty());
+      if (id_tail < 0 && static_cast<int>(touching.size()) == before.intervals() && touching.back()) {  // the final approach and set-down
+        int onset = before.intervals() - 1;
+        while (onset > 0 && touching[onset - 1]) --onset;
+        tail = std::max(hold, before.intervals() - std::max(1, onset - 10));
+      }
+      fmt::print("inverse-dynamics optimizer: the last {} intervals kept\n", tail);
+      start_plan = InverseDynamicsOptimized(scenario, before, tail, id_options, id_restore);
     }
-    const OptimizationResult r = OptimizeWholePlan(scenario, start_plan, to, settings, StopCondition::AfterSeconds(3600)).result;
+    const WholePlanOptimization whole = OptimizeWholePlan(scenario, start_plan, to, settings, StopCondition::AfterSeconds(3600));
+    const OptimizationResult& r = whole.result;
     fmt::print("optimize {} ({} intervals, effort {:.4f}): {} SCvx its ({} accepted, {} rejected kept, {} pinned, {:.1f} s): {} effort {:.4f} ({:+.1f} %), max |u|/u_lim {:.3f} | {}\n",
                optimize_file, before.intervals(), before.cost.effort, r.stats.iterations, r.stats.accepted, r.stats.rejected_kept, r.stats.pinned_places, r.stats.wall_seconds,
                r.feasible() ? "validated" : "NOT validated", r.trajectory.cost.effort,
                100.0 * (r.trajectory.cost.effort / before.cost.effort - 1.0), r.validation.max_torque_ratio, r.message);
-    if (r.feasible()) WriteReplacedPlan(plan, r.trajectory, out_file);
+    if (r.feasible()) {
+      WriteReplacedPlan(*scenario, plan, r.trajectory, r.validation, whole.verdict ? &*whole.verdict : nullptr,
+                        id_tube > 0 ? "the inverse-dynamics optimizer, then SCvx on the plan" : "SCvx on the plan", out_file);
+    }
     return r.feasible() ? 0 : 1;
   }
   ScvxOptions options;
@@ -793,7 +832,7 @@ int Probe(int argc, char** argv) {
     fmt::print("after {} SCvx its ({} accepted, {:.1f} s): {} effort {:.4f}, contact {:.2f}, max |u|/u_lim {:.3f} | {}\n",
                r.stats.iterations, r.stats.accepted, r.stats.wall_seconds, r.feasible() ? "validated" : "NOT validated",
                after.cost.effort, after.contact_fraction(), r.validation.max_torque_ratio, r.validation.message);
-    if (r.feasible()) WriteReplacedPlan(plan, after, out_file);
+    if (r.feasible()) WriteReplacedPlan(*scenario, plan, after, r.validation, nullptr, "SCvx warm-started from the plan's torques", out_file);
     return r.feasible() ? 0 : 1;
   }
   SegmentTarget target{scenario->goal().q, scenario->goal().qd, hold};
