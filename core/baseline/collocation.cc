@@ -13,6 +13,8 @@
 #include <IpTNLP.hpp>
 #include <fmt/format.h>
 
+#include "core/optimization/inverse_dynamics_optimizer.h"
+#include "core/dynamics/static_torque.h"
 #include "core/qp/ipopt_lock.h"
 
 namespace insat {
@@ -35,23 +37,6 @@ constexpr double kIpoptInfinity = 2e19;
 // A bound of the transcription holds if |value| ≤ bound·(1 + slack): the bounds sit below the real
 // limits (the fractions of CollocationOptions), and the validator alone judges the plan.
 constexpr double kBoundSlack = 1e-3;
-
-std::string IpoptStatusName(Ipopt::ApplicationReturnStatus s) {
-  switch (s) {
-    case Ipopt::Solve_Succeeded: return "solve succeeded";
-    case Ipopt::Solved_To_Acceptable_Level: return "solved to acceptable level";
-    case Ipopt::Infeasible_Problem_Detected: return "infeasible problem detected";
-    case Ipopt::Search_Direction_Becomes_Too_Small: return "search direction too small";
-    case Ipopt::Diverging_Iterates: return "diverging iterates";
-    case Ipopt::User_Requested_Stop: return "stopped (time limit or cancel)";
-    case Ipopt::Feasible_Point_Found: return "feasible point found";
-    case Ipopt::Maximum_Iterations_Exceeded: return "maximum iterations exceeded";
-    case Ipopt::Restoration_Failed: return "restoration failed";
-    case Ipopt::Error_In_Step_Computation: return "error in step computation";
-    case Ipopt::Maximum_CpuTime_Exceeded: return "maximum CPU time exceeded";
-    default: return fmt::format("Ipopt status {}", static_cast<int>(s));
-  }
-}
 
 // The transcription as an Ipopt TNLP (0-based indices).
 class CollocationTnlp final : public Ipopt::TNLP {
@@ -312,37 +297,12 @@ class CollocationTnlp final : public Ipopt::TNLP {
   // D_[k][s] = ∂u_k/∂q_{k−1+s}, s = 0, 1, 2.
   void UpdateJacobian() {
     if (have_jacobian_) return;
-    const double h = opt_.finite_difference_step, dt = pb_.dt;
     D_.resize(K_);
-    Eigen::MatrixXd Uq(n_, n_), Uv(n_, n_), Ua(n_, n_);
-    for (int k = 0; k < K_; ++k) {
-      const Eigen::VectorXd& u0 = u_[k];
-      Eigen::VectorXd q = knots_[k], v = v_[k], a = a_[k];
-      for (int c = 0; c < n_; ++c) {
-        const double aq = a[c];
-        a[c] += h;
-        Ua.col(c) = (owner_.InverseDynamics(q, v, a) - u0) / h;
-        a[c] = aq;
-        const double vq = v[c];
-        v[c] += h;
-        Uv.col(c) = (owner_.InverseDynamics(q, v, a) - u0) / h;
-        v[c] = vq;
-        const double qq = q[c];
-        q[c] += h;
-        Uq.col(c) = (owner_.InverseDynamics(q, v, a) - u0) / h;
-        q[c] = qq;
-      }
-      D_[k].resize(3);
-      const double i2 = 1.0 / (dt * dt);
-      if (k == 0) {
-        D_[k][0].setZero(n_, n_);
-        D_[k][1] = Uq - Ua * i2;  // q_0 is fixed: never used
-        D_[k][2] = Ua * i2;
-      } else {
-        D_[k][0] = -Uv / dt + Ua * i2;
-        D_[k][1] = Uq + Uv / dt - 2.0 * Ua * i2;
-        D_[k][2] = Ua * i2;
-      }
+    const InverseDynamicsFunction id = [this](const Eigen::VectorXd& q, const Eigen::VectorXd& v, const Eigen::VectorXd& a) {
+      return owner_.InverseDynamics(q, v, a);
+    };
+    for (int k = 0; k < K_; ++k) {  // at k = 0, q_0 is fixed: D_[0][1] is never used
+      InverseDynamicsStencil(id, knots_[k], v_[k], a_[k], u_[k], opt_.finite_difference_step, pb_.dt, k == 0, D_[k]);
     }
     have_jacobian_ = true;
   }
@@ -381,13 +341,7 @@ DirectCollocation::~DirectCollocation() = default;
 
 Eigen::VectorXd DirectCollocation::InverseDynamics(const Eigen::VectorXd& q, const Eigen::VectorXd& v,
                                                    const Eigen::VectorXd& a) {
-  const int n = scenario_->dof();
-  mjData& d = *data_;
-  std::copy_n(q.data(), n, d.qpos);
-  std::copy_n(v.data(), n, d.qvel);
-  std::copy_n(a.data(), n, d.qacc);
-  mj_inverse(model_.get(), &d);
-  return Eigen::Map<const Eigen::VectorXd>(d.qfrc_inverse, n);
+  return MujocoInverseDynamics(*model_, *data_, q, v, a);
 }
 
 std::string DescribeLimitUse(const Scenario& scenario, const LimitUse& use, const char* what, const char* unit,
@@ -438,7 +392,7 @@ CollocationResult DirectCollocation::Solve(const CollocationProblem& pb, const C
   }
 
   CollocationResult r;
-  r.ipopt_status = pb.optimize ? IpoptStatusName(status) : std::string("not run (the initial knots evaluated)");
+  r.ipopt_status = pb.optimize ? IpoptStatusName(static_cast<int>(status)) : std::string("not run (the initial knots evaluated)");
   r.iterations = iterations;
   r.q = pb.optimize ? tnlp->final_knots() : pb.initial;
   r.q.front() = pb.start.q;

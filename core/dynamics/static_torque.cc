@@ -30,6 +30,19 @@ Eigen::VectorXd GravityTorque(const mjModel& model, mjData& data, const Eigen::V
   return g;
 }
 
+Eigen::VectorXd MujocoInverseDynamics(const mjModel& model, mjData& data, const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
+                                      const Eigen::VectorXd& qdd) {
+  if (q.size() != model.nq || qd.size() != model.nv || qdd.size() != model.nv) {
+    throw std::invalid_argument(fmt::format("MujocoInverseDynamics: q, q̇, q̈ have sizes {}, {}, {}; the model has nq = {}, nv = {}",
+                                            q.size(), qd.size(), qdd.size(), model.nq, model.nv));
+  }
+  std::copy_n(q.data(), model.nq, data.qpos);
+  std::copy_n(qd.data(), model.nv, data.qvel);
+  std::copy_n(qdd.data(), model.nv, data.qacc);
+  mj_inverse(&model, &data);
+  return Eigen::Map<const Eigen::VectorXd>(data.qfrc_inverse, model.nv);
+}
+
 Eigen::VectorXd InverseDynamics(const mjModel& model, mjData& data, const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
                                 const Eigen::VectorXd& qdd) {
   if (q.size() != model.nq || qd.size() != model.nv || qdd.size() != model.nv) {

@@ -20,6 +20,12 @@ Eigen::VectorXd GravityTorque(const mjModel& model, mjData& data, const Eigen::V
 Eigen::VectorXd InverseDynamics(const mjModel& model, mjData& data, const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
                                 const Eigen::VectorXd& qdd);
 
+/// mj_inverse: the generalized force [N·m] that gives q̈ at (q, q̇) with the model's own contacts and
+/// constraints, those it enables (a copy with them disabled: free space), passive forces included.
+/// Uses `data` as scratch.
+Eigen::VectorXd MujocoInverseDynamics(const mjModel& model, mjData& data, const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
+                                      const Eigen::VectorXd& qdd);
+
 struct StaticTorqueCheck {
   Eigen::VectorXd gravity;  ///< G(q) [N·m]
   Eigen::VectorXd margin;   ///< τ_lim − |G(q)| per joint [N·m]; negative where the limit is exceeded

@@ -13,6 +13,7 @@
 #include <IpTNLP.hpp>
 #include <fmt/format.h>
 
+#include "core/dynamics/static_torque.h"
 #include "core/qp/ipopt_lock.h"
 
 namespace insat {
@@ -435,40 +436,16 @@ class InverseDynamicsTnlp final : public Ipopt::TNLP {
     }
   }
 
-  // D_[s][d] = ∂ID_s/∂q_{s−1+d}, d = 0, 1, 2 (the collocation's stencils on the timestep grid).
+  // D_[s][d] = ∂ID_s/∂q_{s−1+d}, d = 0, 1, 2 (the transcription's stencil on the timestep grid).
   void UpdateJacobian() {
     if (have_jacobian_) return;
-    const double eps = opt_.finite_difference_step, h = h_;
     D_.resize(N_);
-    Eigen::MatrixXd Uq(n_, n_), Uv(n_, n_), Ua(n_, n_);
+    const InverseDynamicsFunction id = [this](const Eigen::VectorXd& q, const Eigen::VectorXd& v, const Eigen::VectorXd& a) {
+      return owner_.InverseDynamics(q, v, a);
+    };
     for (int s = 0; s < N_; ++s) {
-      const Eigen::VectorXd& u0 = id_[s];
-      Eigen::VectorXd q = knots_[s], v = Velocity(s), a = (Velocity(s + 1) - v) / h;
-      for (int c = 0; c < n_; ++c) {
-        const double ac = a[c];
-        a[c] += eps;
-        Ua.col(c) = (owner_.InverseDynamics(q, v, a) - u0) / eps;
-        a[c] = ac;
-        const double vc = v[c];
-        v[c] += eps;
-        Uv.col(c) = (owner_.InverseDynamics(q, v, a) - u0) / eps;
-        v[c] = vc;
-        const double qc = q[c];
-        q[c] += eps;
-        Uq.col(c) = (owner_.InverseDynamics(q, v, a) - u0) / eps;
-        q[c] = qc;
-      }
-      D_[s].resize(3);
-      const double i2 = 1.0 / (h * h);
-      if (s == 0) {  // v_0 fixed, a_0 = ((q_1 − q_0)/h − v_0)/h
-        D_[s][0].setZero(n_, n_);
-        D_[s][1] = Uq - Ua * i2;
-        D_[s][2] = Ua * i2;
-      } else {
-        D_[s][0] = -Uv / h + Ua * i2;
-        D_[s][1] = Uq + Uv / h - 2.0 * Ua * i2;
-        D_[s][2] = Ua * i2;
-      }
+      const Eigen::VectorXd v = Velocity(s), a = (Velocity(s + 1) - v) / h_;
+      InverseDynamicsStencil(id, knots_[s], v, a, id_[s], opt_.finite_difference_step, h_, s == 0, D_[s]);
     }
     have_jacobian_ = true;
   }
@@ -490,20 +467,37 @@ class InverseDynamicsTnlp final : public Ipopt::TNLP {
   bool have_values_ = false, have_jacobian_ = false;
 };
 
-std::string StatusName(Ipopt::ApplicationReturnStatus s) {
-  switch (s) {
-    case Ipopt::Solve_Succeeded: return "solve succeeded";
-    case Ipopt::Solved_To_Acceptable_Level: return "solved to acceptable level";
-    case Ipopt::Maximum_Iterations_Exceeded: return "maximum iterations exceeded";
-    case Ipopt::Maximum_CpuTime_Exceeded: return "maximum CPU time exceeded";
-    case Ipopt::User_Requested_Stop: return "stopped (time limit or cancel)";
-    case Ipopt::Restoration_Failed: return "restoration failed";
-    case Ipopt::Search_Direction_Becomes_Too_Small: return "search direction too small";
-    default: return fmt::format("Ipopt status {}", static_cast<int>(s));
+}  // namespace
+
+void InverseDynamicsStencil(const InverseDynamicsFunction& id, const Eigen::VectorXd& q, const Eigen::VectorXd& v,
+                            const Eigen::VectorXd& a, const Eigen::VectorXd& u0, double epsilon, double delta, bool first,
+                            std::vector<Eigen::MatrixXd>& D) {
+  const int n = static_cast<int>(q.size());
+  Eigen::MatrixXd Uq(n, n), Uv(n, n), Ua(n, n);
+  Eigen::VectorXd qe = q, ve = v, ae = a;
+  for (int c = 0; c < n; ++c) {
+    ae[c] += epsilon;
+    Ua.col(c) = (id(qe, ve, ae) - u0) / epsilon;
+    ae[c] = a[c];
+    ve[c] += epsilon;
+    Uv.col(c) = (id(qe, ve, ae) - u0) / epsilon;
+    ve[c] = v[c];
+    qe[c] += epsilon;
+    Uq.col(c) = (id(qe, ve, ae) - u0) / epsilon;
+    qe[c] = q[c];
+  }
+  D.resize(3);
+  const double i2 = 1.0 / (delta * delta);
+  if (first) {  // v_0 given: a_0 = ((q_1 − q_0)/Δ − v_0)/Δ
+    D[0].setZero(n, n);
+    D[1] = Uq - Ua * i2;
+    D[2] = Ua * i2;
+  } else {
+    D[0] = -Uv / delta + Ua * i2;
+    D[1] = Uq + Uv / delta - 2.0 * Ua * i2;
+    D[2] = Ua * i2;
   }
 }
-
-}  // namespace
 
 InverseDynamicsOptimizer::InverseDynamicsOptimizer(std::shared_ptr<const Scenario> scenario) : scenario_(std::move(scenario)) {
   InstallMujocoErrorHandlers();
@@ -522,13 +516,7 @@ InverseDynamicsOptimizer::~InverseDynamicsOptimizer() = default;
 
 Eigen::VectorXd InverseDynamicsOptimizer::InverseDynamics(const Eigen::VectorXd& q, const Eigen::VectorXd& v,
                                                           const Eigen::VectorXd& a) {
-  const int n = scenario_->dof();
-  mjData& d = *data_;
-  std::copy_n(q.data(), n, d.qpos);
-  std::copy_n(v.data(), n, d.qvel);
-  std::copy_n(a.data(), n, d.qacc);
-  mj_inverse(model_.get(), &d);
-  return Eigen::Map<const Eigen::VectorXd>(d.qfrc_inverse, n);
+  return MujocoInverseDynamics(*model_, *data_, q, v, a);
 }
 
 int InverseDynamicsOptimizer::substeps(const Trajectory& plan) const {
@@ -611,7 +599,7 @@ InverseDynamicsResult InverseDynamicsOptimizer::Optimize(const Trajectory& plan,
     if (app->Initialize() != Ipopt::Solve_Succeeded) throw std::runtime_error("Ipopt failed to initialize");
     status = app->OptimizeTNLP(Ipopt::GetRawPtr(tnlp));
     if (IsValid(app->Statistics())) r.iterations = app->Statistics()->IterationCount();
-    r.ipopt_status = StatusName(status);
+    r.ipopt_status = IpoptStatusName(static_cast<int>(status));
     tnlp->EvaluateAt(tnlp->final_knots(), tnlp->final_torques());
   } else {
     r.ipopt_status = "not run";

@@ -26,6 +26,7 @@
 // Threading: an InverseDynamicsOptimizer owns its mjData; use one per thread. Its Ipopt solves hold
 // the process's one Ipopt lock (core/qp/ipopt_lock.h).
 
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -38,6 +39,17 @@
 #include "core/optimization/trajectory.h"
 
 namespace insat {
+
+/// ID(q, v, a) [N·m], whichever model computes it.
+using InverseDynamicsFunction = std::function<Eigen::VectorXd(const Eigen::VectorXd&, const Eigen::VectorXd&, const Eigen::VectorXd&)>;
+
+/// The transcription's stencil: for u_k = ID(q_k, v_k, a_k) with v_k = (q_k − q_{k−1})/Δ and
+/// a_k = (v_{k+1} − v_k)/Δ (at k = 0, v_0 is given: `first`), D[d] = ∂u_k/∂q_{k−1+d}, d = 0, 1, 2, from
+/// forward differences of `id` in q, v and a (step `epsilon`, 3N evaluations around u0 = ID(q, v, a)).
+/// One place for DirectCollocation's (Δ = the control interval) and InverseDynamicsOptimizer's (Δ = MuJoCo's step).
+void InverseDynamicsStencil(const InverseDynamicsFunction& id, const Eigen::VectorXd& q, const Eigen::VectorXd& v,
+                            const Eigen::VectorXd& a, const Eigen::VectorXd& u0, double epsilon, double delta, bool first,
+                            std::vector<Eigen::MatrixXd>& D);
 
 struct InverseDynamicsOptions {
   double consistency_weight = 1e3;  ///< w: the dynamics' penalty weight (per unit of (ID − ū)/u_lim squared, per second)

@@ -6,10 +6,14 @@
 // fallback on other threads never run MUMPS at once.
 
 #include <mutex>
+#include <string>
 
 namespace insat {
 
 /// The process-wide Ipopt lock.
 std::mutex& IpoptLock();
+
+/// An Ipopt::ApplicationReturnStatus in words ("solve succeeded", "restoration failed", …).
+std::string IpoptStatusName(int status);
 
 }  // namespace insat

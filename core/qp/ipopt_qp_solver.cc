@@ -32,6 +32,23 @@ std::mutex& IpoptLock() {
   return mutex;
 }
 
+std::string IpoptStatusName(int status) {
+  switch (static_cast<Ipopt::ApplicationReturnStatus>(status)) {
+    case Ipopt::Solve_Succeeded: return "solve succeeded";
+    case Ipopt::Solved_To_Acceptable_Level: return "solved to acceptable level";
+    case Ipopt::Infeasible_Problem_Detected: return "infeasible problem detected";
+    case Ipopt::Search_Direction_Becomes_Too_Small: return "search direction too small";
+    case Ipopt::Diverging_Iterates: return "diverging iterates";
+    case Ipopt::User_Requested_Stop: return "stopped (time limit or cancel)";
+    case Ipopt::Feasible_Point_Found: return "feasible point found";
+    case Ipopt::Maximum_Iterations_Exceeded: return "maximum iterations exceeded";
+    case Ipopt::Restoration_Failed: return "restoration failed";
+    case Ipopt::Error_In_Step_Computation: return "error in step computation";
+    case Ipopt::Maximum_CpuTime_Exceeded: return "maximum CPU time exceeded";
+    default: return fmt::format("Ipopt status {}", status);
+  }
+}
+
 namespace {
 
 // The QP as an Ipopt TNLP. Indices are 0-based (C style).
