@@ -3,7 +3,7 @@
 // after MuJoCo MPC's direct optimizer and Drake's IDTO; the paper's O stays SCvx). The joint positions
 // at every MuJoCo step are the decision variables, with one torque per control interval (the plan's
 // zero-order hold):
-//   min  Σ_k dt ‖ū_k / u_lim‖²  +  w Σ_s h ‖(ID(q_s, v_s, a_s) − ū_k(s)) / u_lim‖²
+//   min  Σ_k dt ‖ū_k / u_lim‖²  +  w Σ_s h ‖(ID(q_s, v_s, a_s) − ū_k(s)) / u_lim‖²   (Eq. 8's effort; Eq. 8b as a penalty)
 //   v_s = (q_s − q_{s−1}) / h,  a_s = (v_{s+1} − v_s) / h     (MuJoCo's Euler step exactly, h its timestep)
 //   ID = mj_inverse with the scenario's own soft contacts: the contact forces follow from the motion,
 //        so bracing is lower inverse-dynamics torque; no virtual forces, no rollout (shooting's
@@ -11,12 +11,15 @@
 //   s.t. |ū_k| ≤ torque_fraction·u_lim (box), the joint range and |q_s − q_s⁰| ≤ tube (the plan it
 //        starts from), |v_s| ≤ velocity_fraction·q̇_lim at every step, the mean q̈ over
 //        acceleration_window control intervals ≤ acceleration_fraction·q̈_lim (linear rows),
-//        q_0 = x^S, and the plan's last hold intervals fixed where the plan settles.
+//        q_0 = x^S, and the plan's last hold intervals fixed where the plan settles (Eq. 8c's limits).
 // The second term is the dynamics as a weighted penalty, so the problem is a nonlinear least squares
 // and Gauss–Newton is its Hessian. Gradients: ∂ID/∂(q, v, a) by forward differences of mj_inverse.
 // Why the fine grid: on the control grid (20 ms) mj_inverse misses a plan's own torques by up to 75×
 // a limit (MuJoCo's contacts are stiff in the normal acceleration); on the timestep grid it reproduces
 // them to 0.05 % of a limit on average (insat-scvx-probe --inverse-dynamics-check; docs/BENCHMARKS.md).
+// Why it is not in the planner: MuJoCo's contact force jumps where a contact appears, so the objective is
+// discontinuous (at 1e-11 rad); smoothed (contact_smoothing), its forces at shallow penetration are not
+// the scenario's, where these plans rest (docs/BENCHMARKS.md, "Twenty-sixth session").
 // The optimized trajectory is a reference, not a plan: the caller gives it a law and validates it.
 //
 // Diagnostics: INSAT_IPOPT_PRINT (Ipopt's print level), INSAT_ID_GRADIENT_CHECK (the gradient against

@@ -405,6 +405,8 @@ int Probe(int argc, char** argv) {
                  "before the onset of its last contact phase, where the plan ends in contact)")->capture_default_str();
   int id_restore = 0;
   app.add_option("--id-restore-iterations", id_restore, "with --inverse-dynamics: a second pass of this many iterations in the scenario's own contacts")->capture_default_str();
+  app.add_option("--id-motion-fraction", id_options.acceleration_fraction,
+                 "with --inverse-dynamics: the fraction of the velocity and acceleration limits its rows allow")->capture_default_str();
   app.add_option("--id-window", id_options.acceleration_window, "with --inverse-dynamics: the q̈ rows' window [control intervals]")->capture_default_str();
   std::string id_check_file;
   app.add_option("--inverse-dynamics-check", id_check_file,
@@ -633,6 +635,7 @@ int Probe(int argc, char** argv) {
     Trajectory start_plan = before;
     if (id_tube > 0) {
       id_options.tube = id_tube;
+      id_options.velocity_fraction = id_options.acceleration_fraction;
       int tail = id_tail > 0 ? id_tail : hold;
       std::vector<bool> touching;  // plan.json's "contact": the surfaces each interval touches
       for (const auto& surfaces : plan.at("contact")) touching.push_back(!surfaces.empty());
