@@ -93,9 +93,7 @@ class InverseDynamicsTnlp final : public Ipopt::TNLP {
       for (int j = 0; j < n_; ++j) {
         x_l[U(k) + j] = -opt_.torque_fraction * lim_.torque[j];
         x_u[U(k) + j] = opt_.torque_fraction * lim_.torque[j];
-        if (frozen_interval_[k]) {
-          x_l[U(k) + j] = x_u[U(k) + j] = std::clamp(plan_u_[k][j], x_l[U(k) + j], x_u[U(k) + j]);
-        }
+        if (frozen_interval_[k]) x_l[U(k) + j] = x_u[U(k) + j] = plan_u_[k][j];  // the plan's, as validated
       }
     }
     for (int r = 0; r < m; ++r) g_l[r] = row_lo_[r], g_u[r] = row_hi_[r];
@@ -111,7 +109,8 @@ class InverseDynamicsTnlp final : public Ipopt::TNLP {
     }
     for (int k = 0; k < T_; ++k) {
       for (int j = 0; j < n_; ++j) {
-        x[U(k) + j] = std::clamp(u_[k][j], -opt_.torque_fraction * lim_.torque[j], opt_.torque_fraction * lim_.torque[j]);
+        const double bound = opt_.torque_fraction * lim_.torque[j];
+        x[U(k) + j] = frozen_interval_[k] ? plan_u_[k][j] : std::clamp(u_[k][j], -bound, bound);
       }
     }
     return true;

@@ -71,10 +71,10 @@ struct InverseDynamicsOptions {
   /// start at zero force.
   double contact_smoothing = 0.0;
   /// Steps where the (smoothed) inverse dynamics misses the plan's own torques by more than this
-  /// fraction of a limit at the start — where the smoothing changes the contact forces, at contact
-  /// onsets — are frozen with freeze_window steps on each side: their positions and their intervals'
-  /// torques stay the plan's (which the scenario's contacts validated), their dynamics terms are
-  /// dropped. 0: none frozen.
+  /// fraction of a limit at the start — where the smoothing changes the contact forces: at onsets and
+  /// in shallow contact, about 40 % of the Gen3 plans' steps at 0.05 — are frozen with freeze_window
+  /// steps on each side: their positions and their intervals' torques stay the plan's (which the
+  /// scenario's contacts validated), their dynamics terms are dropped. 0: none frozen.
   double freeze_mismatch = 0.0;
   int freeze_window = 10;
   void Validate() const;

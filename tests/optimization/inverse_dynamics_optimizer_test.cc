@@ -97,6 +97,27 @@ TEST_CASE("the inverse-dynamics optimizer lowers the effort of a plan and keeps 
   CHECK(r.q.back() == q0.back());
 }
 
+TEST_CASE("with its contacts smoothed, the steps whose torques the inverse dynamics misses stay the plan's", "[inverse-dynamics]") {
+  auto scenario = Load("two_link_table");
+  InverseDynamicsOptimizer dut(scenario);
+  const Trajectory plan = PressOntoTable(scenario, 80);
+  InverseDynamicsOptions options;
+  options.max_iterations = 5;
+  options.contact_smoothing = 0.01;  // the landing's forces differ from the scenario's
+  options.freeze_mismatch = 0.05;
+  options.freeze_window = 3;
+  const InverseDynamicsResult r = dut.Optimize(plan, 10, options);
+  INFO(r.ipopt_status << ": " << r.frozen_steps << " steps frozen");
+  CHECK(r.frozen_steps > 0);
+  CHECK(r.frozen_steps < 70 * 10);
+  // A frozen interval keeps the plan's torque; the steps before the table is touched are free.
+  int kept = 0;
+  for (size_t k = 0; k < plan.u.size(); ++k) kept += r.reference.u[k] == plan.u[k];
+  CHECK(kept >= r.frozen_steps / 10);
+  options.freeze_mismatch = 0.0;
+  CHECK(dut.Optimize(plan, 10, options).frozen_steps == 0);
+}
+
 TEST_CASE("the inverse-dynamics optimizer refuses bad options and plans", "[inverse-dynamics]") {
   auto scenario = Load("two_link_table");
   InverseDynamicsOptimizer dut(scenario);
