@@ -13,8 +13,8 @@
 #include <IpTNLP.hpp>
 #include <fmt/format.h>
 
-#include "core/optimization/inverse_dynamics_optimizer.h"
 #include "core/dynamics/static_torque.h"
+#include "core/optimization/inverse_dynamics_optimizer.h"
 #include "core/qp/ipopt_lock.h"
 
 namespace insat {

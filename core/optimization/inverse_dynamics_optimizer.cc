@@ -237,32 +237,31 @@ class InverseDynamicsTnlp final : public Ipopt::TNLP {
     std::vector<double> z(nvar), g(nvar), d(nvar), zp(nvar);
     for (int s = 1; s <= F_; ++s) std::copy_n(knots_[s].data(), n_, z.data() + Q(s));
     for (int k = 0; k < T_; ++k) std::copy_n(u_[k].data(), n_, z.data() + U(k));
-    unsigned state = 12345;
+    unsigned state = 12345;  // a fixed pseudo-random direction: 1 mrad per position, 1 N·m per torque
     for (int i = 0; i < nvar; ++i) {
       state = state * 1103515245u + 12345u;
-      d[i] = ((state >> 16) % 2001) / 1000.0 - 1.0;
-      if (i >= F_ * n_) d[i] *= 1.0;  // torques [N·m]
-      else d[i] *= 1e-3;              // positions [rad]
+      d[i] = (((state >> 16) % 2001) / 1000.0 - 1.0) * (i < F_ * n_ ? 1e-3 : 1.0);
     }
     eval_grad_f(nvar, z.data(), true, g.data());
     double gd = 0.0;
     for (int i = 0; i < nvar; ++i) gd += g[i] * d[i];
+    auto f_at = [&](double step) {
+      for (int i = 0; i < nvar; ++i) zp[i] = z[i] + step * d[i];
+      double f = 0.0;
+      eval_f(nvar, zp.data(), true, f);
+      return f;
+    };
     for (double eps : {1e-2, 1e-4, 1e-6, 1e-8}) {
-      double fp = 0, fm = 0;
-      for (int i = 0; i < nvar; ++i) zp[i] = z[i] + eps * d[i];
-      eval_f(nvar, zp.data(), true, fp);
-      for (int i = 0; i < nvar; ++i) zp[i] = z[i] - eps * d[i];
-      eval_f(nvar, zp.data(), true, fm);
+      const double fm = f_at(-eps);
       const std::vector<Eigen::VectorXd> id_minus = id_;
-      for (int i = 0; i < nvar; ++i) zp[i] = z[i] + eps * d[i];
-      eval_f(nvar, zp.data(), true, fp);
-      std::vector<std::pair<double, int>> jumps;
+      const double fp = f_at(eps);
+      std::vector<std::pair<double, int>> jumps;  // per step: |ID(+) − ID(−)|/u_lim / 2ε
       for (int t = 0; t < N_; ++t) jumps.emplace_back((id_[t] - id_minus[t]).cwiseQuotient(lim_.torque).cwiseAbs().maxCoeff() / (2 * eps), t);
       std::sort(jumps.rbegin(), jumps.rend());
       fmt::print(stderr, "[id] gradient check: eps {:g}: (f+ - f-)/2eps {:.6g}, grad.d {:.6g}; |dID|/u_lim/eps largest {:.3g} at {}, {:.3g} at {}, {:.3g} at {}, median {:.3g}\n", eps,
                  (fp - fm) / (2 * eps), gd, jumps[0].first, jumps[0].second, jumps[1].first, jumps[1].second, jumps[2].first, jumps[2].second, jumps[N_ / 2].first);
     }
-    eval_f(nvar, z.data(), true, gd);
+    f_at(0.0);  // back at z
   }
 
   const std::vector<Eigen::VectorXd>& final_knots() const { return best_q_; }
@@ -527,18 +526,21 @@ int InverseDynamicsOptimizer::substeps(const Trajectory& plan) const {
   return S;
 }
 
-std::vector<Eigen::VectorXd> InverseDynamicsOptimizer::ReplayPositions(const Trajectory& plan) const {
+std::vector<Eigen::VectorXd> InverseDynamicsOptimizer::ReplayPositions(const Trajectory& plan,
+                                                                      std::vector<Eigen::VectorXd>* velocities) const {
   const mjModel& m = scenario_->model();
   const int n = scenario_->dof(), S = substeps(plan);
   MjDataPtr d = MakeData(m);
   std::copy_n(scenario_->start().q.data(), n, d->qpos);
   std::copy_n(scenario_->start().qd.data(), n, d->qvel);
   std::vector<Eigen::VectorXd> q{scenario_->start().q};
+  if (velocities != nullptr) *velocities = {scenario_->start().qd};
   for (const Eigen::VectorXd& u : plan.u) {
     std::copy_n(u.data(), n, d->ctrl);
     for (int s = 0; s < S; ++s) {
       mj_step(&m, d.get());
       q.emplace_back(Eigen::Map<const Eigen::VectorXd>(d->qpos, n));
+      if (velocities != nullptr) velocities->emplace_back(Eigen::Map<const Eigen::VectorXd>(d->qvel, n));
     }
   }
   return q;

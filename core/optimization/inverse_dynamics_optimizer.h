@@ -109,8 +109,9 @@ class InverseDynamicsOptimizer {
 
   /// ID(q, v, a) [N·m] with the scenario's soft contacts (mj_inverse), smoothed as the last Optimize's options say.
   Eigen::VectorXd InverseDynamics(const Eigen::VectorXd& q, const Eigen::VectorXd& v, const Eigen::VectorXd& a);
-  /// The plan's torques replayed open loop from the start: N + 1 positions on the timestep grid.
-  std::vector<Eigen::VectorXd> ReplayPositions(const Trajectory& plan) const;
+  /// The plan's torques replayed open loop from the start: N + 1 positions on the timestep grid (and,
+  /// if asked, MuJoCo's velocities there).
+  std::vector<Eigen::VectorXd> ReplayPositions(const Trajectory& plan, std::vector<Eigen::VectorXd>* velocities = nullptr) const;
   int substeps(const Trajectory& plan) const;
   const Scenario& scenario() const { return *scenario_; }
 

@@ -192,7 +192,7 @@ QpSolution IpoptQpSolver::DoSolve(const ConvexQp& qp, const Eigen::VectorXd* ini
     default:
       s.status = QpStatus::kNumericalError;
   }
-  s.message = fmt::format("Ipopt status {} after {} iterations", static_cast<int>(status), iterations);
+  s.message = fmt::format("Ipopt: {} after {} iterations", IpoptStatusName(static_cast<int>(status)), iterations);
   return s;
 }
 

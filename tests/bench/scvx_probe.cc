@@ -174,6 +174,19 @@ void WriteReplacedPlan(const Scenario& scenario, const nlohmann::json& plan, con
   fmt::print("wrote {}\n", path);
 }
 
+// How many of a plan's last intervals are its final approach and set-down: from 0.2 s before the onset
+// of its last contact phase (plan.json's "contact") where it ends in contact, else its goal hold.
+int FinalApproachIntervals(const nlohmann::json& plan, const Trajectory& trajectory, int hold) {
+  std::vector<bool> touching;
+  for (const auto& surfaces : plan.at("contact")) touching.push_back(!surfaces.empty());
+  const int T = trajectory.intervals();
+  if (static_cast<int>(touching.size()) != T || !touching.back()) return hold;
+  int onset = T - 1;
+  while (onset > 0 && touching[onset - 1]) --onset;
+  const int before = static_cast<int>(std::lround(0.2 / trajectory.dt));
+  return std::max(hold, T - std::max(1, onset - before));
+}
+
 // The inverse-dynamics optimizer on the timestep grid from a plan: the plan with its states and torques
 // replaced by the optimized reference's (its law kept).
 Trajectory InverseDynamicsOptimized(const std::shared_ptr<const Scenario>& scenario, const Trajectory& plan, int hold,
@@ -201,24 +214,13 @@ Trajectory InverseDynamicsOptimized(const std::shared_ptr<const Scenario>& scena
 // replayed open loop in plain MuJoCo, substep by substep, and ID(q, v, a) (InverseDynamicsOptimizer::InverseDynamics)
 // evaluated on its positions with the transcription's differences, once on MuJoCo's timestep grid (v_s =
 // (q_s − q_{s−1})/h, a_s = (v_{s+1} − v_s)/h: its Euler step exactly) and once on the control grid.
-void InverseDynamicsCheck(const std::shared_ptr<const Scenario>& scenario, const Trajectory& plan, int substeps) {
+void InverseDynamicsCheck(const std::shared_ptr<const Scenario>& scenario, const Trajectory& plan) {
   const mjModel& m = scenario->model();
-  const int n = scenario->dof();
   const JointLimits& lim = scenario->limits();
-  MjDataPtr d = MakeData(m);
-  std::copy_n(scenario->start().q.data(), n, d->qpos);
-  std::copy_n(scenario->start().qd.data(), n, d->qvel);
-  mj_forward(&m, d.get());
-  std::vector<Eigen::VectorXd> q{scenario->start().q}, v{scenario->start().qd};
-  for (const Eigen::VectorXd& u : plan.u) {
-    std::copy_n(u.data(), n, d->ctrl);
-    for (int s = 0; s < substeps; ++s) {
-      mj_step(&m, d.get());
-      q.emplace_back(Eigen::Map<const Eigen::VectorXd>(d->qpos, n));
-      v.emplace_back(Eigen::Map<const Eigen::VectorXd>(d->qvel, n));
-    }
-  }
   InverseDynamicsOptimizer contact(scenario);
+  const int substeps = contact.substeps(plan);
+  std::vector<Eigen::VectorXd> v;
+  const std::vector<Eigen::VectorXd> q = contact.ReplayPositions(plan, &v);
   const double h = m.opt.timestep;
   for (const int stride : {1, substeps}) {
     const double dt = h * stride;
@@ -405,7 +407,8 @@ int Probe(int argc, char** argv) {
                  "before the onset of its last contact phase, where the plan ends in contact)")->capture_default_str();
   int id_restore = 0;
   app.add_option("--id-restore-iterations", id_restore, "with --inverse-dynamics: a second pass of this many iterations in the scenario's own contacts")->capture_default_str();
-  app.add_option("--id-motion-fraction", id_options.acceleration_fraction,
+  double id_motion_fraction = id_options.velocity_fraction;
+  app.add_option("--id-motion-fraction", id_motion_fraction,
                  "with --inverse-dynamics: the fraction of the velocity and acceleration limits its rows allow")->capture_default_str();
   app.add_option("--id-window", id_options.acceleration_window, "with --inverse-dynamics: the q̈ rows' window [control intervals]")->capture_default_str();
   std::string id_check_file;
@@ -596,8 +599,7 @@ int Probe(int argc, char** argv) {
   }
   if (!id_check_file.empty()) {
     std::ifstream in(id_check_file);
-    const Trajectory plan = ReadTrajectoryJson(nlohmann::json::parse(in), scenario->dof());
-    InverseDynamicsCheck(scenario, plan, static_cast<int>(std::lround(plan.dt / scenario->model().opt.timestep)));
+    InverseDynamicsCheck(scenario, ReadTrajectoryJson(nlohmann::json::parse(in), scenario->dof()));
     return 0;
   }
   if (!closed_loop_file.empty()) {
@@ -635,15 +637,8 @@ int Probe(int argc, char** argv) {
     Trajectory start_plan = before;
     if (id_tube > 0) {
       id_options.tube = id_tube;
-      id_options.velocity_fraction = id_options.acceleration_fraction;
-      int tail = id_tail > 0 ? id_tail : hold;
-      std::vector<bool> touching;  // plan.json's "contact": the surfaces each interval touches
-      for (const auto& surfaces : plan.at("contact")) touching.push_back(!surfaces.empty());
-      if (id_tail < 0 && static_cast<int>(touching.size()) == before.intervals() && touching.back()) {  // the final approach and set-down
-        int onset = before.intervals() - 1;
-        while (onset > 0 && touching[onset - 1]) --onset;
-        tail = std::max(hold, before.intervals() - std::max(1, onset - 10));
-      }
+      id_options.velocity_fraction = id_options.acceleration_fraction = id_motion_fraction;
+      const int tail = id_tail > 0 ? id_tail : id_tail < 0 ? FinalApproachIntervals(plan, before, hold) : hold;
       fmt::print("inverse-dynamics optimizer: the last {} intervals kept\n", tail);
       start_plan = InverseDynamicsOptimized(scenario, before, tail, id_options, id_restore);
     }

@@ -6,6 +6,8 @@
 #include <catch2/catch.hpp>
 
 #include "core/dynamics/contact_dynamics.h"
+#include "core/dynamics/mujoco_support.h"
+#include "core/dynamics/static_torque.h"
 #include "test_paths.h"
 
 using namespace insat;
@@ -67,7 +69,18 @@ TEST_CASE("inverse dynamics on MuJoCo's timestep grid gives back the torques of 
   // ID(q_s, v_s, a_s) with MuJoCo's own contacts reproduces the applied torques (MuJoCo's forward
   // solver converges to its tolerance, hence not to the bit), though the box lands and rests on the table.
   CHECK(r.consistency_before < 0.02);
-  CHECK(r.effort_before == Approx(r.effort_after));
+  // …and the table carries load: without its contacts the same motion needs other torques.
+  MjModelPtr free_space = CopyModel(scenario->model());
+  free_space->opt.disableflags |= mjDSBL_CONTACT;
+  MjDataPtr data = MakeData(*free_space);
+  double free_space_miss = 0.0;
+  const double h = scenario->model().opt.timestep;
+  for (size_t s = 1; s + 1 < q.size(); ++s) {
+    const Eigen::VectorXd v = (q[s] - q[s - 1]) / h, a = ((q[s + 1] - q[s]) / h - v) / h;
+    const Eigen::VectorXd id = MujocoInverseDynamics(*free_space, *data, q[s], v, a);
+    free_space_miss = std::max(free_space_miss, (id - plan.u[s / 10]).cwiseQuotient(scenario->limits().torque).cwiseAbs().maxCoeff());
+  }
+  CHECK(free_space_miss > 0.5);
   CHECK(r.reference.u == plan.u);
   CHECK(r.reference.x.front().head(2) == scenario->start().q);
   CHECK(r.reference.x[40].head(2) == q[400]);
