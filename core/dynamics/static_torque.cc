@@ -83,9 +83,18 @@ BracingTorqueCheck CheckBracingTorque(const Scenario& scenario, mjData& data, co
   return check;
 }
 
+double KineticFrictionFraction(double slip_speed, double slip_regularization) {
+  if (slip_regularization <= 0.0) return slip_speed > kStickingSpeed ? 1.0 : 0.0;  // Coulomb's switch
+  return slip_speed / std::hypot(slip_speed, slip_regularization);
+}
+
 BracingTorqueCheck BraceRequiredTorque(const Scenario& scenario, mjData& data, const Eigen::VectorXd& q,
                                        const Eigen::VectorXd& required, const BracingOptions& options,
-                                       ConvexQpSolver* solver, const Eigen::VectorXd* qd, double sliding_speed) {
+                                       ConvexQpSolver* solver, const Eigen::VectorXd* qd) {
+  if (!(options.slip_regularization >= 0.0 && std::isfinite(options.slip_regularization))) {
+    throw std::invalid_argument(fmt::format("BracingOptions: slip_regularization must be finite and >= 0 m/s (got {})",
+                                            options.slip_regularization));
+  }
   if (options.pyramid_edges < 4 || options.pyramid_edges % 2 != 0) {
     throw std::invalid_argument("BracingOptions: pyramid_edges must be even and >= 4");
   }
@@ -115,22 +124,29 @@ BracingTorqueCheck BraceRequiredTorque(const Scenario& scenario, mjData& data, c
     const Eigen::Vector3d t1(c.frame[3], c.frame[4], c.frame[5]), t2(c.frame[6], c.frame[7], c.frame[8]);
     const double mu = options.friction_scale * c.friction[0];
     const ContactPointJacobian J = ContactJacobian(m, data, c, robot, jacp);
+    // The cone's axis and half-width: sticking, the friction cone about the normal; sliding at speed s,
+    // the kinetic fraction φ of Coulomb's μ·f_n against the slip and a cone of the rest about it.
+    Eigen::Vector3d axis = normal;
+    double half_width = mu;
     if (qd != nullptr) {
       const Eigen::Vector3d v = J.leftCols(n) * *qd;  // the robot's contact point velocity
       const Eigen::Vector3d slip = v - v.dot(normal) * normal;
-      if (slip.norm() > sliding_speed) {
-        // Sliding: Coulomb friction μ·f_n against the slip, the only force the contact can give.
-        const Eigen::Vector3d edge = normal - c.friction[0] * slip.normalized();
-        Eigen::MatrixXd kinetic = Eigen::MatrixXd::Zero(n, K);
-        kinetic.col(0) = J.leftCols(n).transpose() * edge;
-        edge_forces.push_back(std::move(kinetic));  // the other K − 1 columns carry no force
-        continue;
+      const double phi = KineticFrictionFraction(slip.norm(), options.slip_regularization);
+      if (phi > 0.0) {
+        axis = normal - phi * c.friction[0] * slip.normalized();
+        half_width = (1.0 - phi) * mu;
       }
+    }
+    if (half_width == 0.0) {  // sliding under Coulomb's switch: μ·f_n against the slip, the only force
+      Eigen::MatrixXd kinetic = Eigen::MatrixXd::Zero(n, K);
+      kinetic.col(0) = J.leftCols(n).transpose() * axis;
+      edge_forces.push_back(std::move(kinetic));  // the other K − 1 columns carry no force
+      continue;
     }
     Eigen::MatrixXd edges(n, K);
     for (int k = 0; k < K; ++k) {
       const double angle = 2.0 * M_PI * k / K;
-      const Eigen::Vector3d edge = normal + mu * (std::cos(angle) * t1 + std::sin(angle) * t2);
+      const Eigen::Vector3d edge = axis + half_width * (std::cos(angle) * t1 + std::sin(angle) * t2);
       edges.col(k) = J.transpose() * edge;  // generalized force of a unit edge force on the robot
     }
     edge_forces.push_back(std::move(edges));

@@ -45,7 +45,20 @@ struct BracingOptions {
   double friction_scale = 1.0;    ///< cone half-width μ·scale: < 1 keeps a margin from slipping
   double force_weight = 5e-9;     ///< w_f [1/N²] on the squared edge forces (default: a 1e-8 regularizing Hessian): larger lets the contacts carry
                                   ///< only what the torques cannot (a feed-forward for motion, not a check)
+  /// [m/s] s₀ of the regularized Coulomb friction BraceRequiredTorque gives a sliding contact (with a
+  /// joint velocity): at slip speed s its friction is kinetic by the fraction φ = s/√(s² + s₀²) and
+  /// static (a cone) by the rest, so the force goes over from sticking to sliding continuously as a
+  /// motion starts from rest (MuJoCo's friction is regularized too: a contact creeps under a force
+  /// below μ·f_n). 0 (the default): Coulomb's switch, kinetic above kStickingSpeed. Under the switch
+  /// a braced feed-forward starting from rest steps by up to 0.6 of a limit in one control interval
+  /// where its contact points pass 1 mm/s; the planner regularizes its seeds under a torque-step
+  /// bound (InsatOptions::Resolved; docs/BENCHMARKS.md, "Twenty-seventh session").
+  double slip_regularization = 0.0;
 };
+
+/// [m/s] Under Coulomb's switch (BracingOptions::slip_regularization 0) a contact point slower than
+/// this sticks.
+inline constexpr double kStickingSpeed = 1e-3;
 
 /// The bracing (contact-supported) static torque check of paper Sec. V-A: the minimum-effort joint
 /// torques u = G(q) − J_cᵀ f with contact forces f inside the (linearized) friction cones of the
@@ -69,12 +82,16 @@ BracingTorqueCheck CheckBracingTorque(const Scenario& scenario, mjData& data, co
 /// u = τ_req − J_cᵀ f, minimum effort, f in the friction cones. With τ_req = G(q) this is the
 /// bracing check; with inverse-dynamics torques M q̈ + C q̇ + G it is a contact-aware feed-forward.
 /// `free_space` is left empty. With a joint velocity `qd` (a reference's), a contact whose point
-/// slides tangentially faster than `sliding_speed` gets kinetic friction instead of a cone: the one
-/// force direction n − μ·v̂_t (full μ, opposing the slip), so that the feed-forward pays for the
-/// friction a sliding motion meets instead of counting on friction that helps it.
+/// slides tangentially at speed s > 0 gets the regularized Coulomb friction of
+/// BracingOptions::slip_regularization: a cone of half-width μ·(1 − φ) around the direction
+/// n − μ·φ·v̂_t (φ of full μ opposing the slip), so that the feed-forward pays for the friction a
+/// sliding motion meets instead of counting on friction that helps it, and does so continuously in s.
 BracingTorqueCheck BraceRequiredTorque(const Scenario& scenario, mjData& data, const Eigen::VectorXd& q,
                                        const Eigen::VectorXd& required, const BracingOptions& options = {},
-                                       ConvexQpSolver* solver = nullptr, const Eigen::VectorXd* qd = nullptr,
-                                       double sliding_speed = 1e-3);
+                                       ConvexQpSolver* solver = nullptr, const Eigen::VectorXd* qd = nullptr);
+
+/// The kinetic fraction φ = s/√(s² + s₀²) of the regularized Coulomb friction at slip speed s
+/// (BracingOptions::slip_regularization s₀; s₀ = 0: Coulomb's switch, 1 above kStickingSpeed, else 0).
+double KineticFrictionFraction(double slip_speed, double slip_regularization);
 
 }  // namespace insat

@@ -221,6 +221,7 @@ ScvxOptimizer::Seed ScvxOptimizer::ColdSeed(const State& from, const SegmentTarg
       BracingOptions bracing;
       bracing.friction_scale = options_.seed_friction_scale;
       bracing.force_weight = options_.seed_force_weight;
+      bracing.slip_regularization = options_.seed_slip_regularization;
       const BracingTorqueCheck braced = BraceRequiredTorque(scenario(), d, q, seed.u[i], bracing, nullptr,
                                                               options_.seed_kinetic_friction ? &qd : nullptr);
       if (braced.contacts > 0 && braced.message.empty()) seed.u[i] = braced.torque;

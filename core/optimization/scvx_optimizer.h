@@ -37,6 +37,7 @@
 #include <memory>
 
 #include "core/dynamics/contact_dynamics.h"
+#include "core/dynamics/static_torque.h"
 #include "core/qp/convex_qp.h"
 #include "core/dynamics/linearization.h"
 #include "core/optimization/trajectory_optimizer.h"
@@ -133,11 +134,19 @@ struct ScvxOptions {
   /// ... and where the reference slides a contact point, kinetic friction against the slip instead of
   /// a cone (BraceRequiredTorque with q̇_ref): the feed-forward pays for the friction it meets.
   bool seed_kinetic_friction = true;
+  /// ... regularized: kinetic by the fraction s/√(s² + s₀²) at slip speed s, so that a seed starting
+  /// from rest goes over from sticking to sliding continuously (BracingOptions::slip_regularization s₀
+  /// [m/s]; 0, the default: Coulomb's switch). The planner's under a torque-step bound: 3 mm/s
+  /// (InsatOptions::Resolved): the switch steps a seed from rest by up to 0.6 of a limit in one
+  /// interval, which the slew-limited tracking cannot follow (3 of gen3_shelf_to_table's 14 first edges
+  /// validate under the bound with the switch, 9 regularized; docs/BENCHMARKS.md, "Twenty-seventh session").
+  double seed_slip_regularization = BracingOptions{}.slip_regularization;
   /// [s] the cold seed's feed-forward averaged over this long (a centred moving average; 0: none). The
   /// bracing QP's per-interval solutions jump between the contacts that can carry the load; under a
-  /// torque-step bound the slew-limited tracking cannot follow the jumps and lags (every first edge
-  /// of gen3_shelf_to_table fails then; 4 of 14 validate with 0.1 s, as without the bound). The
-  /// planner's is InsatOptions::seed_smoothing.
+  /// torque-step bound the slew-limited tracking cannot follow the jumps and lags (with Coulomb's
+  /// switch in the seed every first edge of gen3_shelf_to_table failed so; 4 of 14 validated with
+  /// 0.1 s; the largest jump was the switch itself: seed_slip_regularization). The planner's is
+  /// InsatOptions::seed_smoothing.
   double seed_smoothing = 0.0;
 
   /// SCvx's own rollouts and linearizations (not the validation, which is plain MuJoCo) on a model whose

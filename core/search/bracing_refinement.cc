@@ -80,6 +80,7 @@ BracingRefinementResult RefineBracing(ContactDynamics& dynamics, const Trajector
   bracing.friction_scale = options.friction_scale;
   bracing.force_weight = options.force_weight;
   bracing.touch_distance = options.touch_distance;
+  bracing.slip_regularization = options.slip_regularization;
   std::vector<Eigen::VectorXd> u_brace(static_cast<size_t>(T));
   std::vector<char> braceable(static_cast<size_t>(T), 0);
   for (int i = 0; i < T; ++i) {

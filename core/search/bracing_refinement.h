@@ -30,6 +30,7 @@
 #include <vector>
 
 #include "core/dynamics/contact_dynamics.h"
+#include "core/dynamics/static_torque.h"
 #include "core/optimization/stop_condition.h"
 #include "core/optimization/trajectory.h"
 #include "core/optimization/trajectory_validator.h"
@@ -41,6 +42,7 @@ struct BracingRefinementOptions {
   double friction_scale = 0.5;   ///< BracingOptions::friction_scale (a margin from slipping in static contacts)
   double force_weight = 5e-9;    ///< BracingOptions::force_weight (contacts carry what lowers the effort)
   bool kinetic_friction = true;  ///< sliding contacts give kinetic friction against the slip only
+  double slip_regularization = BracingOptions{}.slip_regularization;  ///< [m/s] ... regularized (BracingOptions)
   double touch_distance = 0.002;  ///< BracingOptions::touch_distance: contacts this close [m] may carry load
   int passes = 3;                 ///< passes over the phases (each moves a kept phase on towards u_brace)
   double ramp_duration = 0.1;     ///< [s] the braced torques ramp in after a touch-down and out before a lift-off

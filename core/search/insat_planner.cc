@@ -106,9 +106,16 @@ InsatOptions InsatOptions::Resolved() const {
   // its realized torques, the refined plan's feed-forward, then step by a fraction of b instead of
   // being clamped at it (docs/BENCHMARKS.md, "Fifteenth session"). Unbounded: the memoryless law.
   // (The cold seeds' seed_smoothing is not derived from the bound: see InsatOptions::seed_smoothing.)
+  // And the cold seeds' braced feed-forward meets regularized Coulomb friction (s₀ = 3 mm/s): under
+  // Coulomb's switch it steps by up to 0.6 of a limit where a motion from rest starts to slide, which
+  // the slew-limited tracking cannot follow (every first edge of gen3_shelf_to_table failed so;
+  // docs/BENCHMARKS.md, "Twenty-seventh session").
   if (o.torque_step_limit > 0.0) {
     if (o.refinement.step_weight == 0.0) o.refinement.step_weight = std::pow(2.0 / o.torque_step_limit, 2);
     if (o.refinement.brace_smoothing == 0.0) o.refinement.brace_smoothing = o.refinement.ramp_duration;
+    for (ScvxOptions* s : {&o.segment, &o.whole}) {
+      if (s->seed_slip_regularization == 0.0) s->seed_slip_regularization = kSeedSlipRegularizationUnderStepBound;
+    }
   }
   return o;
 }

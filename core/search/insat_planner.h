@@ -188,6 +188,9 @@ struct InsatOptions {
   /// 0: none, the default: it restores gen3_shelf_to_table's first edges under a torque-step bound but
   /// moves gen3_cabinets' search off its braced plan, docs/BENCHMARKS.md "Under the torque-step bound").
   double seed_smoothing = 0.0;
+  /// [m/s] ScvxOptions::seed_slip_regularization of O and O_w under a torque-step bound (Resolved(); 0,
+  /// Coulomb's switch, without one: the default plans are made so).
+  static constexpr double kSeedSlipRegularizationUnderStepBound = 0.003;
   /// The plan found is replayed in closed loop under these perturbations (core/plan/robustness.h) with its
   /// feedback law: TV-LQR along the plan (free-space linearization, the segment optimizer's tracking
   /// scales), or where that fails, the optimizer's own tracking gains. A plan that fails every

@@ -291,6 +291,10 @@ int Probe(int argc, char** argv) {
   double seed_frequency = -1.0, seed_friction = -1.0;
   app.add_option("--seed-frequency", seed_frequency, "ScvxOptions::seed_tracking_frequency (default: the option's)");
   app.add_option("--seed-friction-scale", seed_friction, "ScvxOptions::seed_friction_scale (default: the option's)");
+  double slip_regularization = -1.0;
+  app.add_option("--slip-regularization", slip_regularization,
+                 "ScvxOptions::seed_slip_regularization and BracingRefinementOptions::slip_regularization [m/s], s0 of the "
+                 "regularized Coulomb friction of the braced feed-forward (default 0: Coulomb's switch; the planner's under a torque-step bound: 0.003)");
   double tracking_scale = -1.0;
   app.add_option("--tracking-scale", tracking_scale,
                  "ScvxOptions::tracking_position_scale [rad]; the velocity scale is 10x (default: the options')");
@@ -667,6 +671,7 @@ int Probe(int argc, char** argv) {
   if (state_trust_velocity >= 0) options.state_trust_velocity = state_trust_velocity;
   if (seed_frequency > 0) options.seed_tracking_frequency = seed_frequency;
   if (seed_friction > 0) options.seed_friction_scale = seed_friction;
+  if (slip_regularization >= 0) options.seed_slip_regularization = slip_regularization;
   if (tracking_scale > 0) {
     options.tracking_position_scale = tracking_scale;
     options.tracking_velocity_scale = 10.0 * tracking_scale;
@@ -782,6 +787,7 @@ int Probe(int argc, char** argv) {
     if (refine_step_weight >= 0) ro.step_weight = refine_step_weight;
     if (refine_brace_smoothing >= 0) ro.brace_smoothing = refine_brace_smoothing;
     if (refine_motion_headroom > 0) ro.validation.motion_headroom = refine_motion_headroom;
+    ro.slip_regularization = options.seed_slip_regularization;
     if (tracking_scale > 0) {  // the candidates' tracking gains, as SCvx's
       ro.tracking_position_scale = tracking_scale;
       ro.tracking_velocity_scale = 10.0 * tracking_scale;

@@ -1,5 +1,6 @@
 #include "core/dynamics/static_torque.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include <catch2/catch.hpp>
@@ -115,4 +116,51 @@ TEST_CASE("bracing check: a surface carries what the motors cannot", "[static_to
     CHECK_FALSE(check.feasible);
     CHECK(check.worst_ratio == Approx(check.free_space.worst_ratio).epsilon(1e-6));
   }
+}
+
+TEST_CASE("braced feed-forward of a sliding contact: regularized Coulomb friction, continuous from rest",
+          "[static_torque][bracing]") {
+  CHECK(KineticFrictionFraction(0.0, 0.003) == 0.0);
+  CHECK(KineticFrictionFraction(0.003, 0.003) == Approx(1.0 / std::sqrt(2.0)));
+  CHECK(KineticFrictionFraction(0.3, 0.003) > 0.9999);
+  CHECK(KineticFrictionFraction(2 * kStickingSpeed, 0.0) == 1.0);  // s₀ = 0: Coulomb's switch
+  CHECK(KineticFrictionFraction(0.5 * kStickingSpeed, 0.0) == 0.0);
+
+  // The shelf scenario's start: the payload rests on the shelf board and joint_1 slides it along.
+  const Scenario dut = Scenario::Load(test::ScenarioPath("gen3_shelf_to_table"));
+  MjDataPtr data = MakeData(dut.model());
+  const Eigen::VectorXd q = dut.start().q;
+  const Eigen::VectorXd G = InverseDynamics(dut.model(), *data, q, Eigen::VectorXd::Zero(dut.dof()),
+                                            Eigen::VectorXd::Zero(dut.dof()));
+  const Eigen::VectorXd& limit = dut.limits().torque;
+  auto braced = [&](double joint_1_speed, double slip_regularization) {
+    BracingOptions options;
+    options.slip_regularization = slip_regularization;
+    Eigen::VectorXd qd = Eigen::VectorXd::Zero(dut.dof());
+    qd[0] = joint_1_speed;
+    const BracingTorqueCheck check = BraceRequiredTorque(dut, *data, q, G, options, nullptr, &qd);
+    REQUIRE(check.message.empty());
+    REQUIRE(check.contacts > 0);
+    return Eigen::VectorXd(check.torque.cwiseQuotient(limit));  // in units of each limit
+  };
+  // The largest change of the braced torque between joint_1 speeds 1.05x apart, from 1e-5 to 1 rad/s.
+  auto largest_step = [&](double slip_regularization) {
+    double largest = 0.0;
+    Eigen::VectorXd before = braced(1e-5, slip_regularization);
+    for (double speed = 1.05e-5; speed < 1.0; speed *= 1.05) {
+      const Eigen::VectorXd now = braced(speed, slip_regularization);
+      largest = std::max(largest, (now - before).cwiseAbs().maxCoeff());
+      before = now;
+    }
+    return largest;
+  };
+  const Eigen::VectorXd sticking = braced(0.0, 0.003);
+  INFO("sticking " << sticking.transpose() << "\nkinetic at 1 rad/s " << braced(1.0, 0.0).transpose());
+  // Coulomb's switch: the jump a torque-step bound cannot follow, where the contact points pass 1 mm/s.
+  CHECK(largest_step(0.0) > 0.2);  // 0.53 of joint_2's limit: joint_1 1.5 → 1.8 mrad/s, the contact points passing 1 mm/s
+  // Regularized (s₀ = 3 mm/s): at 1e-5 rad/s still sticking, at 1 rad/s the switch's kinetic torque,
+  // and no jump between.
+  CHECK((braced(1e-5, 0.003) - sticking).cwiseAbs().maxCoeff() < 0.01);
+  CHECK((braced(1.0, 0.003) - braced(1.0, 0.0)).cwiseAbs().maxCoeff() < 0.05);
+  CHECK(largest_step(0.003) < 0.06);  // 0.044: the torque goes over at joint_1 3–20 mrad/s
 }
