@@ -286,6 +286,24 @@ MemoryTrackingGains TrackingGainsWithMemory(const std::vector<IntervalJacobians>
   return K;
 }
 
+Eigen::VectorXd AccelerationTorqueUnits(const Scenario& scenario, const Eigen::VectorXd& q, double scale) {
+  if (!(scale > 0.0)) throw std::invalid_argument("AccelerationTorqueUnits: scale must be > 0");
+  const mjModel& m = scenario.model();
+  const int n = scenario.dof();
+  if (q.size() != n) throw std::invalid_argument("AccelerationTorqueUnits: q must have one entry per joint");
+  MjDataPtr d = MakeData(m);
+  std::copy_n(q.data(), n, d->qpos);
+  mj_forward(&m, d.get());
+  std::vector<mjtNum> mass(static_cast<size_t>(m.nv) * m.nv);
+  mj_fullM(&m, mass.data(), d->qM);
+  const JointLimits& lim = scenario.limits();
+  Eigen::VectorXd units(n);
+  for (int j = 0; j < n; ++j) {
+    units[j] = std::min(lim.torque[j], scale * mass[static_cast<size_t>(j) * m.nv + j] * lim.acceleration[j]);
+  }
+  return units;
+}
+
 std::vector<Eigen::MatrixXd> TrackingGainsAlong(ContactDynamics& dynamics, const std::vector<Eigen::VectorXd>& x,
                                                 const std::vector<Eigen::VectorXd>& u, const LinearizationOptions& options,
                                                 double position_scale, double velocity_scale, int* rollouts) {

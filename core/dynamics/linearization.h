@@ -77,6 +77,13 @@ int LinearizeAlong(ContactDynamics& dynamics, const std::vector<Eigen::VectorXd>
 std::vector<Eigen::MatrixXd> TrackingGains(const std::vector<IntervalJacobians>& J, double position_scale,
                                            double velocity_scale, const Eigen::VectorXd& torque_limit);
 
+/// The torque that alone gives each joint j its acceleration limit at rest in q, M_jj(q)·q̈_lim,j, times
+/// `scale` (> 0), capped at u_lim,j. As TrackingGains' torque_limit, the torque units of a law that
+/// corrects a state error within the acceleration limits: with u_lim a light joint's correction is
+/// nearly deadbeat (joint_7 of the Gen3 reaches 8 rad/s² with 0.3 N·m of its 9), which a perturbed
+/// replay sees as an acceleration and a deceleration past the limit on consecutive intervals.
+Eigen::VectorXd AccelerationTorqueUnits(const Scenario& scenario, const Eigen::VectorXd& q, double scale);
+
 /// A tracking law with memory of its last torque: u_i = u_ref,i + K_x,i (x_i − x_ref,i) + K_u,i (u_{i−1} −
 /// u_ref,i−1), where u_{i−1} is the torque applied in the interval before (δu_{−1} = 0). The LQR of
 /// TrackingGains on the state [δx; δu_{i−1}] whose cost also charges the torque step,

@@ -484,17 +484,7 @@ int Probe(int argc, char** argv) {
   // EXPERIMENT (docs/BENCHMARKS.md, fifteenth session): TV-LQR whose torque cost is in units of the
   // torque that accelerates each joint at its acceleration limit.
   auto acceleration_scaled_law = [&](const Trajectory& plan, double c) {
-    const mjModel& m = scenario->model();
-    MjDataPtr d = MakeData(m);
-    const int n = scenario->dof();
-    std::copy_n(plan.x.front().data(), n, d->qpos);
-    mj_forward(&m, d.get());
-    std::vector<mjtNum> mass(static_cast<size_t>(m.nv) * m.nv);
-    mj_fullM(&m, mass.data(), d->qM);
-    Eigen::VectorXd unit(n);
-    for (int j = 0; j < n; ++j) {
-      unit[j] = std::min(scenario->limits().torque[j], c * mass[static_cast<size_t>(j) * m.nv + j] * scenario->limits().acceleration[j]);
-    }
+    const Eigen::VectorXd unit = AccelerationTorqueUnits(*scenario, plan.x.front().head(scenario->dof()), c);
     fmt::print("acceleration-scaled law: torque units [{}] N.m\n", fmt::join(unit, " "));
     ContactDynamics dynamics(scenario);
     std::vector<IntervalJacobians> jac;

@@ -238,3 +238,33 @@ TEST_CASE("free-space dynamics and linearization along a trajectory", "[lineariz
   CHECK(largest_step(smooth) < 0.5 * largest_step(plain));
   CHECK_THROWS_AS(TrackingGainsWithMemory(along, 0.01, 0.1, f.scenario->limits().torque, -1.0), std::invalid_argument);
 }
+
+TEST_CASE("acceleration torque units: the torque that alone gives a joint its acceleration limit", "[linearization]") {
+  Fixture f;
+  const Scenario& s = *f.scenario;
+  const int n = s.dof();
+  const Eigen::VectorXd q = f.x.head(n);
+  // Independently by inverse dynamics at rest: τ(q̈_lim,j e_j) − τ(0) = M e_j q̈_lim,j, whose j-th entry is
+  // M_jj q̈_lim,j.
+  const mjModel& m = s.model();
+  MjDataPtr d = MakeData(m);
+  auto inverse = [&](const Eigen::VectorXd& qacc) {
+    std::copy_n(q.data(), n, d->qpos);
+    std::fill_n(d->qvel, m.nv, 0.0);
+    std::copy_n(qacc.data(), n, d->qacc);
+    mj_inverse(&m, d.get());
+    return Eigen::Map<const Eigen::VectorXd>(d->qfrc_inverse, n).eval();
+  };
+  const Eigen::VectorXd bias = inverse(Eigen::VectorXd::Zero(n));
+  Eigen::VectorXd raw(n);  // M_jj q̈_lim,j, uncapped
+  for (int j = 0; j < n; ++j) raw[j] = inverse(Eigen::VectorXd::Unit(n, j) * s.limits().acceleration[j])[j] - bias[j];
+  for (const double scale : {0.01, 1.0, 2.0}) {
+    const Eigen::VectorXd units = AccelerationTorqueUnits(s, q, scale);
+    REQUIRE(units.size() == n);
+    for (int j = 0; j < n; ++j) CHECK(units[j] == Approx(std::min(s.limits().torque[j], scale * raw[j])).epsilon(1e-9));
+  }
+  CHECK((AccelerationTorqueUnits(s, q, 0.01).array() < s.limits().torque.array()).all());  // a small scale is not capped
+  CHECK(AccelerationTorqueUnits(s, q, 1e9) == s.limits().torque);  // capped at the torque limits
+  CHECK_THROWS_AS(AccelerationTorqueUnits(s, q, 0.0), std::invalid_argument);
+  CHECK_THROWS_AS(AccelerationTorqueUnits(s, Eigen::VectorXd::Zero(n + 1), 1.0), std::invalid_argument);
+}
