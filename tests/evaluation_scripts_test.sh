@@ -46,6 +46,21 @@ if "$root/scripts/trr" "$tmp/plan.json" "$root/README.md" >/dev/null 2>&1; then 
 "$root/scripts/fig8" "$tmp/plan.json" --out "$tmp/fig8.png" >/dev/null
 [[ $(stat -c %s "$tmp/fig8.png") -gt 10000 ]] || fail "fig8 wrote no figure"
 head -c 8 "$tmp/fig8.png" | od -An -tx1 | grep -q "89 50 4e 47" || fail "fig8 output is not a PNG"
+# fig8's per-phase RMS torques (the paper's Fig. 8 observation): 1.5x the torques give 1.5x every RMS; a
+# threshold above every torque marks every joint quiet, none below them.
+"$root/scripts/fig8" "$tmp/plan.json" --out "$tmp/fig8.png" --table "$tmp/phases.md" >/dev/null
+"$root/scripts/fig8" "$tmp/scaled.json" --out "$tmp/fig8s.png" --table "$tmp/phases_scaled.md" --quiet 1e9 >/dev/null
+/usr/bin/python3 - "$tmp/phases.md" "$tmp/phases_scaled.md" <<'PY' || fail "fig8's per-phase table is wrong"
+import sys
+def rows(path):
+    return [[c.strip() for c in line.strip().strip("|").split("|")] for line in open(path) if line.startswith("| 1 ")]
+a, b = rows(sys.argv[1]), rows(sys.argv[2])
+assert len(a) == 1 and len(b) == 1, (a, b)
+ra, rb = [float(x) for x in a[0][3:-1]], [float(x) for x in b[0][3:-1]]
+assert all(abs(y - 1.5 * x) <= 0.0125 + 1e-9 for x, y in zip(ra, rb)), (ra, rb)  # both rounded to 0.01
+assert a[0][-1] != "—" or max(ra) > 0, a
+assert b[0][-1].count("joint_") == len(rb), b  # every joint quiet under a threshold above every torque
+PY
 echo '{"status": "no_path", "message": "x"}' >"$tmp/none.json"
 if "$root/scripts/fig8" "$tmp/none.json" --out "$tmp/none.png" >/dev/null 2>&1; then fail "fig8 drew an unsolved plan"; fi
 # scripts/plan-limits computes the largest torque step from the plan's torques as the validator does.
