@@ -352,6 +352,7 @@ class ScvxOptimizer::Solve {
                  double rho, int qp_iterations) const;
   void TraceScaledSteps(const Layout& layout, const QpSolution& sol);
   void TraceDefects(const Iterate& planned, const std::vector<Eigen::VectorXd>& x_ref);
+  void TraceWorstDefect(const Iterate& planned, const std::vector<Eigen::VectorXd>& x_ref, int worst);
   double GoalPenalty(const Iterate& it) const;
   // The homotopy on the virtual forces.
   void TightenHomotopy();
@@ -1008,12 +1009,47 @@ void ScvxOptimizer::Solve::TraceDefects(const Iterate& planned, const std::vecto
     over_1e4 += dq > 1e-4 ? 1 : 0;
     over_1e3 += dq > 1e-3 ? 1 : 0;
   }
+  if (worst >= 0) TraceWorstDefect(planned, x_ref, worst);
   double planned_effort = 0.0;
   for (int i = 0; i < T_; ++i) planned_effort += dt_ * planned.u[static_cast<size_t>(i)].cwiseQuotient(lim_.torque).squaredNorm();
   fmt::print(stderr,
              "    defects (multiple shooting): max |d_q| {:.3g} rad at interval {} (t {:.2f} s), max |d_qd| {:.3g} rad/s, "
              "Σ|d_q| {:.3g} rad; intervals over 1e-4 rad {}, over 1e-3 rad {} of {}; the QP's torques' effort {:.5g} (current {:.5g})\n",
              max_q, worst, worst * dt_, max_qd, sum_q, over_1e4, over_1e3, T_, planned_effort, cur_.cost.effort);
+}
+
+// The worst interval of TraceDefects: how far the QP moved its state and torque there, and what one step
+// of SCvx's model from the predicted state gives against one from the current iterate's (the contacts it
+// meets, their penetration), with x̂_k and û_k in full to rerun that step by hand.
+void ScvxOptimizer::Solve::TraceWorstDefect(const Iterate& planned, const std::vector<Eigen::VectorXd>& x_ref, int worst) {
+  ContactDynamics& dynamics = o_.OptimizationDynamics(smoothing_level_);
+  const int n = n_;
+  const auto k = static_cast<size_t>(worst);
+  auto step = [&](const Eigen::VectorXd& x, const Eigen::VectorXd& u, IntervalReport* report) {
+    DynamicsMemory memory = k < cur_.rollout.memory.size() ? cur_.rollout.memory[k] : dynamics.InitialMemory();
+    Eigen::VectorXd next;
+    dynamics.Step(x, u, planned.theta[k], memory, next, report);
+    return next;
+  };
+  const Eigen::VectorXd from_current = step(cur_.rollout.x[k], cur_.u[k], nullptr);
+  IntervalReport report;
+  const Eigen::VectorXd from_planned = step(x_ref[k], planned.u[k], &report);
+  std::string pairs;
+  for (size_t p = 0; p < report.pair_in_contact.size(); ++p) {
+    if (!report.pair_in_contact[p]) continue;
+    const ContactPair& c = dynamics.scenario().contact_pairs()[p];
+    pairs += fmt::format(" {}–{}", mj_id2name(&dynamics.model(), mjOBJ_GEOM, c.robot_geom),
+                         mj_id2name(&dynamics.model(), mjOBJ_GEOM, c.surface_geom));
+  }
+  const Eigen::VectorXd dx = x_ref[k] - cur_.rollout.x[k];
+  fmt::print(stderr,
+             "    worst interval {}: the QP moved x_k by {:.3g} rad, {:.3g} rad/s and u_k by {:.3g} N·m; one step from x̂_k "
+             "with û_k lands {:.3g} rad/s from the current iterate's next state (predicted {:.3g}); in contact:{}; "
+             "penetration {:.4g} m\n      x̂_k [{:.17g}]\n      û_k [{:.17g}]\n",
+             worst, dx.head(n).cwiseAbs().maxCoeff(), dx.tail(n).cwiseAbs().maxCoeff(), (planned.u[k] - cur_.u[k]).cwiseAbs().maxCoeff(),
+             (from_planned - from_current).tail(n).cwiseAbs().maxCoeff(),
+             (x_ref[k + 1] - cur_.rollout.x[k + 1]).tail(n).cwiseAbs().maxCoeff(), pairs.empty() ? " none" : pairs,
+             report.max_surface_penetration, fmt::join(x_ref[k], " "), fmt::join(planned.u[k], " "));
 }
 
 bool ScvxOptimizer::Solve::PinDeparture(const Iterate& cand, const std::vector<Eigen::VectorXd>& x_ref) {

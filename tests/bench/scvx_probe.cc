@@ -340,6 +340,14 @@ int Probe(int argc, char** argv) {
   bool acceleration_trust = false;
   app.add_flag("--acceleration-trust", acceleration_trust,
                "with --optimize-plan: ScvxOptions::acceleration_scaled_trust_region (each joint's trust region by the torque that reaches its acceleration limit)");
+  double limit_screen = -1.0;
+  app.add_option("--limit-screen", limit_screen,
+                 "with --optimize-plan: ScvxOptions::limit_screen (velocity/acceleration rows enter the QP where the nominal is at "
+                 "least this fraction of the limit; default: the option's)");
+  double theta_trust = -1.0;
+  app.add_option("--theta-trust", theta_trust,
+                 "with --optimize-plan: ScvxOptions::theta_trust_scale times this (0: the virtual parameters stay as they are; "
+                 "default: the option's)");
   bool judge_rejected = false;
   app.add_flag("--judge-rejected", judge_rejected, "with --optimize-plan: ScvxOptions::judge_rejected_steps (a rejected step's candidate judged as a plan)");
   double contact_smoothing = -1.0;
@@ -615,6 +623,11 @@ int Probe(int argc, char** argv) {
     if (goal_band >= 0) settings.whole.goal_band = goal_band;
     if (contact_smoothing >= 0) settings.whole.contact_smoothing = contact_smoothing;
     if (judge_rejected) settings.whole.judge_rejected_steps = true;
+    if (limit_screen >= 0) settings.whole.limit_screen = limit_screen;
+    if (theta_trust >= 0) {
+      VirtualContactParameters& t = settings.whole.theta_trust_scale;
+      t = {theta_trust * t.k, theta_trust * t.b, theta_trust * t.mu};
+    }
     if (acceleration_trust) settings.whole.acceleration_scaled_trust_region = true;
     if (fd_epsilon > 0) {
       settings.whole.linearization.epsilon = fd_epsilon;
