@@ -50,15 +50,21 @@ head -c 8 "$tmp/fig8.png" | od -An -tx1 | grep -q "89 50 4e 47" || fail "fig8 ou
 # threshold above every torque marks every joint quiet, none below them.
 "$root/scripts/fig8" "$tmp/plan.json" --out "$tmp/fig8.png" --table "$tmp/phases.md" >/dev/null
 "$root/scripts/fig8" "$tmp/scaled.json" --out "$tmp/fig8s.png" --table "$tmp/phases_scaled.md" --quiet 1e9 >/dev/null
-/usr/bin/python3 - "$tmp/phases.md" "$tmp/phases_scaled.md" <<'PY' || fail "fig8's per-phase table is wrong"
-import sys
+/usr/bin/python3 - "$tmp/phases.md" "$tmp/phases_scaled.md" "$tmp/plan.json" <<'PY' || fail "fig8's per-phase table is wrong"
+import json, sys
 def rows(path):
     return [[c.strip() for c in line.strip().strip("|").split("|")] for line in open(path) if line.startswith("| 1 ")]
 a, b = rows(sys.argv[1]), rows(sys.argv[2])
-assert len(a) == 1 and len(b) == 1, (a, b)
+assert len(a) == 1 and len(b) == 1, (a, b)  # the free-space baseline: one phase, the whole plan
 ra, rb = [float(x) for x in a[0][3:-1]], [float(x) for x in b[0][3:-1]]
+# Independently from plan.json: each joint's RMS over the plan, and the joints under 5 % of their limit.
+plan = json.load(open(sys.argv[3]))
+u, names, limit = plan["u"], plan["joint_names"], plan["torque_limit"]
+rms = [(sum(x[j] ** 2 for x in u) / len(u)) ** 0.5 for j in range(len(names))]
+assert all(abs(x - y) <= 0.005 + 1e-9 for x, y in zip(ra, rms)), (ra, rms)  # the table rounds to 0.01
+quiet = [names[j] for j in range(len(names)) if rms[j] < 0.05 * limit[j]]
+assert a[0][-1] == (", ".join(quiet) if quiet else "—"), (a[0][-1], quiet)
 assert all(abs(y - 1.5 * x) <= 0.0125 + 1e-9 for x, y in zip(ra, rb)), (ra, rb)  # both rounded to 0.01
-assert a[0][-1] != "—" or max(ra) > 0, a
 assert b[0][-1].count("joint_") == len(rb), b  # every joint quiet under a threshold above every torque
 PY
 echo '{"status": "no_path", "message": "x"}' >"$tmp/none.json"

@@ -286,22 +286,23 @@ MemoryTrackingGains TrackingGainsWithMemory(const std::vector<IntervalJacobians>
   return K;
 }
 
+Eigen::VectorXd AccelerationLimitTorques(const mjModel& model, const Eigen::VectorXd& q, const JointLimits& limits) {
+  const int n = static_cast<int>(q.size());
+  MjDataPtr d = MakeData(model);
+  std::copy_n(q.data(), n, d->qpos);
+  mj_forward(&model, d.get());
+  std::vector<mjtNum> mass(static_cast<size_t>(model.nv) * model.nv);
+  mj_fullM(&model, mass.data(), d->qM);
+  Eigen::VectorXd torque(n);
+  for (int j = 0; j < n; ++j) torque[j] = mass[static_cast<size_t>(j) * model.nv + j] * limits.acceleration[j];
+  return torque;
+}
+
 Eigen::VectorXd AccelerationTorqueUnits(const Scenario& scenario, const Eigen::VectorXd& q, double scale) {
   if (!(scale > 0.0)) throw std::invalid_argument("AccelerationTorqueUnits: scale must be > 0");
-  const mjModel& m = scenario.model();
-  const int n = scenario.dof();
-  if (q.size() != n) throw std::invalid_argument("AccelerationTorqueUnits: q must have one entry per joint");
-  MjDataPtr d = MakeData(m);
-  std::copy_n(q.data(), n, d->qpos);
-  mj_forward(&m, d.get());
-  std::vector<mjtNum> mass(static_cast<size_t>(m.nv) * m.nv);
-  mj_fullM(&m, mass.data(), d->qM);
+  if (q.size() != scenario.dof()) throw std::invalid_argument("AccelerationTorqueUnits: q must have one entry per joint");
   const JointLimits& lim = scenario.limits();
-  Eigen::VectorXd units(n);
-  for (int j = 0; j < n; ++j) {
-    units[j] = std::min(lim.torque[j], scale * mass[static_cast<size_t>(j) * m.nv + j] * lim.acceleration[j]);
-  }
-  return units;
+  return (scale * AccelerationLimitTorques(scenario.model(), q, lim)).cwiseMin(lim.torque);
 }
 
 std::vector<Eigen::MatrixXd> TrackingGainsAlong(ContactDynamics& dynamics, const std::vector<Eigen::VectorXd>& x,

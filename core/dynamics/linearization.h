@@ -77,8 +77,11 @@ int LinearizeAlong(ContactDynamics& dynamics, const std::vector<Eigen::VectorXd>
 std::vector<Eigen::MatrixXd> TrackingGains(const std::vector<IntervalJacobians>& J, double position_scale,
                                            double velocity_scale, const Eigen::VectorXd& torque_limit);
 
-/// The torque that alone gives each joint j its acceleration limit at rest in q, M_jj(q)·q̈_lim,j, times
-/// `scale` (> 0), capped at u_lim,j. As TrackingGains' torque_limit, the torque units of a law that
+/// The torque that alone gives each joint j its acceleration limit at rest in q: M_jj(q)·q̈_lim,j [N·m]
+/// (the one place this is computed: AccelerationTorqueUnits, SCvx's AccelerationTrustScale).
+Eigen::VectorXd AccelerationLimitTorques(const mjModel& model, const Eigen::VectorXd& q, const JointLimits& limits);
+
+/// AccelerationLimitTorques times `scale` (> 0), capped at u_lim,j. As TrackingGains' torque_limit, the torque units of a law that
 /// corrects a state error within the acceleration limits: with u_lim a light joint's correction is
 /// nearly deadbeat (joint_7 of the Gen3 reaches 8 rad/s² with 0.3 N·m of its 9), which a perturbed
 /// replay sees as an acceleration and a deceleration past the limit on consecutive intervals.

@@ -70,14 +70,7 @@ struct Iterate {
 }  // namespace
 
 Eigen::VectorXd AccelerationTrustScale(const mjModel& m, const Eigen::VectorXd& q, const JointLimits& lim) {
-  const int n = static_cast<int>(q.size());
-  MjDataPtr d = MakeData(m);
-  const Eigen::VectorXd rest = Eigen::VectorXd::Zero(m.nv);
-  InverseDynamics(m, *d, q, rest, rest);  // leaves M(q) in d->qM
-  std::vector<mjtNum> mass(static_cast<size_t>(m.nv) * m.nv);
-  mj_fullM(&m, mass.data(), d->qM);
-  Eigen::VectorXd share(n);
-  for (int j = 0; j < n; ++j) share[j] = mass[static_cast<size_t>(j) * m.nv + j] * lim.acceleration[j] / lim.torque[j];
+  const Eigen::VectorXd share = AccelerationLimitTorques(m, q, lim).cwiseQuotient(lim.torque);
   return (share / share.maxCoeff()).cwiseMin(1.0);
 }
 
