@@ -131,7 +131,10 @@ double ContactDynamics::AccumulateVirtualForces(std::span<const VirtualContactPa
   for (size_t p = 0; p < pairs_.size(); ++p) {
     const int i = nearest_contact_[p];
     if (i < 0) continue;
-    if (report) report->pair_in_range[p] = 1;
+    if (report) {
+      report->pair_in_range[p] = 1;
+      report->nearest_pair_distance = std::min(report->nearest_pair_distance, static_cast<double>(d->contact[i].dist));
+    }
     if (theta.empty() || theta[p].is_zero()) continue;
     const mjContact& c = d->contact[i];
     const int robot_geom = pairs_[p].robot_geom;

@@ -22,6 +22,7 @@
 #include <memory>
 #include <span>
 #include <string>
+#include <limits>
 #include <vector>
 
 #include <Eigen/Core>
@@ -57,6 +58,7 @@ struct IntervalReport {
   double max_virtual_force = 0.0;        ///< largest |Γ| applied at one pair [N]
   double max_contact_normal_force = 0.0; ///< largest MuJoCo Ω^N at one pair [N]
   std::vector<char> pair_in_range;       ///< per candidate pair: reported within the detection range
+  double nearest_pair_distance = std::numeric_limits<double>::infinity();  ///< smallest MuJoCo dist of a candidate pair's contact [m] (∞: none in range)
   std::vector<char> pair_in_contact;     ///< per candidate pair (robot geom, surface geom): really in contact (dist ≤ 0)
   bool numerical_error = false;          ///< MuJoCo flagged a bad ctrl/qacc/qpos/qvel (state then invalid)
   std::string warning;                   ///< MuJoCo's warning text when numerical_error

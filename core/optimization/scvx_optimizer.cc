@@ -95,6 +95,12 @@ void ScvxOptions::Validate() const {
   require(goal_penalty > 0 && limit_penalty > 0, "penalties must be > 0");
   require(goal_band >= 0 && goal_band < 1, "goal_band must be in [0, 1)");
   require(state_trust_position >= 0 && state_trust_velocity >= 0, "state trust regions must be >= 0");
+  require(free_space_trust_scale >= 1.0 && std::isfinite(free_space_trust_scale), "free_space_trust_scale must be finite and >= 1");
+  require(free_space_trust_margin >= 0, "free_space_trust_margin must be >= 0");
+  require(free_space_distance >= 0.0, "free_space_distance must be >= 0");
+  require(contact_trust_scale >= 0.0 && contact_trust_scale <= 1.0, "contact_trust_scale must be in [0, 1]");
+  require(limit_backoff >= 0.0 && limit_backoff < 1.0, "limit_backoff must be in [0, 1)");
+  require(goal_band_backoff >= 0.0 && goal_band_backoff < 1.0, "goal_band_backoff must be in [0, 1)");
   require(tracking_position_scale > 0 && tracking_velocity_scale > 0, "tracking scales must be > 0");
   require(limit_screen >= 0 && limit_screen < 1, "limit_screen must be in [0, 1)");
   require(linearization_smoothing >= 0, "linearization_smoothing must be >= 0");
@@ -328,7 +334,18 @@ class ScvxOptimizer::Solve {
   bool Linearize();
   // 3. the convex subproblem in the deltas.
   ConvexQp Subproblem(const Layout& layout) const;
-  QpSolution SolveSubproblem(const ConvexQp& qp);
+  // The linear model's merit at the QP's solution: its objective, with the goal and limit penalties
+  // counted beyond the merit's own bounds (the QP's rows are ScvxOptions::goal_band_backoff and
+  // limit_backoff inside them).
+  double ModelMerit(const Layout& layout, const QpSolution& sol) const;
+  // Each interval's multiple of the trust region: ScvxOptions::free_space_trust_scale where every candidate
+  // pair stays beyond free_space_distance in the current rollout within free_space_trust_margin intervals,
+  // else contact_trust_scale (all 1 where both are 1).
+  std::vector<double> FreeSpaceReach() const;
+  // The QP, by the chosen backend; Ipopt where the interior-point method fails, or returns a point above
+  // the objective at δ = 0 while `zero_feasible` (δ = 0 within every row: NominalFeasibleInQp).
+  QpSolution SolveSubproblem(const ConvexQp& qp, bool zero_feasible);
+  bool NominalFeasibleInQp() const;  // the current iterate within every limit and the goal band
   // 4. the step applied (the candidate and the predicted states it tracks), and the ratio test.
   Iterate Candidate(const Layout& layout, const QpSolution& sol, std::vector<Eigen::VectorXd>& x_ref) const;
   bool UpdateTrustRegion(double rho);  // false: the step is rejected
@@ -395,6 +412,13 @@ class ScvxOptimizer::Solve {
   std::vector<Eigen::MatrixXd> seed_law_gains_;  // a warm start's own law, as tracking gains
   std::vector<int> active_;  // candidate pairs reported within range somewhere in the nominal rollout
 };
+
+// A QP row's bound backed off inside the merit's `bound` by the fraction `backoff`, but never tighter
+// than the nominal's |value| where that is within the bound: a row the nominal already uses beyond the
+// back-off may stay where it is, not grow (ScvxOptions::goal_band_backoff, limit_backoff).
+static double BackedOff(double bound, double value, double backoff) {
+  return std::max((1.0 - backoff) * bound, std::min(value, bound));
+}
 
 ScvxOptimizer::Solve::Layout::Layout(int n_, int T_, int Pa_, int goal_states_, int goal_dims_)
     : n(n_), nx(2 * n_), T(T_), Pa(Pa_), goal_states(goal_states_), goal_dims(goal_dims_) {
@@ -740,8 +764,75 @@ bool ScvxOptimizer::Solve::Linearize() {
   } else {
     gains_ = TrackingGains(jac_, opt_.tracking_position_scale, opt_.tracking_velocity_scale, lim_.torque);
   }
+  if (opt_.contact_trust_scale == 0.0 && seed_law_gains_.size() == gains_.size()) {
+    // With its contact phases kept as they are, SCvx keeps the warm start's own law too: its perturbed
+    // replays passed with it there, and the free-space TV-LQR gains along the iterate, switched in where
+    // a free-space phase begins, broke gen3_cabinets' swing (0.07 rad off the prediction at 4.36 s
+    // whatever the trust region; docs/BENCHMARKS.md, "Twenty-ninth session").
+    gains_ = seed_law_gains_;
+  }
   validation_gains_ = &gains_;
   return true;
+}
+
+double ScvxOptimizer::Solve::ModelMerit(const Layout& L, const QpSolution& sol) const {
+  if (opt_.goal_band_backoff == 0.0 && opt_.limit_backoff == 0.0) return sol.objective;
+  double limit_correction = 0.0;
+  if (opt_.limit_backoff > 0.0) {
+    // The velocity and acceleration slacks the QP paid beyond its backed-off rows, replaced by the
+    // merit's violation (Evaluate) of the predicted states x̂ = x + δx, where the QP has those rows.
+    const int n = n_;
+    const auto predicted = [&](int i) -> Eigen::VectorXd {
+      return i == 0 ? cur_.rollout.x[0] : Eigen::VectorXd(cur_.rollout.x[i] + sol.z.segment(L.state(i, 0), nx_));
+    };
+    double slacks = 0.0, violation = 0.0;
+    for (int i = 1; i <= T_; ++i) {
+      const Eigen::VectorXd xi = predicted(i);
+      const int back = std::min(i, acceleration_window_);
+      const Eigen::VectorXd xb = predicted(i - back);
+      for (int j = 0; j < n; ++j) {
+        const int sv = L.base_sv + (i - 1) * n + j, sa = L.base_sa + (i - 1) * n + j;
+        slacks += sol.z[sv] + sol.z[sa];
+        violation += std::max(0.0, std::abs(xi[n + j]) / lim_.velocity[j] - opt_.validation.motion_headroom) * (sol.z[sv] > 0.0);
+        const double acc = (xi[n + j] - xb[n + j]) / (back * dt_);
+        violation += std::max(0.0, std::abs(acc) / lim_.acceleration[j] - opt_.validation.motion_headroom) * (sol.z[sa] > 0.0);
+      }
+    }
+    limit_correction = opt_.limit_penalty * (violation - slacks);
+  }
+  if (opt_.goal_band_backoff == 0.0) return sol.objective + limit_correction;
+  double slacks = 0.0, excess = 0.0;
+  for (int g = 0; g < goal_states_; ++g) {
+    const int i = first_goal_state_ + g;
+    for (int r = 0; r < goal_dims_; ++r) {
+      slacks += sol.z[L.base_ep + g * goal_dims_ + r] + sol.z[L.base_em + g * goal_dims_ + r];
+      const double e = cur_.rollout.x[i][r] + sol.z[L.state(i, r)] - target_x_[r];
+      excess += std::max(0.0, std::abs(e) - goal_band_[r]);
+    }
+  }
+  return sol.objective + limit_correction + opt_.goal_penalty * (excess - slacks);
+}
+
+std::vector<double> ScvxOptimizer::Solve::FreeSpaceReach() const {
+  std::vector<double> reach(static_cast<size_t>(T_), 1.0);
+  if (opt_.free_space_trust_scale == 1.0 && opt_.contact_trust_scale == 1.0) return reach;
+  std::vector<char> near(static_cast<size_t>(T_), 0);
+  for (int i = 0; i < T_; ++i) near[i] = cur_.rollout.reports[i].nearest_pair_distance <= opt_.free_space_distance;
+  const int m = opt_.free_space_trust_margin;
+  for (int i = 0; i < T_; ++i) {
+    bool clear = true;
+    for (int k = std::max(0, i - m); k <= std::min(T_ - 1, i + m) && clear; ++k) clear = !near[k];
+    reach[i] = clear ? opt_.free_space_trust_scale : opt_.contact_trust_scale;
+  }
+  if (kTrace) {
+    std::string runs;
+    for (int i = 0; i < T_; ++i) {
+      if (reach[i] == opt_.free_space_trust_scale && (i == 0 || reach[i - 1] != reach[i])) runs += fmt::format(" {:.2f}", i * dt_);
+      if (reach[i] == opt_.free_space_trust_scale && (i == T_ - 1 || reach[i + 1] != reach[i])) runs += fmt::format("–{:.2f} s", (i + 1) * dt_);
+    }
+    fmt::print(stderr, "    free-space intervals (trust x{:.3g}):{}\n", opt_.free_space_trust_scale, runs.empty() ? " none" : runs);
+  }
+  return reach;
 }
 
 ConvexQp ScvxOptimizer::Solve::Subproblem(const Layout& L) const {
@@ -767,6 +858,7 @@ ConvexQp ScvxOptimizer::Solve::Subproblem(const Layout& L) const {
   // The objective: Σ dt‖(u+δu)/u_lim‖² + w Σ dt·(θ+δθ) + the L1 penalties on the slacks; the box on δu
   // and δθ is the trust region (in fractions of each joint's limit, ScvxOptions::trust_region_initial).
   double constant = 0.0;
+  const std::vector<double> reach = FreeSpaceReach();
   for (int i = 0; i < T; ++i) {
     for (int j = 0; j < n; ++j) {
       const double w = dt_ / (lim.torque[j] * lim.torque[j]);
@@ -774,7 +866,7 @@ ConvexQp ScvxOptimizer::Solve::Subproblem(const Layout& L) const {
       qp.hessian_diagonal[L.u(i, j)] = 2.0 * w;
       qp.gradient[L.u(i, j)] = 2.0 * w * u;
       constant += w * u * u;
-      const double box = radius * pin_[i] * trust_scale_[j] * lim.torque[j];
+      const double box = radius * pin_[i] * reach[i] * trust_scale_[j] * lim.torque[j];
       qp.lower[L.u(i, j)] = std::max(-ulim_ff_[j] - u, -box);
       qp.upper[L.u(i, j)] = std::min(ulim_ff_[j] - u, box);
     }
@@ -803,7 +895,7 @@ ConvexQp ScvxOptimizer::Solve::Subproblem(const Layout& L) const {
     for (int i = 1; i <= T; ++i) {
       if (i < first_near_contact && pin_[i] == 1.0) continue;  // a pinned state has its box in free space too
       for (int r = 0; r < nx; ++r) {
-        const double box = radius * pin_[i] * (r < n ? opt.state_trust_position : opt.state_trust_velocity);
+        const double box = radius * pin_[i] * reach[i - 1] * (r < n ? opt.state_trust_position : opt.state_trust_velocity);
         qp.lower[L.state(i, r)] = -box;
         qp.upper[L.state(i, r)] = box;
       }
@@ -850,12 +942,20 @@ ConvexQp ScvxOptimizer::Solve::Subproblem(const Layout& L) const {
     const double window_time = back * dt_;
     const Eigen::VectorXd& x_prev = cur.rollout.x[i - back];
     const bool onset = InOnsetWindow(cur.rollout.reports, i - 1, onset_window_);  // q̈ not bounded there
+    // Where the trust region is widened (ScvxOptions::free_space_trust_scale) every row is in: a step
+    // there moves the accelerations far from the nominal's (gen3_shelf_to_table's swing: 0.29 → 1.9 of
+    // the limit on a row left out at 0.5).
+    const double screen = reach[i - 1] > 1.0 ? 0.0 : opt.limit_screen;
     for (int j = 0; j < n; ++j) {
-      // (within the motion headroom, as the validator checks them)
-      const double vl = opt.validation.motion_headroom * lim.velocity[j], al = opt.validation.motion_headroom * lim.acceleration[j];
+      // (within the motion headroom, as the validator checks them, and the back-off inside it)
+      // ScvxOptions::limit_backoff: the rows aim inside the headroom, but never tighter than the nominal
+      // where it is within the headroom (a step need not pay effort to move a row the merit accepts).
+      const double acc = (x[n + j] - x_prev[n + j]) / window_time;
+      const double vh = opt.validation.motion_headroom * lim.velocity[j], ah = opt.validation.motion_headroom * lim.acceleration[j];
+      const double vl = BackedOff(vh, std::abs(x[n + j]), opt.limit_backoff), al = BackedOff(ah, std::abs(acc), opt.limit_backoff);
       const int sv = L.base_sv + (i - 1) * n + j, sa = L.base_sa + (i - 1) * n + j, sq = L.base_sq + (i - 1) * n + j;
       // |q̇ + δq̇| ≤ q̇_lim (1 + s)
-      if (std::abs(x[n + j]) >= opt.limit_screen * vl) {
+      if (std::abs(x[n + j]) >= screen * vl) {
         int row = add_row(-kInfinity, vl - x[n + j]);
         A.emplace_back(row, L.state(i, n + j), 1.0);
         A.emplace_back(row, sv, -vl);
@@ -867,8 +967,7 @@ ConvexQp ScvxOptimizer::Solve::Subproblem(const Layout& L) const {
       }
       // |(q̇_i + δq̇_i − q̇_{i−w} − δq̇_{i−w}) / (w·dt)| ≤ q̈_lim (1 + s) outside onset windows (Eq. 8c;
       // w the acceleration window)
-      const double acc = (x[n + j] - x_prev[n + j]) / window_time;
-      if (!onset && std::abs(acc) >= opt.limit_screen * al) {
+      if (!onset && std::abs(acc) >= screen * al) {
         int row = add_row(-kInfinity, al - acc);
         A.emplace_back(row, L.state(i, n + j), 1.0 / window_time);
         if (i > back) A.emplace_back(row, L.state(i - back, n + j), -1.0 / window_time);
@@ -882,7 +981,7 @@ ConvexQp ScvxOptimizer::Solve::Subproblem(const Layout& L) const {
       }
       // q_min − s ≤ q + δq ≤ q_max + s
       const double range = lim.q_max[j] - lim.q_min[j];
-      if (std::min(lim.q_max[j] - x[j], x[j] - lim.q_min[j]) <= (1.0 - opt.limit_screen) * 0.5 * range) {
+      if (std::min(lim.q_max[j] - x[j], x[j] - lim.q_min[j]) <= (1.0 - screen) * 0.5 * range) {
         int row = add_row(-kInfinity, lim.q_max[j] - x[j]);
         A.emplace_back(row, L.state(i, j), 1.0);
         A.emplace_back(row, sq, -1.0);
@@ -891,6 +990,23 @@ ConvexQp ScvxOptimizer::Solve::Subproblem(const Layout& L) const {
         A.emplace_back(row, sq, 1.0);
       } else {
         qp.upper[sq] = 0.0;
+      }
+    }
+  }
+  // |(q̇_i + δq̇_i − q̇_{i−1} − δq̇_{i−1}) / dt| ≤ max((1 − b)·q̈_lim·headroom, |nominal's|) on every widened
+  // interval outside onset windows (ScvxOptions::free_space_interval_acceleration; δ = 0 satisfies it).
+  if (opt.free_space_interval_acceleration) {
+    for (int i = 1; i <= T; ++i) {
+      if (!(reach[i - 1] > 1.0) || InOnsetWindow(cur.rollout.reports, i - 1, onset_window_)) continue;
+      const Eigen::VectorXd& x = cur.rollout.x[i];
+      const Eigen::VectorXd& x_prev = cur.rollout.x[i - 1];
+      for (int j = 0; j < n; ++j) {
+        const double acc = (x[n + j] - x_prev[n + j]) / dt_;
+        const double bound =
+            std::max((1.0 - opt.limit_backoff) * opt.validation.motion_headroom * lim.acceleration[j], std::abs(acc));
+        const int row = add_row(-bound - acc, bound - acc);
+        A.emplace_back(row, L.state(i, n + j), 1.0 / dt_);
+        if (i > 1) A.emplace_back(row, L.state(i - 1, n + j), -1.0 / dt_);
       }
     }
   }
@@ -922,7 +1038,8 @@ ConvexQp ScvxOptimizer::Solve::Subproblem(const Layout& L) const {
     const int i = first_goal_state_ + g;
     for (int r = 0; r < goal_dims_; ++r) {
       const double rhs = target_x_[r] - cur.rollout.x[i][r];
-      const int row = add_row(rhs - goal_band_[r], rhs + goal_band_[r]);
+      const double band = BackedOff(goal_band_[r], std::abs(rhs), opt.goal_band_backoff);  // ScvxOptions::goal_band_backoff
+      const int row = add_row(rhs - band, rhs + band);
       A.emplace_back(row, L.state(i, r), 1.0);
       A.emplace_back(row, L.base_ep + g * goal_dims_ + r, -1.0);
       A.emplace_back(row, L.base_em + g * goal_dims_ + r, 1.0);
@@ -933,11 +1050,20 @@ ConvexQp ScvxOptimizer::Solve::Subproblem(const Layout& L) const {
   return qp;
 }
 
-QpSolution ScvxOptimizer::Solve::SolveSubproblem(const ConvexQp& qp) {
+bool ScvxOptimizer::Solve::NominalFeasibleInQp() const {
+  return cur_.cost.constraint_violation == 0.0 && GoalPenalty(cur_) <= 1e-12;
+}
+
+QpSolution ScvxOptimizer::Solve::SolveSubproblem(const ConvexQp& qp, bool zero_feasible) {
   const auto t_qp = Clock::now();
   const double wait_before = LockWait(o_.qp_solver_.get()) + LockWait(o_.fallback_qp_solver_.get());
   QpSolution sol = o_.qp_solver_->Solve(qp);
-  if (sol.status != QpStatus::kSolved && opt_.qp_backend == ScvxOptions::QpBackend::kInteriorPoint) {
+  // A "solution" above the objective at δ = 0, where δ = 0 is feasible, is not the QP's optimum: the
+  // interior-point method stalled (measured on planar_ledge's free-space pass, whose backed-off rows
+  // bind near the nominal: 14.47 against 14.37 at δ = 0, where Ipopt finds 14.21).
+  const bool stalled = zero_feasible && sol.status == QpStatus::kSolved &&
+                       sol.objective > qp.constant + 1e-9 * (1.0 + std::abs(qp.constant));
+  if ((sol.status != QpStatus::kSolved || stalled) && opt_.qp_backend == ScvxOptions::QpBackend::kInteriorPoint) {
     if (const char* dir = std::getenv("INSAT_QP_DUMP")) DumpQp(qp, fmt::format("{}/qp_{}.txt", dir, stats_.qp_fallbacks));
     // Rare interior-point failures fall back to Ipopt (under its lock) for this one QP.
     if (!o_.fallback_qp_solver_) o_.fallback_qp_solver_ = std::make_unique<IpoptQpSolver>();
@@ -1129,6 +1255,23 @@ void ScvxOptimizer::Solve::TraceStep(const Iterate& cand, const std::vector<Eige
   for (int i = 0; i < T; ++i) torque_step = std::max(torque_step, (cand.u[i] - cur.u[i]).cwiseAbs().maxCoeff());
   fmt::print(stderr, "    prediction: max |δq| {:.4g} rad, max |δu| {:.4g} N·m; the rollout leaves it by > 0.01 rad at state {} of {}, "
              "by {:.4g} rad at most\n", predicted_step, torque_step, first_gap, T, gap);
+  // Where the candidate's goal and limit penalties rose most: that state's velocity and windowed acceleration.
+  int worst = -1;
+  double rise = 0.0;
+  for (int i = 1; i <= T; ++i) {
+    const double r = cand.state_penalty[i] - cur.state_penalty[i];
+    if (r > rise) rise = r, worst = i;
+  }
+  if (worst > 0) {
+    const auto ratio = [&](const std::vector<Eigen::VectorXd>* xs) {
+      const Eigen::VectorXd v = (*xs)[worst].tail(n).cwiseAbs().cwiseQuotient(lim_.velocity);
+      const Eigen::VectorXd a = WindowedAcceleration(*xs, worst - 1, acceleration_window_, dt_).cwiseAbs().cwiseQuotient(lim_.acceleration);
+      return fmt::format("|q̇|/lim max {:.3f} (joint {}), |q̈|/lim max {:.3f} (joint {})", v.maxCoeff(), [&] { Eigen::Index k; v.maxCoeff(&k); return k + 1; }(),
+                         a.maxCoeff(), [&] { Eigen::Index k; a.maxCoeff(&k); return k + 1; }());
+    };
+    fmt::print(stderr, "    penalty rose most at state {} ({:.2f} s, +{:.4g}): current {}; predicted {}; candidate {}\n", worst, worst * dt_, rise,
+               ratio(&cur.rollout.x), ratio(&x_ref), ratio(&cand.rollout.x));
+  }
 }
 
 // The merit's goal penalty (Evaluate): the rest of the total after the effort, virtual and limit terms.
@@ -1260,7 +1403,7 @@ OptimizationResult ScvxOptimizer::Solve::Run(int move_intervals, Seed* precomput
     }
     // 3. the convex subproblem in the deltas
     const Layout layout(n_, T_, static_cast<int>(active_.size()), goal_states_, goal_dims_);
-    const QpSolution sol = SolveSubproblem(Subproblem(layout));
+    const QpSolution sol = SolveSubproblem(Subproblem(layout), NominalFeasibleInQp());
     if (sol.status != QpStatus::kSolved) {
       if (++qp_failures >= 3) {
         return Finish(OptimizerStatus::kNumericalError, fmt::format("the convex subproblem failed: {}", sol.message));
@@ -1269,7 +1412,7 @@ OptimizationResult ScvxOptimizer::Solve::Run(int move_intervals, Seed* precomput
       continue;
     }
     qp_failures = 0;
-    const double predicted = cur_.merit - sol.objective;
+    const double predicted = cur_.merit - ModelMerit(layout, sol);
     if (predicted <= opt_.convergence_tolerance * (1.0 + std::abs(cur_.merit)) || radius_ < opt_.trust_region_min) {
       // Stationary for this homotopy weight: tighten the homotopy, or stop.
       if (kTrace) {

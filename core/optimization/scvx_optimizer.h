@@ -90,12 +90,42 @@ struct ScvxOptions {
   /// full-limit torques); 0: no state trust region.
   double state_trust_position = 0.4;
   double state_trust_velocity = 4.0;      ///< |δq̇| ≤ r·this [rad/s per unit r]
+  /// The trust region of an interval far from every contact (every candidate pair beyond
+  /// free_space_distance in the nominal rollout within free_space_trust_margin intervals of it) is this
+  /// multiple of r, on its torques and its states, and all its limit rows are in the QP (limit_screen
+  /// does not apply there): where no contact switches, the linearization holds much further than across
+  /// MuJoCo's contacts, and the braced plans' free-space swings carry most of their effort (gravity held
+  /// through a swing), which only steps larger than the contacts allow can lower. 1: one r.
+  double free_space_trust_scale = 1.0;
+  int free_space_trust_margin = 5;        ///< [intervals]
+  double free_space_distance = 0.02;      ///< [m] "far": every candidate pair's MuJoCo distance beyond this
+  /// ... and the trust region of the other intervals (near a contact) is this multiple of r: 0 keeps the
+  /// contact phases as they are (their torques and states), so that the steps go to the free-space
+  /// phases between them, and the candidates then track with a warm start's own law (Trajectory::
+  /// feedback), which its robustness was judged with. 1: one r.
+  double contact_trust_scale = 1.0;
 
   // Exact penalties (per unit of violation; limits are normalized by the limit itself).
   double goal_penalty = 300.0;            ///< per rad (and per rad/s at a goal velocity)
   /// The goal penalty counts the error beyond this fraction of the validator's goal tolerances: a
   /// trajectory that already meets the target spends its steps on effort, not on the last 0.01 rad.
   double goal_band = 0.5;
+  /// The QP aims this fraction of the goal band inside it (its rows at (1 − back-off)·band), while the
+  /// merit and the predicted decrease count the error beyond the band itself: a QP that spends the whole
+  /// band on effort leaves every goal dimension at the band's edge, where the rollout's 1e-4 rad off
+  /// the linear model costs goal_penalty per dimension and rejects a step that lowered the effort
+  /// (docs/BENCHMARKS.md, "Twenty-ninth session"). 0: the QP's band is the merit's.
+  double goal_band_backoff = 0.0;
+  /// The same for the velocity and acceleration rows: the QP's at (1 − back-off) of the motion headroom,
+  /// the merit's at the headroom. Effort pulls a plan onto its acceleration rows, where the rollout's
+  /// 0.951 of a 0.950 bound rejected the step (docs/BENCHMARKS.md, "Twenty-ninth session"). 0: none.
+  double limit_backoff = 0.0;
+  /// Where the trust region is widened (free_space_trust_scale), the q̈ of every control interval is a
+  /// hard row of the QP too, at most the larger of the backed-off headroom and the nominal's own: the
+  /// windowed rows alone (Eq. 8c as the validator checks it, the mean over acceleration_window) let a
+  /// large step put its accelerations in spikes one window apart (gen3_shelf_to_table's swing: 5.1× the
+  /// limit per interval, 0.95 as the 0.1 s mean; docs/BENCHMARKS.md, "Twenty-ninth session"). Off: none.
+  bool free_space_interval_acceleration = false;
   double limit_penalty = 300.0;
   /// Velocity/acceleration rows enter the QP only where the nominal is ≥ this fraction of the limit
   /// (joint-range rows within the outer (1 − fraction)/2 of the range); the merit counts all.

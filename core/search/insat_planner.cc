@@ -439,19 +439,31 @@ WholePlanOptimization OptimizeWholePlan(std::shared_ptr<const Scenario> scenario
     });
   }
   out.result = optimizer.OptimizeWarm(scenario->start(), WarmStart::Of(plan), goal, stop);
-  if (out.result.feasible() && options.plan_pinned_iterations > 0 && !stop.ShouldStop()) {
-    // The pinned pass (InsatOptions::plan_pinned_iterations), from the first pass's plan with its law.
-    ScvxOptions pinned = polish;
-    pinned.max_iterations = options.plan_pinned_iterations;
-    pinned.pin_window = options.plan_pin_window;
-    pinned.feasible_path = true;
-    optimizer.set_options(pinned);
-    OptimizationResult second = optimizer.OptimizeWarm(scenario->start(), WarmStart::Of(out.result.trajectory), goal, stop);
-    OptimizerStats both = out.result.stats;
-    both += second.stats;
-    if (second.feasible() && second.trajectory.cost.effort <= out.result.trajectory.cost.effort) out.result = std::move(second);
-    out.result.stats = both;
-  }
+  // A further pass from the plan so far, with its law: its plan replaces it where no higher in effort.
+  const auto further_pass = [&](const ScvxOptions& pass) {
+    if (!out.result.feasible() || pass.max_iterations == 0 || stop.ShouldStop()) return;
+    optimizer.set_options(pass);
+    OptimizationResult next = optimizer.OptimizeWarm(scenario->start(), WarmStart::Of(out.result.trajectory), goal, stop);
+    OptimizerStats all = out.result.stats;
+    all += next.stats;
+    if (next.feasible() && next.trajectory.cost.effort <= out.result.trajectory.cost.effort) out.result = std::move(next);
+    out.result.stats = all;
+  };
+  // The pinned pass (InsatOptions::plan_pinned_iterations).
+  ScvxOptions pinned = polish;
+  pinned.max_iterations = options.plan_pinned_iterations;
+  pinned.pin_window = options.plan_pin_window;
+  pinned.feasible_path = true;
+  further_pass(pinned);
+  // The free-space pass (InsatOptions::plan_free_space_iterations): the contact phases as they are.
+  ScvxOptions free_space_pass = polish;
+  free_space_pass.max_iterations = options.plan_free_space_iterations;
+  free_space_pass.contact_trust_scale = 0.0;
+  free_space_pass.free_space_trust_scale = options.plan_free_space_trust;
+  free_space_pass.goal_band_backoff = options.plan_goal_backoff;
+  free_space_pass.limit_backoff = options.plan_limit_backoff;
+  free_space_pass.free_space_interval_acceleration = true;
+  further_pass(free_space_pass);
   if (!out.result.feasible()) out.verdict.reset();
   return out;
 }

@@ -162,6 +162,19 @@ struct InsatOptions {
   /// session"). 0: one pass.
   int plan_pinned_iterations = 8;
   int plan_pin_window = 5;
+  /// Then SCvx once more for this many iterations with the contact phases kept as they are and the
+  /// free-space phases between them (every candidate pair beyond ScvxOptions::free_space_distance)
+  /// stepped in a trust region plan_free_space_trust times r (ScvxOptions::contact_trust_scale 0,
+  /// free_space_trust_scale): the braced plans carry most of their effort through their swings, whose
+  /// gravity load only steps larger than the contacts allow can lower, and the two passes before stall
+  /// on the contacts (docs/BENCHMARKS.md, "Twenty-ninth session"). Its QP aims inside the goal band and
+  /// the motion limits (plan_goal_backoff, plan_limit_backoff; the merit counts the bounds themselves)
+  /// and every limit row where its trust region is widened, each interval's own q̈ among them
+  /// (ScvxOptions::free_space_interval_acceleration). 0: no such pass.
+  int plan_free_space_iterations = 12;
+  double plan_free_space_trust = 3.0;
+  double plan_goal_backoff = 0.2;     ///< ScvxOptions::goal_band_backoff of that pass
+  double plan_limit_backoff = 0.03;   ///< ScvxOptions::limit_backoff of that pass
   /// The feed-forward of every trajectory the planner makes stays within this fraction of each torque
   /// limit (ValidationOptions::torque_headroom of O, O_w and the refinement, and the lattice nodes'
   /// static check, LatticeOptions::torque_fraction, set from here): the rest is the feedback law's,

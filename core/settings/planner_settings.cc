@@ -110,6 +110,20 @@ std::vector<PlannerSetting> MakeTable() {
                   "the pinned pass: a rejected or refused step shrinks the trust region at the state where it went wrong and "
                   "this many intervals before it",
                   [](auto& c) -> auto& { return c.options.plan_pin_window; }));
+  t.push_back(Int("plan_free_space_iterations", "", 0, 1000,
+                  "then SCvx again from that plan for this many iterations with its contact phases kept as they are and its "
+                  "free-space phases stepped in a larger trust region (plan_free_space_trust; 0: no such pass)",
+                  [](auto& c) -> auto& { return c.options.plan_free_space_iterations; }));
+  t.push_back(Number("plan_free_space_trust", "", 1, 100,
+                     "the free-space pass: its trust region away from the contacts as a multiple of SCvx's",
+                     [](auto& c) -> auto& { return c.options.plan_free_space_trust; }));
+  t.push_back(Number("plan_goal_backoff", "", 0, 0.9,
+                     "the free-space pass: its QP aims this fraction of the goal band inside it (the merit counts the band)",
+                     [](auto& c) -> auto& { return c.options.plan_goal_backoff; }));
+  t.push_back(Number("plan_limit_backoff", "", 0, 0.5,
+                     "the free-space pass: its QP's velocity and acceleration rows this fraction inside the motion headroom "
+                     "(the merit counts the headroom)",
+                     [](auto& c) -> auto& { return c.options.plan_limit_backoff; }));
   // The heuristic and the static path.
   t.push_back(Choice<InsatOptions::Heuristic>(
       "heuristic", {"euclidean", "static-path"}, {InsatOptions::Heuristic::kEuclidean, InsatOptions::Heuristic::kStaticPath},

@@ -315,6 +315,9 @@ int Probe(int argc, char** argv) {
   int plan_pinned_iterations = -1;
   app.add_option("--plan-pinned-iterations", plan_pinned_iterations,
                  "with --optimize-plan: InsatOptions::plan_pinned_iterations, the pinned pass after the first (default: the option's)");
+  int plan_free_space_iterations = -1;
+  app.add_option("--plan-free-space-iterations", plan_free_space_iterations,
+                 "with --optimize-plan: InsatOptions::plan_free_space_iterations, the free-space pass after the pinned one (default: the option's)");
   int plan_iterations = -1;
   app.add_option("--plan-iterations", plan_iterations, "with --optimize-plan: InsatOptions::plan_iterations (default: the option's)");
   double fd_epsilon = -1.0;
@@ -348,6 +351,28 @@ int Probe(int argc, char** argv) {
   app.add_option("--theta-trust", theta_trust,
                  "with --optimize-plan: ScvxOptions::theta_trust_scale times this (0: the virtual parameters stay as they are; "
                  "default: the option's)");
+  double free_space_trust = -1.0;
+  app.add_option("--free-space-trust", free_space_trust,
+                 "with --optimize-plan: InsatOptions::plan_free_space_trust (the free-space pass's trust region far from every "
+                 "contact, as a multiple of r; default: the option's)");
+  double goal_backoff = -1.0;
+  app.add_option("--goal-backoff", goal_backoff,
+                 "with --optimize-plan: ScvxOptions::goal_band_backoff (the QP's goal rows this fraction inside the merit's band; "
+                 "default: the option's)");
+  double limit_backoff = -1.0;
+  app.add_option("--limit-backoff", limit_backoff,
+                 "with --optimize-plan: ScvxOptions::limit_backoff (the QP's velocity and acceleration rows this fraction inside the "
+                 "merit's; default: the option's)");
+  double free_space_distance = -1.0;
+  app.add_option("--free-space-distance", free_space_distance,
+                 "with --optimize-plan: ScvxOptions::free_space_distance [m] (default: the option's)");
+  double contact_trust = -1.0;
+  app.add_option("--contact-trust", contact_trust,
+                 "with --optimize-plan: ScvxOptions::contact_trust_scale (the trust region near contacts as a multiple of r; "
+                 "default: the option's)");
+  int free_space_margin = -1;
+  app.add_option("--free-space-margin", free_space_margin,
+                 "with --optimize-plan: ScvxOptions::free_space_trust_margin [intervals] (default: the option's)");
   bool judge_rejected = false;
   app.add_flag("--judge-rejected", judge_rejected, "with --optimize-plan: ScvxOptions::judge_rejected_steps (a rejected step's candidate judged as a plan)");
   double contact_smoothing = -1.0;
@@ -616,6 +641,7 @@ int Probe(int argc, char** argv) {
     before.cost.effort = EffortCost(before, scenario->limits());
     const SegmentTarget to{scenario->goal().q, scenario->goal().qd, hold};
     InsatOptions settings = InsatOptions::Defaults().Resolved();
+    if (backend == "ipopt") settings.whole.qp_backend = ScvxOptions::QpBackend::kIpopt;  // --backend (the planner's: ipm)
     if (tracking_scale > 0) {  // SCvx's candidates only: the plan's laws (JudgePlan) keep the segment optimizer's scales
       settings.whole.tracking_position_scale = tracking_scale;
       settings.whole.tracking_velocity_scale = 10.0 * tracking_scale;
@@ -624,6 +650,12 @@ int Probe(int argc, char** argv) {
     if (contact_smoothing >= 0) settings.whole.contact_smoothing = contact_smoothing;
     if (judge_rejected) settings.whole.judge_rejected_steps = true;
     if (limit_screen >= 0) settings.whole.limit_screen = limit_screen;
+    if (free_space_trust > 0) settings.plan_free_space_trust = free_space_trust;
+    if (goal_backoff >= 0) settings.plan_goal_backoff = goal_backoff;
+    if (limit_backoff >= 0) settings.plan_limit_backoff = limit_backoff;
+    if (free_space_distance >= 0) settings.whole.free_space_distance = free_space_distance;
+    if (contact_trust >= 0) settings.whole.contact_trust_scale = contact_trust;
+    if (free_space_margin >= 0) settings.whole.free_space_trust_margin = free_space_margin;
     if (theta_trust >= 0) {
       VirtualContactParameters& t = settings.whole.theta_trust_scale;
       t = {theta_trust * t.k, theta_trust * t.b, theta_trust * t.mu};
@@ -640,6 +672,7 @@ int Probe(int argc, char** argv) {
     if (motion_headroom > 0) settings.plan_motion_headroom = motion_headroom;
     if (plan_iterations >= 0) settings.plan_iterations = plan_iterations;
     if (plan_pinned_iterations >= 0) settings.plan_pinned_iterations = plan_pinned_iterations;
+    if (plan_free_space_iterations >= 0) settings.plan_free_space_iterations = plan_free_space_iterations;
     if (goal_penalty > 0) settings.whole.goal_penalty = goal_penalty;
     Trajectory start_plan = before;
     if (id_tube > 0) {

@@ -137,3 +137,26 @@ TEST_CASE("rollouts are deterministic and independent per ContactDynamics", "[co
     REQUIRE(std::memcmp(ra.x[i].data(), ra2.x[i].data(), 4 * sizeof(double)) == 0);
   }
 }
+
+TEST_CASE("each interval reports how near its nearest candidate pair came", "[contact_dynamics]") {
+  auto scenario = TwoLink();
+  ContactDynamics dut(scenario);
+  const auto u = SwingDownControls(60);
+  const RolloutResult r = Rollout(dut, StackState(scenario->start()), u, {});
+  REQUIRE(r.numerical_error_interval == -1);
+  bool far = false, near = false, touching = false;
+  for (const IntervalReport& report : r.reports) {
+    const bool in_range = std::any_of(report.pair_in_range.begin(), report.pair_in_range.end(), [](char c) { return c; });
+    // A pair in range has a MuJoCo distance (at most the detection range); none in range: infinity.
+    CHECK(std::isfinite(report.nearest_pair_distance) == in_range);
+    if (!in_range) far = true;
+    if (in_range && report.nearest_pair_distance > 0.0) near = true;
+    if (report.surfaces_in_contact != 0) {
+      CHECK(report.nearest_pair_distance <= 0.0);  // really in contact: dist ≤ 0
+      touching = true;
+    }
+  }
+  CHECK(far);  // the rollout covered free flight, a near miss and contact
+  CHECK(near);
+  CHECK(touching);
+}

@@ -660,3 +660,42 @@ TEST_CASE("a cold seed abandoned at a peak is the full seed cut after the knot t
   for (size_t i = 0; i < whole.u.size(); ++i) CHECK(whole.u[i] == full.u[i]);
   CHECK(whole.peak_torque_ratio == full.peak_torque_ratio);
 }
+
+TEST_CASE("the free-space pass's settings: a plan far from contacts descends in the wider trust region, its QP "
+          "backed off inside the goal band and the limits", "[scvx]") {
+  auto scenario = Load("pendulum");  // no contact surface: every interval is far from contacts
+  ScvxOptions first = WithIntervals(150);
+  first.stop_at_first_feasible = true;  // a plan with room left to lower its effort
+  const OptimizationResult plan = ScvxOptimizer(scenario, first).Optimize(scenario->start(), GoalOf(*scenario));
+  REQUIRE(plan.feasible());
+  const WarmStart policy = PolicyOf(plan.trajectory);
+  ScvxOptions pass = PolishOptions(8);
+  pass.contact_trust_scale = 0.0;  // (no interval is near a contact here)
+  pass.free_space_trust_scale = 3.0;
+  pass.goal_band_backoff = 0.2;
+  pass.limit_backoff = 0.03;
+  pass.free_space_interval_acceleration = true;
+  ScvxOptimizer dut(scenario, pass);
+  const OptimizationResult r = dut.OptimizeWarm(scenario->start(), policy, GoalOf(*scenario));
+  INFO(r.message << ": " << r.stats.accepted << " accepted of " << r.stats.iterations);
+  REQUIRE(r.feasible());
+  CHECK(r.stats.accepted >= 1);
+  CHECK(r.trajectory.cost.effort < plan.trajectory.cost.effort);
+  // The merit counts the bounds themselves: the plan may use the motion headroom the QP backed off from.
+  CHECK(r.validation.max_acceleration_ratio <= pass.validation.motion_headroom * (1 + 1e-9));
+  // The per-interval q̈ rows: no interval's acceleration grows beyond the headroom or its own before the
+  // pass (up to the rollout's distance from the QP's prediction).
+  CHECK(r.validation.max_interval_acceleration_ratio <=
+        std::max(plan.validation.max_interval_acceleration_ratio, pass.validation.motion_headroom) * 1.05);
+  const OptimizationResult again = ScvxOptimizer(scenario, pass).OptimizeWarm(scenario->start(), policy, GoalOf(*scenario));
+  REQUIRE(again.feasible());
+  CHECK(again.trajectory.u == r.trajectory.u);
+
+  for (auto bad : {+[](ScvxOptions& o) { o.free_space_trust_scale = 0.5; }, +[](ScvxOptions& o) { o.contact_trust_scale = 1.5; },
+                   +[](ScvxOptions& o) { o.goal_band_backoff = 1.0; }, +[](ScvxOptions& o) { o.limit_backoff = -0.1; },
+                   +[](ScvxOptions& o) { o.free_space_distance = -1.0; }, +[](ScvxOptions& o) { o.free_space_trust_margin = -1; }}) {
+    ScvxOptions o = pass;
+    bad(o);
+    CHECK_THROWS(o.Validate());
+  }
+}

@@ -156,10 +156,12 @@ TEST_CASE("SCvx on the found plan lowers its effort, and plan_iterations 0 keeps
   // The same search and refinement, then SCvx's iterations on the whole plan.
   CHECK(optimized.stats.expansions == refined.stats.expansions);
   CHECK(optimized.stats.plan_optimization_effort_before == refined.trajectory.cost.effort);
-  // Both passes (plan_iterations, then the pinned pass), the first one run to its budget here.
-  CHECK(optimized.stats.plan_optimization_iterations >= InsatOptions::Defaults().plan_iterations);
+  // The three passes (plan_iterations, the pinned pass, the free-space pass), the first one run to its
+  // budget here.
+  const InsatOptions defaults = InsatOptions::Defaults();
+  CHECK(optimized.stats.plan_optimization_iterations >= defaults.plan_iterations);
   CHECK(optimized.stats.plan_optimization_iterations <=
-        InsatOptions::Defaults().plan_iterations + InsatOptions::Defaults().plan_pinned_iterations);
+        defaults.plan_iterations + defaults.plan_pinned_iterations + defaults.plan_free_space_iterations);
   CHECK(optimized.stats.plan_optimization_accepted >= 1);
   CHECK(optimized.stats.plan_optimization_effort_after < optimized.stats.plan_optimization_effort_before);
   // Kept (robust): the plan is SCvx's iterate, validated in plain MuJoCo, with the refined one behind it.
@@ -175,12 +177,24 @@ TEST_CASE("SCvx on the found plan lowers its effort, and plan_iterations 0 keeps
   // pinned pass starts from the first pass's plan and returns it unless it finds a lower robust one).
   InsatOptions one = InsatOptions::Defaults();
   one.plan_pinned_iterations = 0;
+  one.plan_free_space_iterations = 0;
   const PlanResult single = InsatPlanner(scenario, one).Plan(StopCondition::AfterSeconds(120));
   REQUIRE(single.solved());
   CHECK(single.stats.expansions == optimized.stats.expansions);
   CHECK(single.stats.plan_optimization_iterations <= one.plan_iterations);
   CHECK(optimized.trajectory.cost.effort <= single.trajectory.cost.effort);
   CHECK(single.robustness.robust);
+
+  // Without the free-space pass: the same first two passes, a plan no lower in effort (the free-space pass
+  // starts from theirs and returns it unless it finds a lower robust one).
+  InsatOptions two = InsatOptions::Defaults();
+  two.plan_free_space_iterations = 0;
+  const PlanResult pinned = InsatPlanner(scenario, two).Plan(StopCondition::AfterSeconds(120));
+  REQUIRE(pinned.solved());
+  CHECK(pinned.stats.plan_optimization_iterations <= two.plan_iterations + two.plan_pinned_iterations);
+  CHECK(optimized.trajectory.cost.effort <= pinned.trajectory.cost.effort);
+  CHECK(pinned.trajectory.cost.effort <= single.trajectory.cost.effort);
+  CHECK(optimized.robustness.robust);
 }
 
 // planar_ledge from hanging (the whole scenario) is solved through the insat-plan command in
