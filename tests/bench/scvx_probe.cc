@@ -357,22 +357,22 @@ int Probe(int argc, char** argv) {
                  "contact, as a multiple of r; default: the option's)");
   double goal_backoff = -1.0;
   app.add_option("--goal-backoff", goal_backoff,
-                 "with --optimize-plan: ScvxOptions::goal_band_backoff (the QP's goal rows this fraction inside the merit's band; "
+                 "with --optimize-plan: InsatOptions::plan_goal_backoff, the free-space pass's goal_band_backoff (its QP's goal rows this fraction inside the merit's band; "
                  "default: the option's)");
   double limit_backoff = -1.0;
   app.add_option("--limit-backoff", limit_backoff,
-                 "with --optimize-plan: ScvxOptions::limit_backoff (the QP's velocity and acceleration rows this fraction inside the "
+                 "with --optimize-plan: InsatOptions::plan_limit_backoff, the free-space pass's limit_backoff (its QP's velocity and acceleration rows this fraction inside the "
                  "merit's; default: the option's)");
   double free_space_distance = -1.0;
   app.add_option("--free-space-distance", free_space_distance,
-                 "with --optimize-plan: ScvxOptions::free_space_distance [m] (default: the option's)");
+                 "with --optimize-plan: ScvxOptions::free_space_distance [m], every pass (default: the option's)");
   double contact_trust = -1.0;
   app.add_option("--contact-trust", contact_trust,
-                 "with --optimize-plan: ScvxOptions::contact_trust_scale (the trust region near contacts as a multiple of r; "
+                 "with --optimize-plan: ScvxOptions::contact_trust_scale of the first two passes (the trust region near contacts as a multiple of r; the free-space pass keeps 0; "
                  "default: the option's)");
   int free_space_margin = -1;
   app.add_option("--free-space-margin", free_space_margin,
-                 "with --optimize-plan: ScvxOptions::free_space_trust_margin [intervals] (default: the option's)");
+                 "with --optimize-plan: ScvxOptions::free_space_trust_margin [intervals], every pass (default: the option's)");
   bool judge_rejected = false;
   app.add_flag("--judge-rejected", judge_rejected, "with --optimize-plan: ScvxOptions::judge_rejected_steps (a rejected step's candidate judged as a plan)");
   double contact_smoothing = -1.0;
