@@ -759,17 +759,17 @@ bool ScvxOptimizer::Solve::Linearize() {
   for (int p = 0; p < P_; ++p) {
     if (in_range[p]) active_.push_back(p);
   }
-  if (opt_.free_space_tracking_gains) {
+  if (opt_.contact_trust_scale == 0.0 && static_cast<int>(seed_law_gains_.size()) == T_) {
+    // With its contact phases kept as they are, SCvx keeps the warm start's own law too (no gains are
+    // derived along the iterate): its perturbed replays passed with it there, and the free-space TV-LQR
+    // gains along the iterate, switched in where a free-space phase begins, broke gen3_cabinets' swing
+    // (0.07 rad off the prediction at 4.36 s whatever the trust region; docs/BENCHMARKS.md, "Twenty-ninth
+    // session").
+    gains_ = seed_law_gains_;
+  } else if (opt_.free_space_tracking_gains) {
     FreeSpaceTrackingGains(cur_, gains_);
   } else {
     gains_ = TrackingGains(jac_, opt_.tracking_position_scale, opt_.tracking_velocity_scale, lim_.torque);
-  }
-  if (opt_.contact_trust_scale == 0.0 && seed_law_gains_.size() == gains_.size()) {
-    // With its contact phases kept as they are, SCvx keeps the warm start's own law too: its perturbed
-    // replays passed with it there, and the free-space TV-LQR gains along the iterate, switched in where
-    // a free-space phase begins, broke gen3_cabinets' swing (0.07 rad off the prediction at 4.36 s
-    // whatever the trust region; docs/BENCHMARKS.md, "Twenty-ninth session").
-    gains_ = seed_law_gains_;
   }
   validation_gains_ = &gains_;
   return true;
